@@ -1,0 +1,1 @@
+"""The vehicle as MAVLink sees it: links, streams, commands, parameters and missions."""

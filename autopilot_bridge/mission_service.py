@@ -1,0 +1,289 @@
+"""The MAVLink mission microservice (vehicle side) for mission, fence and rally lists.
+
+A protocol state machine with no I/O: it is handed messages and the link-level
+time (wall time, so a fast simulation never confuses a real GCS) and sends replies
+through a callback. Uploads go to a staging list that replaces the stored one only
+when every item has arrived and passed its checks, so a failed or cancelled upload
+leaves the previous mission in place.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from autopilot_bridge.dialect import mavlink
+from mission.items import (
+    GLOBAL_FRAMES,
+    MissionItem,
+    MissionResult,
+    MissionType,
+    check_item,
+    check_plan,
+)
+from mission.store import MissionStore
+
+DEFAULT_TIMEOUT_S = 1.5
+ITEM_TIMEOUT_S = 0.25
+MAX_RETRIES = 5
+MAX_ITEMS = 1000
+MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
+
+
+@dataclass
+class _Upload:
+    partner: tuple[int, int]
+    mission_type: MissionType
+    count: int
+    items: list[MissionItem] = field(default_factory=list)
+    use_int: bool = True
+    deadline_s: float = 0.0
+    retries: int = 0
+
+
+class MissionService:
+    def __init__(
+        self, store: MissionStore, system_id: int, component_id: int,
+        send: Callable[[object], None], statustext: Callable[[int, str], None],
+        on_replaced: Callable[[MissionType], None],
+        on_set_current: Callable[[int], bool],
+        home_item: Callable[[], MissionItem | None],
+    ) -> None:
+        self.store = store
+        self.system_id = system_id
+        self.component_id = component_id
+        self._send = send
+        self._statustext = statustext
+        self._on_replaced = on_replaced
+        self._on_set_current = on_set_current
+        self._home_item = home_item
+        self.upload: _Upload | None = None
+
+    @property
+    def busy(self) -> bool:
+        return self.upload is not None
+
+    def handle(self, msg: object, now_s: float) -> bool:
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        handler = {
+            "MISSION_COUNT": self._count,
+            "MISSION_ITEM_INT": self._item,
+            "MISSION_ITEM": self._item,
+            "MISSION_REQUEST_LIST": self._request_list,
+            "MISSION_REQUEST_INT": self._request,
+            "MISSION_REQUEST": self._request,
+            "MISSION_CLEAR_ALL": self._clear_all,
+            "MISSION_SET_CURRENT": self._set_current,
+            "MISSION_ACK": self._ack,
+        }.get(kind)
+        if handler is None:
+            return False
+        if (msg.target_system != self.system_id  # type: ignore[attr-defined]
+                or msg.target_component not in (0, self.component_id)):  # type: ignore[attr-defined]
+            return True
+        handler(msg, now_s)
+        return True
+
+    # ------------------------------------------------------------- upload
+    def _count(self, msg: object, now_s: float) -> None:
+        partner = _partner(msg)
+        mtype = _mission_type(msg)
+        if mtype is None:
+            self._send_ack(partner, MissionResult.UNSUPPORTED, msg.mission_type)  # type: ignore[attr-defined]
+            return
+        if self.upload is not None and self.upload.partner != partner:
+            self._send_ack(partner, MissionResult.DENIED, mtype)
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, "Mission upload refused: busy")
+            return
+        count = msg.count  # type: ignore[attr-defined]
+        if count > MAX_ITEMS:
+            self.upload = None
+            self._send_ack(partner, MissionResult.NO_SPACE, mtype)
+            self._statustext(mavlink.MAV_SEVERITY_ERROR,
+                             f"Mission refused: {count} items, max {MAX_ITEMS}")
+            return
+        if count == 0:
+            self.upload = None
+            self._commit(mtype, [], partner)
+            return
+        self.upload = _Upload(partner, mtype, count)
+        self._request_next(now_s, DEFAULT_TIMEOUT_S)
+
+    def _item(self, msg: object, now_s: float) -> None:
+        up = self.upload
+        partner = _partner(msg)
+        if up is None or up.partner != partner:
+            # Not expecting items from this sender (e.g. a late duplicate after completion).
+            if up is None:
+                self._send_ack(partner, MissionResult.DENIED, _mission_type(msg) or 0)
+            return
+        if _mission_type(msg) != up.mission_type:
+            return
+        seq = msg.seq  # type: ignore[attr-defined]
+        legacy = msg.get_type() == "MISSION_ITEM"  # type: ignore[attr-defined]
+        if legacy:
+            up.use_int = False
+        if seq != len(up.items):  # out of order or a duplicate: drop it, ask again
+            self._request_next(now_s, ITEM_TIMEOUT_S, resend=True)
+            return
+        item = _from_message(msg, legacy)
+        result = check_item(item, up.mission_type)
+        if result is not MissionResult.ACCEPTED:
+            self.upload = None
+            self._send_ack(partner, result, up.mission_type)
+            self._statustext(mavlink.MAV_SEVERITY_ERROR,
+                             f"Mission item {seq} refused: {result.name}"[:50])
+            return
+        up.items.append(item)
+        up.retries = 0
+        if len(up.items) < up.count:
+            self._request_next(now_s, ITEM_TIMEOUT_S)
+            return
+        self.upload = None
+        result = check_plan(up.items, up.mission_type)
+        if result is not MissionResult.ACCEPTED:
+            self._send_ack(partner, result, up.mission_type)
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Mission refused: {result.name}")
+            return
+        self._commit(up.mission_type, up.items, partner)
+
+    def _commit(self, mtype: MissionType, items: list[MissionItem],
+                partner: tuple[int, int]) -> None:
+        self.store.replace(mtype, items)
+        self._send_ack(partner, MissionResult.ACCEPTED, mtype)
+        self._on_replaced(mtype)
+        self._statustext(mavlink.MAV_SEVERITY_INFO,
+                         f"{mtype.name.capitalize()} of {len(items)} items stored")
+
+    def _request_next(self, now_s: float, timeout_s: float, resend: bool = False) -> None:
+        up = self.upload
+        assert up is not None
+        seq = len(up.items)
+        target_sys, target_comp = up.partner
+        if up.use_int:
+            req = mavlink.MAVLink_mission_request_int_message(
+                target_sys, target_comp, seq, up.mission_type)
+        else:
+            req = mavlink.MAVLink_mission_request_message(
+                target_sys, target_comp, seq, up.mission_type)
+        self._send(req)
+        up.deadline_s = now_s + timeout_s
+
+    def update(self, now_s: float) -> None:
+        """Retransmit a request the GCS has not answered; give up after the retries."""
+        up = self.upload
+        if up is None or now_s < up.deadline_s:
+            return
+        if up.retries >= MAX_RETRIES:
+            self.upload = None
+            self._send_ack(up.partner, MissionResult.OPERATION_CANCELLED, up.mission_type)
+            self._statustext(mavlink.MAV_SEVERITY_ERROR,
+                             "Mission upload timed out: previous kept")
+            return
+        up.retries += 1
+        self._request_next(now_s, ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S)
+
+    def _ack(self, msg: object, now_s: float) -> None:
+        up = self.upload
+        if up is not None and up.partner == _partner(msg):
+            # The GCS cancelled (or failed) its own upload: keep the previous list.
+            self.upload = None
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, "Mission upload cancelled")
+
+    # ----------------------------------------------------------- download
+    def _request_list(self, msg: object, now_s: float) -> None:
+        mtype = _mission_type(msg)
+        partner = _partner(msg)
+        if mtype is None:
+            self._send_ack(partner, MissionResult.UNSUPPORTED, msg.mission_type)  # type: ignore[attr-defined]
+            return
+        self._send(mavlink.MAVLink_mission_count_message(
+            partner[0], partner[1], len(self._items_for_download(mtype)), mtype))
+
+    def _request(self, msg: object, now_s: float) -> None:
+        mtype = _mission_type(msg)
+        partner = _partner(msg)
+        if mtype is None:
+            self._send_ack(partner, MissionResult.UNSUPPORTED, msg.mission_type)  # type: ignore[attr-defined]
+            return
+        items = self._items_for_download(mtype)
+        seq = msg.seq  # type: ignore[attr-defined]
+        if not 0 <= seq < len(items):
+            self._send_ack(partner, MissionResult.INVALID_SEQUENCE, mtype)
+            return
+        legacy = msg.get_type() == "MISSION_REQUEST"  # type: ignore[attr-defined]
+        self._send(_to_message(items[seq], partner, legacy))
+
+    def _items_for_download(self, mtype: MissionType) -> list[MissionItem]:
+        items = self.store.get(mtype)
+        if mtype is MissionType.MISSION:
+            home = self._home_item()
+            if home is not None and items:
+                items[0] = home
+        return items
+
+    # -------------------------------------------------------------- other
+    def _clear_all(self, msg: object, now_s: float) -> None:
+        partner = _partner(msg)
+        raw_type = msg.mission_type  # type: ignore[attr-defined]
+        types = list(MissionType) if raw_type == MISSION_TYPE_ALL else [_mission_type(msg)]
+        if None in types:
+            self._send_ack(partner, MissionResult.UNSUPPORTED, raw_type)
+            return
+        for t in types:
+            self.store.replace(t, [])  # type: ignore[arg-type]
+            self._on_replaced(t)  # type: ignore[arg-type]
+        self._send_ack(partner, MissionResult.ACCEPTED, raw_type)
+
+    def _set_current(self, msg: object, now_s: float) -> None:
+        if not self._on_set_current(msg.seq):  # type: ignore[attr-defined]
+            self._statustext(mavlink.MAV_SEVERITY_WARNING,
+                             f"No mission item {msg.seq}")  # type: ignore[attr-defined]
+
+    def _send_ack(self, partner: tuple[int, int], result: MissionResult, mtype: int) -> None:
+        self._send(mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype))
+
+
+def _partner(msg: object) -> tuple[int, int]:
+    return msg.get_srcSystem(), msg.get_srcComponent()  # type: ignore[attr-defined]
+
+
+def _mission_type(msg: object) -> MissionType | None:
+    try:
+        return MissionType(getattr(msg, "mission_type", 0))
+    except ValueError:
+        return None
+
+
+def _from_message(msg: object, legacy: bool) -> MissionItem:
+    m = msg
+    frame = m.frame  # type: ignore[attr-defined]
+    if legacy:  # float positions: degrees in global frames, plain values otherwise
+        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        x = _to_int(m.x, scale)  # type: ignore[attr-defined]
+        y = _to_int(m.y, scale)  # type: ignore[attr-defined]
+    else:
+        x, y = m.x, m.y  # type: ignore[attr-defined]
+    return MissionItem(m.seq, frame, m.command, m.current, m.autocontinue,  # type: ignore[attr-defined]
+                       m.param1, m.param2, m.param3, m.param4,  # type: ignore[attr-defined]
+                       x, y, m.z, getattr(m, "mission_type", 0))  # type: ignore[attr-defined]
+
+
+def _to_int(value: float, scale: float) -> int:
+    if math.isnan(value) or math.isinf(value):
+        return 0
+    return round(value * scale)
+
+
+def _to_message(item: MissionItem, partner: tuple[int, int], legacy: bool) -> object:
+    if legacy:
+        scale = 1e7 if item.frame in GLOBAL_FRAMES else 1e4
+        return mavlink.MAVLink_mission_item_message(
+            partner[0], partner[1], item.seq, item.frame, item.command, item.current,
+            item.autocontinue, item.param1, item.param2, item.param3, item.param4,
+            item.x / scale, item.y / scale, item.z, item.mission_type)
+    return mavlink.MAVLink_mission_item_int_message(
+        partner[0], partner[1], item.seq, item.frame, item.command, item.current,
+        item.autocontinue, item.param1, item.param2, item.param3, item.param4,
+        item.x, item.y, item.z, item.mission_type)

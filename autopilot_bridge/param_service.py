@@ -1,0 +1,137 @@
+"""The MAVLink parameter microservice over a `ParamStore`.
+
+Listing is paced by a token bucket so a full download does not flood a slow radio;
+sets are validated, persisted and always echoed; a refused set echoes the old
+value and says why in a STATUSTEXT.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections import deque
+from collections.abc import Callable
+
+from autopilot_bridge.dialect import mavlink
+from params import ParamError, ParamStore, ParamType
+
+PARAM_VALUE_BYTES = 37  # a MAVLink 2 PARAM_VALUE frame with the id untrimmed
+FAST_LINK_MSGS_S = 4000.0
+
+
+def encode_value(value: float, ptype: ParamType, bytewise: bool) -> float:
+    if ptype is ParamType.INT32 and bytewise:
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return float(value)
+
+
+def decode_value(wire: float, mav_type: int, ptype: ParamType, bytewise: bool) -> float:
+    if bytewise and mav_type in (mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_UINT32,
+                                 mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16,
+                                 mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8):
+        fmt = "<I" if mav_type == mavlink.MAV_PARAM_TYPE_UINT32 else "<i"
+        raw = struct.unpack(fmt, struct.pack("<f", wire))[0]
+        if mav_type in (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8,
+                        mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16):
+            raw = struct.unpack("<i", struct.pack("<f", wire))[0]
+        return float(raw)
+    return float(wire)
+
+
+_MAV_TYPE = {ParamType.INT32: mavlink.MAV_PARAM_TYPE_INT32,
+             ParamType.REAL32: mavlink.MAV_PARAM_TYPE_REAL32}
+
+
+class ParamService:
+    def __init__(self, store: ParamStore, system_id: int, component_id: int, bytewise: bool,
+                 send: Callable[[object], None], statustext: Callable[[int, str], None]) -> None:
+        self.store = store
+        self.system_id = system_id
+        self.component_id = component_id
+        self.bytewise = bytewise
+        self._send = send
+        self._statustext = statustext
+        self._queue: deque[int] = deque()
+        self._tokens = 0.0
+        self._last_s: float | None = None
+        self.rate_msgs_s = FAST_LINK_MSGS_S
+
+    def set_link_capacity(self, bytes_per_s: float | None) -> None:
+        """Pace at half the slowest link's capacity, leaving room for telemetry."""
+        if bytes_per_s:
+            self.rate_msgs_s = 0.5 * bytes_per_s / PARAM_VALUE_BYTES
+
+    def addressed(self, msg: object) -> bool:
+        return (msg.target_system in (0, self.system_id)  # type: ignore[attr-defined]
+                and msg.target_component in (0, self.component_id))  # type: ignore[attr-defined]
+
+    def handle(self, msg: object, now_s: float) -> bool:
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            return False
+        if not self.addressed(msg):
+            return True
+        if kind == "PARAM_REQUEST_LIST":
+            self._queue = deque(range(len(self.store)))
+            self._last_s = None
+            self.update(now_s)
+        elif kind == "PARAM_REQUEST_READ":
+            self._read(msg)
+        else:
+            self._set(msg)
+        return True
+
+    def update(self, now_s: float) -> None:
+        """Send what the pace allows of a listing in progress."""
+        if not self._queue:
+            return
+        if self._last_s is None:
+            self._tokens = min(64.0, self.rate_msgs_s * 0.05) or 1.0
+        else:
+            self._tokens = min(64.0, self._tokens + (now_s - self._last_s) * self.rate_msgs_s)
+        self._last_s = now_s
+        while self._queue and self._tokens >= 1.0:
+            self._send_index(self._queue.popleft())
+            self._tokens -= 1.0
+
+    @property
+    def listing(self) -> bool:
+        return bool(self._queue)
+
+    def _read(self, msg: object) -> None:
+        index = msg.param_index  # type: ignore[attr-defined]
+        if index >= 0:
+            if index < len(self.store):
+                self._send_index(index)
+            return
+        name = _param_name(msg.param_id)  # type: ignore[attr-defined]
+        if name in self.store:
+            self._send_index(self.store.index_of(name))
+
+    def _set(self, msg: object) -> None:
+        name = _param_name(msg.param_id)  # type: ignore[attr-defined]
+        if name not in self.store:
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param set: no parameter {name}")
+            return
+        d = self.store.definition(name)
+        value = decode_value(msg.param_value, msg.param_type, d.type,  # type: ignore[attr-defined]
+                             self.bytewise)
+        try:
+            if math.isnan(value) or math.isinf(value):
+                raise ParamError(f"{name}: {value} is not a finite number")
+            self.store.set(name, value)
+        except ParamError as e:
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {e}"[:50])
+        self._send_index(self.store.index_of(name))
+
+    def _send_index(self, index: int) -> None:
+        d = self.store.defs[index]
+        wire = encode_value(self.store.get(d.name), d.type, self.bytewise)
+        self._send(mavlink.MAVLink_param_value_message(
+            d.name.encode(), wire, _MAV_TYPE[d.type], len(self.store), index))
+
+
+def _param_name(raw: str | bytes) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return raw.split("\x00", 1)[0]

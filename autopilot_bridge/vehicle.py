@@ -1,0 +1,146 @@
+"""One boat as a MAVLink vehicle: the microservices wired to its autopilot.
+
+`handle` is called by the router for every message heard on any link; `update` is
+called by the I/O loop as often as it turns, to send due telemetry, pace parameter
+listings, retransmit mission requests and publish the autopilot's events.
+"""
+
+from __future__ import annotations
+
+from autopilot_bridge.command_service import CommandService
+from autopilot_bridge.dialect import mavlink
+from autopilot_bridge.identity import COMPONENT_ID, Identity
+from autopilot_bridge.mission_service import MissionService
+from autopilot_bridge.modes import available_modes, mode_from_base, mode_from_custom
+from autopilot_bridge.param_service import ParamService
+from autopilot_bridge.router import Router
+from autopilot_bridge.telemetry import Streams, TelemetryBuilder
+from companion.autopilot import Autopilot, StatusText
+from companion.clock import Clock
+from companion.mission_executor import CurrentChanged, ItemReached
+from mission.items import NAV_WAYPOINT, MissionItem
+
+M = mavlink
+STATUSTEXT_MAX = 50
+
+
+class MavlinkVehicle:
+    def __init__(self, autopilot: Autopilot, router: Router, link_clock: Clock) -> None:
+        self.ap = autopilot
+        self.router = router
+        self.clock = link_clock
+        self.identity = Identity.from_params(autopilot.params)
+        sysid = self.identity.system_id
+        self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
+        self.params = ParamService(autopilot.params, sysid, COMPONENT_ID,
+                                   self.identity.param_encoding_bytewise, self.send,
+                                   self.statustext)
+        self.params.set_link_capacity(router.bytes_per_s())
+        self.missions = MissionService(autopilot.missions, sysid, COMPONENT_ID, self.send,
+                                       self.statustext, autopilot.mission_replaced,
+                                       self._set_current, self._home_item)
+        self.telemetry = TelemetryBuilder(autopilot, self.identity)
+        self.streams = Streams(self.telemetry, self.send)
+        self.commands = CommandService(autopilot, sysid, COMPONENT_ID,
+                                       not self.identity.is_ardupilot, self.send,
+                                       self.statustext, self.streams.set_interval_us,
+                                       self._request_message)
+        self.frames_sent = 0
+        router.subscribe(self.handle)
+
+    @property
+    def system_id(self) -> int:
+        return self.identity.system_id
+
+    def send(self, msg: object) -> None:
+        self.router.send(msg.pack(self.mav))  # type: ignore[attr-defined]
+        self.frames_sent += 1
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.send(M.MAVLink_statustext_message(severity, text[:STATUSTEXT_MAX].encode(), 0, 0))
+
+    def handle(self, msg: object) -> None:
+        if msg.get_srcSystem() == self.system_id:  # type: ignore[attr-defined]
+            return  # our own frames reflected back, or a duplicate id on the network
+        now = self.clock.now_s()
+        if (self.params.handle(msg, now) or self.missions.handle(msg, now)
+                or self.commands.handle(msg, now)):
+            return
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        if kind == "SET_MODE":
+            self._legacy_set_mode(msg)
+        elif kind == "TIMESYNC":
+            if msg.tc1 == 0:  # type: ignore[attr-defined]
+                self.send(M.MAVLink_timesync_message(int(now * 1e9), msg.ts1))  # type: ignore[attr-defined]
+        elif kind == "MANUAL_CONTROL":
+            if msg.target == self.system_id:  # type: ignore[attr-defined]
+                self.ap.manual_control(msg.x / 1000.0, msg.r / 1000.0)  # type: ignore[attr-defined]
+
+    def update(self) -> None:
+        now = self.clock.now_s()
+        while self.ap.events:
+            ev = self.ap.events.popleft()
+            if isinstance(ev, StatusText):
+                self.statustext(ev.severity.value, ev.text)
+            elif isinstance(ev, ItemReached):
+                self.send(M.MAVLink_mission_item_reached_message(ev.seq))
+            elif isinstance(ev, CurrentChanged):
+                self.streams.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+        self.streams.update(now)
+        self.params.update(now)
+        self.missions.update(now)
+
+    @property
+    def busy(self) -> bool:
+        """A bulk transfer is under way: the I/O loop should favour the links."""
+        return self.params.listing or self.missions.busy
+
+    # ------------------------------------------------------------ helpers
+    def _legacy_set_mode(self, msg: object) -> None:
+        if msg.target_system != self.system_id:  # type: ignore[attr-defined]
+            return
+        base, custom = msg.base_mode, msg.custom_mode  # type: ignore[attr-defined]
+        if base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            mode = mode_from_custom(custom, not self.identity.is_ardupilot)
+        else:
+            mode = mode_from_base(base)
+        if mode is None:
+            result = M.MAV_RESULT_DENIED
+            self.statustext(M.MAV_SEVERITY_WARNING, f"SET_MODE: no mode {custom}")
+        else:
+            outcome = self.ap.set_mode(mode)
+            result = M.MAV_RESULT_ACCEPTED if outcome.accepted else M.MAV_RESULT_FAILED
+            if not outcome.accepted:
+                self.statustext(M.MAV_SEVERITY_WARNING, outcome.reason)
+        self.send(M.MAVLink_command_ack_message(
+            M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(),  # type: ignore[attr-defined]
+            msg.get_srcComponent()))  # type: ignore[attr-defined]
+
+    def _request_message(self, msg_id: int, cmd: object) -> bool:
+        if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
+            index = int(cmd.p(2)) if cmd.p(2) == cmd.p(2) else 0  # type: ignore[attr-defined]
+            modes = available_modes()
+            if index == 0:
+                for m in modes:
+                    self.send(m)
+                return True
+            if 1 <= index <= len(modes):
+                self.send(modes[index - 1])
+                return True
+            return False
+        return self.streams.send_now(msg_id)
+
+    def _set_current(self, seq: int) -> bool:
+        ok = self.ap.set_current_item(seq).accepted
+        self.streams.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+        return ok
+
+    def _home_item(self) -> MissionItem | None:
+        """Under ArduPilot's convention, mission item 0 is home."""
+        if not self.identity.is_ardupilot or self.ap.home is None:
+            return None
+        lat, lon = self.ap.home
+        return MissionItem(0, M.MAV_FRAME_GLOBAL, NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, 0.0,
+                           round(lat * 1e7), round(lon * 1e7), 0.0)
+
+

@@ -1,0 +1,70 @@
+"""The boards seam: sensors in, thrusters out.
+
+The companion sees the boat only through `Boards`. On a boat that is the CAN
+implementation (a later issue); in SITL the simulator implements it. Readings are
+small timestamped messages with units in their names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    fix_type: int
+    """GPS_FIX_TYPE: 0 no GPS, 1 no fix, 2 2D, 3 3D."""
+    satellites: int
+    hdop: float
+    speed_m_s: float
+    course_rad: float
+    """Course over ground, clockwise from true north."""
+    eph_m: float
+
+
+@dataclass(frozen=True)
+class CompassReading:
+    time_s: float
+    heading_rad: float
+    """Magnetic heading of the bow, clockwise from north, already declination-corrected."""
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    time_s: float
+    accel_m_s2: tuple[float, float, float]
+    """Specific force in the body frame (x forward, y starboard, z down)."""
+    gyro_rad_s: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class BatteryReading:
+    time_s: float
+    voltage_v: float
+    current_a: float
+    remaining_pct: float
+
+
+@dataclass
+class SensorFrame:
+    """Everything the boards delivered since the previous read, oldest first."""
+
+    gps: list[GpsFix] = field(default_factory=list)
+    compass: list[CompassReading] = field(default_factory=list)
+    imu: list[ImuSample] = field(default_factory=list)
+    battery: list[BatteryReading] = field(default_factory=list)
+
+
+class Boards(Protocol):
+    def read(self) -> SensorFrame:
+        """New readings since the last call (never blocks)."""
+        ...
+
+    def command_thrusters(self, left: float, right: float) -> None:
+        """Normalised thrust demand per thruster, -1 (full astern) .. 1 (full ahead)."""
+        ...

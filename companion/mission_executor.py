@@ -1,0 +1,171 @@
+"""Runs a stored mission item by item and says where the boat should be going.
+
+Pure logic: it is told the boat's position and the time, and answers with a
+`NavTarget` and the events (item reached, current item changed) for the bridge.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+from companion.geo import distance_bearing
+from mission.items import (
+    DO_CHANGE_SPEED,
+    DO_JUMP,
+    DO_SET_HOME,
+    NAV_LOITER_TIME,
+    NAV_LOITER_UNLIM,
+    NAV_RETURN_TO_LAUNCH,
+    NAV_WAYPOINT,
+    MissionItem,
+)
+
+
+@dataclass(frozen=True)
+class NavTarget:
+    lat_deg: float
+    lon_deg: float
+    radius_m: float
+    loiter: bool
+    """True once the boat should keep station here rather than drive through."""
+
+
+class _Status(Enum):
+    RUNNING = "running"
+    DONE = "done"
+    JUMPED = "jumped"
+
+
+@dataclass(frozen=True)
+class ItemReached:
+    seq: int
+
+
+@dataclass(frozen=True)
+class CurrentChanged:
+    seq: int
+
+
+@dataclass(frozen=True)
+class SpeedChanged:
+    speed_m_s: float
+
+
+@dataclass(frozen=True)
+class HomeRequested:
+    lat_deg: float | None
+    lon_deg: float | None
+    """None means "here"."""
+
+
+@dataclass(frozen=True)
+class MissionFinished:
+    pass
+
+
+MissionEvent = ItemReached | CurrentChanged | SpeedChanged | HomeRequested | MissionFinished
+
+
+class MissionExecutor:
+    def __init__(self, items: list[MissionItem], first_seq: int = 0) -> None:
+        """`first_seq` is 1 under ArduPilot's convention that item 0 is home."""
+        self.items = items
+        self.first_seq = first_seq
+        self.current = first_seq if len(items) > first_seq else 0
+        self.finished = False
+        self._arrived_at_s: float | None = None
+        self._jumps_done: dict[int, int] = {}
+        self._final_target: NavTarget | None = None
+
+    @property
+    def has_items(self) -> bool:
+        return len(self.items) > self.first_seq
+
+    def set_current(self, seq: int) -> None:
+        self.current = seq
+        self.finished = False
+        self._arrived_at_s = None
+        self._jumps_done.clear()
+
+    def step(
+        self, now_s: float, lat_deg: float, lon_deg: float, home: tuple[float, float],
+        default_radius_m: float,
+    ) -> tuple[NavTarget | None, list[MissionEvent]]:
+        events: list[MissionEvent] = []
+        for _ in range(len(self.items) + 1):  # bounded: DO items chain without time passing
+            if self.finished or self.current >= len(self.items):
+                if not self.finished:
+                    self.finished = True
+                    self._final_target = NavTarget(lat_deg, lon_deg, default_radius_m, True)
+                    events.append(MissionFinished())
+                return self._final_target, events
+            item = self.items[self.current]
+            target, status = self._run(item, now_s, lat_deg, lon_deg, home, default_radius_m,
+                                       events)
+            if status is _Status.JUMPED:
+                continue
+            if status is _Status.RUNNING:
+                return target, events
+            events.append(ItemReached(item.seq))
+            if target is not None and item.command in (NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM):
+                self.finished = True
+                self._final_target = NavTarget(target.lat_deg, target.lon_deg, target.radius_m,
+                                               True)
+                events.append(MissionFinished())
+                return self._final_target, events
+            if target is not None:
+                self._final_target = NavTarget(target.lat_deg, target.lon_deg, target.radius_m,
+                                               True)
+            self._advance(events)
+        return self._final_target, events
+
+    def _advance(self, events: list[MissionEvent], to: int | None = None) -> None:
+        self.current = self.current + 1 if to is None else to
+        self._arrived_at_s = None
+        if self.current < len(self.items):
+            events.append(CurrentChanged(self.current))
+
+    def _run(
+        self, item: MissionItem, now_s: float, lat: float, lon: float,
+        home: tuple[float, float], default_radius_m: float, events: list[MissionEvent],
+    ) -> tuple[NavTarget | None, _Status]:
+        cmd = item.command
+        if cmd == DO_CHANGE_SPEED:
+            if item.param2 > 0:
+                events.append(SpeedChanged(item.param2))
+            return None, _Status.DONE
+        if cmd == DO_SET_HOME:
+            if item.param1 == 1:
+                events.append(HomeRequested(None, None))
+            else:
+                events.append(HomeRequested(item.lat_deg, item.lon_deg))
+            return None, _Status.DONE
+        if cmd == DO_JUMP:
+            target_seq, repeats = int(item.param1), int(item.param2)
+            done = self._jumps_done.get(item.seq, 0)
+            if repeats < 0 or done < repeats:
+                self._jumps_done[item.seq] = done + 1
+                events.append(ItemReached(item.seq))
+                self._advance(events, to=target_seq)
+                return None, _Status.JUMPED
+            return None, _Status.DONE
+        if cmd == NAV_RETURN_TO_LAUNCH:
+            t_lat, t_lon = home
+        elif item.x == 0 and item.y == 0:
+            t_lat, t_lon = lat, lon
+        else:
+            t_lat, t_lon = item.lat_deg, item.lon_deg
+        radius = item.param2 if cmd == NAV_WAYPOINT and item.param2 > 0 else default_radius_m
+        target = NavTarget(t_lat, t_lon, radius, loiter=False)
+        dist, _ = distance_bearing(lat, lon, t_lat, t_lon)
+        if self._arrived_at_s is None and dist <= radius:
+            self._arrived_at_s = now_s
+        if self._arrived_at_s is None:
+            return target, _Status.RUNNING
+        hold_s = {NAV_WAYPOINT: item.param1, NAV_LOITER_TIME: item.param1}.get(cmd, 0.0)
+        hold_s = 0.0 if math.isnan(hold_s) else max(0.0, hold_s)
+        if now_s - self._arrived_at_s < hold_s:
+            return NavTarget(t_lat, t_lon, radius, loiter=True), _Status.RUNNING
+        return target, _Status.DONE

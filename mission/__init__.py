@@ -1,0 +1,1 @@
+"""Missions as MAVLink sees them: items, their checks and their storage."""

@@ -1,0 +1,56 @@
+"""`corral sim`: N simulated boats (system ids 1..N), each a MAVLink vehicle on the links."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from autopilot_bridge.link import LinkError
+from sim.sitl import Sitl, open_links
+
+DEFAULT_GCS = "udpout:127.0.0.1:14550"  # where QGroundControl listens
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="corral sim", description=__doc__)
+    p.add_argument("--boats", type=int, default=1, help="number of boats (default 1)")
+    p.add_argument("--gcs", action="append", metavar="URL",
+                   help=f"link to a GCS or another system, repeatable (default {DEFAULT_GCS})")
+    p.add_argument("--speedup", type=float, default=1.0,
+                   help="simulated seconds per wall second; 0 = as fast as possible")
+    p.add_argument("--seed", type=int, default=0, help="seed for every random source")
+    p.add_argument("--state-dir", type=Path, default=Path("state/sim"),
+                   help="where each boat keeps its parameters and missions")
+    p.add_argument("--tlog", type=Path, help="write every frame sent and received here")
+    p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    return p
+
+
+def main(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    if args.boats < 1:
+        print("corral sim: --boats must be at least 1", file=sys.stderr)
+        return 2
+    if args.speedup < 0:
+        print("corral sim: --speedup must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        links = open_links(args.gcs or [DEFAULT_GCS])
+    except LinkError as e:
+        print(f"corral sim: {e}", file=sys.stderr)
+        return 2
+    sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
+                state_dir=args.state_dir, tlog_path=args.tlog)
+    signal.signal(signal.SIGTERM, lambda *_: sitl.stop())
+    signal.signal(signal.SIGINT, lambda *_: sitl.stop())
+    ids = ", ".join(str(b.vehicle.system_id) for b in sitl.boats)
+    print(f"corral sim: {args.boats} boat(s), system id(s) {ids}, on "
+          f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}",
+          flush=True)
+    try:
+        sitl.run(args.duration)
+    finally:
+        sitl.close()
+    return 0
