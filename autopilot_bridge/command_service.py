@@ -75,7 +75,7 @@ class CommandService:
                  accept_px4_modes: bool, send: Callable[[object], None],
                  statustext: Callable[[int, str], None],
                  set_interval: Callable[[int, float], bool],
-                 request_message: Callable[[int, Command], bool]) -> None:
+                 request_message: Callable[[int, Command], Callable[[], None] | None]) -> None:
         self.ap = autopilot
         self.system_id = system_id
         self.component_id = component_id
@@ -112,6 +112,7 @@ class CommandService:
         if handler is None:
             self._ack(cmd, M.MAV_RESULT_UNSUPPORTED)
             return True
+        self._after_ack: list[Callable[[], None]] = []
         try:
             outcome = handler(cmd)
         except CommandRefused as e:
@@ -120,6 +121,8 @@ class CommandService:
             return True
         if outcome.accepted:
             self._ack(cmd, M.MAV_RESULT_ACCEPTED)
+            for action in self._after_ack:  # e.g. the requested message: after its ACK
+                action()
         else:
             self._ack(cmd, M.MAV_RESULT_FAILED if outcome.failed else M.MAV_RESULT_DENIED)
             self._statustext(M.MAV_SEVERITY_WARNING, outcome.reason[:50])
@@ -219,15 +222,22 @@ class CommandService:
             raise CommandRefused(M.MAV_RESULT_UNSUPPORTED, f"no message {int(cmd.p(1))}")
         return Outcome(True)
 
+    def _provide(self, msg_id: int, cmd: Command) -> bool:
+        sender = self._request_message(msg_id, cmd)
+        if sender is None:
+            return False
+        self._after_ack.append(sender)
+        return True
+
     def _request(self, cmd: Command) -> Outcome:
         require(cmd, 1)
-        if not self._request_message(int(cmd.p(1)), cmd):
+        if not self._provide(int(cmd.p(1)), cmd):
             raise CommandRefused(M.MAV_RESULT_UNSUPPORTED, f"message {int(cmd.p(1))} n/a")
         return Outcome(True)
 
     def _capabilities(self, cmd: Command) -> Outcome:
         require(cmd, 1)
-        self._request_message(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, cmd)
+        self._provide(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, cmd)
         return Outcome(True)
 
     def _set_mission_current(self, cmd: Command) -> Outcome:
@@ -238,6 +248,6 @@ class CommandService:
         return self.ap.set_current_item(seq)
 
     def _get_home(self, cmd: Command) -> Outcome:
-        if not self._request_message(M.MAVLINK_MSG_ID_HOME_POSITION, cmd):
+        if not self._provide(M.MAVLINK_MSG_ID_HOME_POSITION, cmd):
             return Outcome(False, "home not set", failed=True)
         return Outcome(True)

@@ -116,13 +116,16 @@ class ParamService:
         d = self.store.definition(name)
         value = decode_value(msg.param_value, msg.param_type, d.type,  # type: ignore[attr-defined]
                              self.bytewise)
+        refusal = None
         try:
             if math.isnan(value) or math.isinf(value):
                 raise ParamError(f"{name}: {value} is not a finite number")
             self.store.set(name, value)
         except ParamError as e:
-            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {e}"[:50])
-        self._send_index(self.store.index_of(name))
+            refusal = str(e)
+        self._send_index(self.store.index_of(name))  # always echo: the old value if refused
+        if refusal is not None:
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
 
     def _send_index(self, index: int) -> None:
         d = self.store.defs[index]

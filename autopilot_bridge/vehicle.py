@@ -7,6 +7,9 @@ listings, retransmit mission requests and publish the autopilot's events.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 from autopilot_bridge.command_service import CommandService
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import COMPONENT_ID, Identity
@@ -116,19 +119,23 @@ class MavlinkVehicle:
             M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(),  # type: ignore[attr-defined]
             msg.get_srcComponent()))  # type: ignore[attr-defined]
 
-    def _request_message(self, msg_id: int, cmd: object) -> bool:
+    def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:
+        """What to send for REQUEST_MESSAGE, or None when we cannot provide it."""
         if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
-            index = int(cmd.p(2)) if cmd.p(2) == cmd.p(2) else 0  # type: ignore[attr-defined]
+            index = cmd.p(2)  # type: ignore[attr-defined]
+            index = 0 if math.isnan(index) else int(index)
             modes = available_modes()
             if index == 0:
-                for m in modes:
-                    self.send(m)
-                return True
+                return lambda: [self.send(m) for m in modes] and None
             if 1 <= index <= len(modes):
-                self.send(modes[index - 1])
-                return True
-            return False
-        return self.streams.send_now(msg_id)
+                return lambda: self.send(modes[index - 1])
+            return None
+        if not self.telemetry.knows(msg_id):
+            return None
+        msg = self.telemetry.build(msg_id)
+        if msg is None:
+            return None
+        return lambda: self.send(msg)
 
     def _set_current(self, seq: int) -> bool:
         ok = self.ap.set_current_item(seq).accepted
