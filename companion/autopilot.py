@@ -49,6 +49,7 @@ PARAMS = (
 )
 
 FORCE_MAGIC = 21196  # MAVLink's "force" value for arm/disarm param2
+BRAKE_ABOVE_M_S = 0.15  # keeping station: reverse thrust to stop while faster than this
 
 
 class Severity(Enum):
@@ -119,6 +120,7 @@ class Autopilot:
         self._setpoint_heading_rad = 0.0
         self._setpoint_speed_m_s = 0.0
         self._loiter_returning = False
+        self._braking = False
         self._manual: tuple[float, float, float] | None = None  # surge, yaw, time_s
         self._motor_test: MotorTest | None = None
         params.on_change(self._on_param_change)
@@ -164,6 +166,7 @@ class Autopilot:
                 self._loiter_returning = False
             if not self._loiter_returning:
                 self._setpoint_speed_m_s = 0.0
+                self._braking = self.nav.speed_m_s() > BRAKE_ABOVE_M_S
                 return
             sp = waypoint_setpoint(dist, bearing, min(0.5, self.cruise_speed_m_s), 0.0)
         else:
@@ -186,6 +189,14 @@ class Autopilot:
         elif self.armed and self.mode is Mode.MANUAL:
             if self._manual and now - self._manual[2] <= self.params.get("MANUAL_TIMEOUT"):
                 left, right = mixer.mix_differential(self._manual[0], self._manual[1], limit)
+        elif (self.armed and self.mode.is_autonomous and self._braking
+              and self._setpoint_speed_m_s == 0):
+            # Arrived with way on: back the thrusters until she has (nearly) stopped.
+            if self.nav.speed_m_s() > BRAKE_ABOVE_M_S:
+                brake = -min(1.0, self.params.get("ATC_SPD_FF") * 2 * self.nav.speed_m_s())
+                left, right = mixer.mix_differential(brake, 0.0, limit)
+            else:
+                self._braking = False
         elif (self.armed and self.mode.is_autonomous and self._target is not None
               and self._setpoint_speed_m_s > 0 and self.nav.fresh(now)["compass"]):
             demand = heading_speed_demand(

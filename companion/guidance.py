@@ -18,7 +18,7 @@ PARAMS = (
              "Cruise speed between way-points in AUTO, GUIDED and RTL."),
     ParamDef("WP_SLOW_DIST", ParamType.REAL32, 6.0, 0.0, 100.0, "m",
              "Distance from a way-point inside which the speed tapers off."),
-    ParamDef("LOIT_RADIUS", ParamType.REAL32, 2.0, 0.5, 50.0, "m",
+    ParamDef("LOIT_RADIUS", ParamType.REAL32, 1.0, 0.5, 50.0, "m",
              "Station keeping: thrust back towards the loiter point when further than this."),
 )
 
