@@ -1,0 +1,118 @@
+"""`corral bench`: the benchmark table. Figures and ratios only; nothing here passes or fails.
+
+Rows:
+* sim real-time factor, one boat with the companion in the loop (speedup 0);
+* mission upload and download of 100 items over loopback UDP, and a full parameter
+  download, each by the same MAVSDK client against `corral sim` (real time, as a
+  boat runs) and against a reference vehicle built from MAVSDK's own C++ server
+  plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from autopilot_bridge.link import open_link
+from companion.clock import perf_s
+from sim.sitl import Sitl
+
+MISSION_ITEMS = 100
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def sim_real_time_factor(boats: int, sim_s: float) -> float:
+    link = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
+    sitl = Sitl(boats, [link], seed=1, speedup=0.0)
+    try:
+        start = perf_s()
+        sitl.run(sim_s)
+        return sim_s / (perf_s() - start)
+    finally:
+        sitl.close()
+
+
+def _median_ms(fn: Callable[[], object], reps: int) -> float:
+    times = []
+    for _ in range(reps):
+        t0 = perf_s()
+        fn()
+        times.append((perf_s() - t0) * 1000.0)
+    return statistics.median(times)
+
+
+def transfer_times(cmd: list[str], port: int, reps: int) -> dict[str, float]:
+    """Median ms for each transfer, by one MAVSDK client against the vehicle `cmd` starts."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+    from mavsdk.plugins.param import Param
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = mavsdk.first_autopilot(20.0)
+        if system is None:
+            raise RuntimeError(f"no vehicle from {' '.join(cmd)}")
+        mission, param = MissionRaw(system), Param(system)
+        items = [MissionItem(i, 6, 16, 1 if i == 0 else 0, 1, 0.0, 0.0, 0.0, float("nan"),
+                             306190000 + 300 * i, -963390000 + 200 * (i % 2), 0.0, 0)
+                 for i in range(MISSION_ITEMS)]
+        mission.upload_mission(items)  # warm-up: discovery and first-use costs
+        mission.download_mission()
+        param.get_all_params()
+        return {
+            "upload": _median_ms(lambda: mission.upload_mission(items), reps),
+            "download": _median_ms(mission.download_mission, reps),
+            "params": _median_ms(param.get_all_params, reps),
+        }
+    finally:
+        mavsdk.destroy()
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def corral_command(port: int, state_dir: Path) -> list[str]:
+    return [sys.executable, "-m", "companion.cli", "sim", "--gcs", f"udpout:127.0.0.1:{port}",
+            "--speedup", "1", "--state-dir", str(state_dir)]
+
+
+def reference_command(port: int) -> list[str]:
+    return [sys.executable, "-m", "sim.reference_vehicle", "--gcs-port", str(port)]
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="corral bench", description=__doc__.splitlines()[0])
+    p.add_argument("--reps", type=int, default=20, help="repetitions per transfer row")
+    p.add_argument("--sim-seconds", type=float, default=120.0,
+                   help="simulated time for the real-time-factor row")
+    args = p.parse_args(argv)
+
+    rtf = sim_real_time_factor(1, args.sim_seconds)
+    with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
+        port = free_udp_port()
+        ours = transfer_times(corral_command(port, Path(tmp)), port, args.reps)
+    port = free_udp_port()
+    reference = transfer_times(reference_command(port), port, args.reps)
+
+    print("| row | Corral | reference (MAVSDK C++ servers) | ratio |")
+    print("|---|---|---|---|")
+    print(f"| sim real-time factor, 1 boat, companion in the loop | {rtf:.1f}× | — | — |")
+    labels = {"upload": f"mission upload, {MISSION_ITEMS} items (median ms)",
+              "download": f"mission download, {MISSION_ITEMS} items (median ms)",
+              "params": "full parameter download (median ms)"}
+    for key, label in labels.items():
+        ratio = ours[key] / reference[key]
+        print(f"| {label} | {ours[key]:.2f} | {reference[key]:.2f} | {ratio:.2f}× |")
+    return 0
