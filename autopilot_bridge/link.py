@@ -37,11 +37,13 @@ class LinkSpec:
 
 
 def parse_url(url: str) -> LinkSpec:
+    """A pymavlink-style string; MAVSDK's `kind://host:port` spelling is accepted too."""
     text = url.strip()
-    for kind in ("udpin", "udpout", "tcpin", "tcp", "udp"):
+    for kind in ("udpin", "udpout", "tcpin", "tcpout", "tcp", "udp"):
         prefix = kind + ":"
         if text.startswith(prefix):
-            host, sep, port_text = text[len(prefix):].rpartition(":")
+            rest = text[len(prefix):].removeprefix("//")
+            host, sep, port_text = rest.rpartition(":")
             if not sep or not host:
                 raise LinkError(f"{url!r}: expected {kind}:HOST:PORT")
             try:
@@ -52,8 +54,10 @@ def parse_url(url: str) -> LinkSpec:
                 raise LinkError(f"{url!r}: port {port} outside 1..65535")
             if kind == "udp":  # pymavlink's plain "udp:" listens
                 kind = "udpin"
+            if kind == "tcpout":
+                kind = "tcp"
             return LinkSpec(kind, host, port)
-    device = text.removeprefix("serial:")
+    device = text.removeprefix("serial:").removeprefix("//")
     if device.startswith("/dev/") or device.upper().startswith("COM"):
         dev, sep, baud_text = device.rpartition(":")
         if not sep:

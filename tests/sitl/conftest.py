@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.sitl.gcs import Gcs
+from mission.gcs_client import Gcs
 from tests.sitl.sim_process import SimProcess, free_udp_port
 
 

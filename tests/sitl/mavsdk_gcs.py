@@ -12,7 +12,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
 from mavsdk.plugins.mission_raw import MissionItem
 
 from companion.clock import WallClock
-from tests.sitl.gcs import Item
+from mission.gcs_client import Item
 
 
 @contextmanager

@@ -11,7 +11,7 @@ from pymavlink import mavutil
 from autopilot_bridge.dialect import mavlink as M
 from companion.geo import distance_bearing
 from companion.modes import Mode
-from tests.sitl.gcs import Gcs, Item
+from mission.gcs_client import Gcs, Item
 from tests.sitl.missions import lawnmower
 from tests.sitl.sim_process import SimProcess
 

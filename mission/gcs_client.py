@@ -1,4 +1,7 @@
-"""A ground station written with plain pymavlink, the way MAVProxy talks to a vehicle."""
+"""A ground station written with plain pymavlink, the way MAVProxy talks to a vehicle.
+
+The demo speaks through it, and the SITL tests fly the vehicle with it.
+"""
 
 from __future__ import annotations
 
