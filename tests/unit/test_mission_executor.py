@@ -80,5 +80,5 @@ def test_return_to_launch_goes_home_and_ends() -> None:
 
 def test_ardupilot_convention_starts_after_home_item() -> None:
     ex = MissionExecutor([wp(0, 0, 0), wp(1, 10, 0)], first_seq=1)
-    target, events = ex.step(0.0, *at(0, 0), HOME, 2.0)
+    _, events = ex.step(0.0, *at(0, 0), HOME, 2.0)
     assert events == [] and ex.current == 1

@@ -39,7 +39,7 @@ def test_default_out_of_range_is_refused() -> None:
 
 
 def test_name_longer_than_sixteen_is_refused() -> None:
-    with pytest.raises(ParamError, match="1..16"):
+    with pytest.raises(ParamError, match=r"1\.\.16"):
         check_catalog([real(name="A_VERY_LONG_NAME_X")])
 
 
