@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# MAVProxy is a test peer only, in a venv of its own: it pulls in opencv-python, which
+# must not sit beside the opencv-python-headless that Corral uses.
+MAVPROXY_VENV := .venv-mavproxy
+MAVPROXY_STAMP := $(MAVPROXY_VENV)/.installed
 
 .PHONY: demo test lint bench clean
 
@@ -12,10 +16,16 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+$(MAVPROXY_STAMP):
+	test -x $(MAVPROXY_VENV)/bin/python || $(PYTHON) -m venv $(MAVPROXY_VENV)
+	$(MAVPROXY_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(MAVPROXY_VENV)/bin/python -m pip install --quiet 'MAVProxy>=1.8.70,<2'
+	touch $(MAVPROXY_STAMP)
+
 demo: $(STAMP)
 	$(BIN)/corral demo
 
-test: $(STAMP)
+test: $(STAMP) $(MAVPROXY_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
@@ -23,4 +33,4 @@ bench: $(STAMP)
 	$(BIN)/corral bench
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(MAVPROXY_VENV) build *.egg-info

@@ -345,3 +345,30 @@ def test_tlog_is_readable_by_pymavlink(sim: SimProcess, gcs: Gcs, state_dir: Pat
     while (msg := log.recv_match()) is not None:
         types.add(msg.get_type())
     assert {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK"} <= types
+
+
+def test_set_current_by_message_and_by_command(gcs: Gcs) -> None:
+    assert gcs.upload(lawnmower(10)) == M.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_set_current_send(1, 1, 4)
+    assert gcs.recv("MISSION_CURRENT", 3.0, lambda m: m.seq == 4)
+    assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 6) == M.MAV_RESULT_ACCEPTED
+    assert gcs.recv("MISSION_CURRENT", 3.0, lambda m: m.seq == 6)
+    assert gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 60) == M.MAV_RESULT_DENIED
+
+
+def test_set_home_then_return_to_launch_goes_there(gcs: Gcs) -> None:
+    pos = gcs.recv("GLOBAL_POSITION_INT")
+    home_lat, home_lon = pos.lat / 1e7 + 0.0001, pos.lon / 1e7  # ~11 m north
+    assert gcs.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, home_lat, home_lon, 0) == \
+        M.MAV_RESULT_ACCEPTED
+    home = gcs.recv("HOME_POSITION", 8.0, lambda m: abs(m.latitude / 1e7 - home_lat) < 1e-6)
+    assert home is not None
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.5) == M.MAV_RESULT_ACCEPTED
+    mark = gcs.mark()
+    assert gcs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH) == M.MAV_RESULT_ACCEPTED
+    assert gcs.recv("STATUSTEXT", 30.0, lambda m: "RTL: arrived" in m.text, since=mark)
+    pos = gcs.recv("GLOBAL_POSITION_INT")
+    dist, _ = distance_bearing(pos.lat / 1e7, pos.lon / 1e7, home_lat, home_lon)
+    assert dist < 3.0
+    assert gcs.recv("HEARTBEAT", 3.0, lambda m: m.custom_mode == Mode.RTL)
