@@ -1,0 +1,57 @@
+"""The `corral` command line, run as a user runs it."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+from params.catalog import all_params
+from tests.sitl.sim_process import corral_command
+
+
+def corral(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*corral_command(), *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_params_prints_the_reference_as_markdown() -> None:
+    result = corral("params")
+    assert result.returncode == 0
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| `")]
+    assert len(rows) == len(all_params())
+
+
+def test_unknown_subcommand_is_an_error() -> None:
+    result = corral("fly-to-the-moon")
+    assert result.returncode == 2 and "invalid choice" in result.stderr
+
+
+def test_run_refuses_boards_it_does_not_have(tmp_path: Path) -> None:
+    config = tmp_path / "boat.toml"
+    config.write_text('[boards]\nkind = "can"\ncan_channel = "can0"\n')
+    result = corral("run", "--config", str(config))
+    assert result.returncode == 2 and "CAN boards driver is not built yet" in result.stderr
+
+
+def test_run_names_the_bad_line_of_its_config(tmp_path: Path) -> None:
+    config = tmp_path / "boat.toml"
+    config.write_text('[boards]\nkind = "sim"\nlinks = [oops\n')
+    result = corral("run", "--config", str(config))
+    assert result.returncode == 2 and "line 3" in result.stderr
+
+
+def test_bench_prints_every_row_with_figures() -> None:
+    result = corral("bench", "--reps", "2", "--sim-seconds", "10", timeout=300)
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert re.search(r"sim real-time factor, 1 boat.*\| [\d.]+× \|", out)
+    for row in ("mission upload, 100 items", "mission download, 100 items",
+                "full parameter download"):
+        assert re.search(re.escape(row) + r".*\| [\d.]+ \| [\d.]+ \| [\d.]+× \|", out), out
+
+
+def test_demo_flies_the_mission_and_says_so() -> None:
+    result = corral("demo", "--speedup", "20", timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "mission complete: 8/8 way-points" in result.stdout
