@@ -117,6 +117,7 @@ class ParamService:
         value = decode_value(msg.param_value, msg.param_type, d.type,  # type: ignore[attr-defined]
                              self.bytewise)
         refusal = None
+        before = self.store.get(name)
         try:
             if math.isnan(value) or math.isinf(value):
                 raise ParamError(f"{name}: {value} is not a finite number")
@@ -126,6 +127,8 @@ class ParamService:
         self._send_index(self.store.index_of(name))  # always echo: the old value if refused
         if refusal is not None:
             self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
+        elif d.reboot_required and self.store.get(name) != before:
+            self._statustext(mavlink.MAV_SEVERITY_NOTICE, f"{name}: takes effect after reboot")
 
     def _send_index(self, index: int) -> None:
         d = self.store.defs[index]

@@ -145,18 +145,23 @@ class Gcs:
                                            it.current, it.autocontinue, it.param1, it.param2,
                                            it.param3, it.param4, it.x, it.y, it.z, mission_type)
 
-    def download(self, mission_type: int = 0) -> list[Item] | None:
+    def download(self, mission_type: int = 0, legacy: bool = False) -> list[Item] | None:
         self.mav.mission_request_list_send(self.target, 1, mission_type)
         count = self.recv("MISSION_COUNT", 3.0)
         if count is None:
             return None
         items = []
         for seq in range(count.count):
-            self.mav.mission_request_int_send(self.target, 1, seq, mission_type)
-            m = self.recv("MISSION_ITEM_INT", 3.0, lambda m, s=seq: m.seq == s)
+            if legacy:
+                self.mav.mission_request_send(self.target, 1, seq, mission_type)
+                m = self.recv("MISSION_ITEM", 3.0, lambda m, s=seq: m.seq == s)
+            else:
+                self.mav.mission_request_int_send(self.target, 1, seq, mission_type)
+                m = self.recv("MISSION_ITEM_INT", 3.0, lambda m, s=seq: m.seq == s)
             if m is None:
                 return None
+            x, y = (round(m.x * 1e7), round(m.y * 1e7)) if legacy else (m.x, m.y)
             items.append(Item(m.seq, m.frame, m.command, m.param1, m.param2, m.param3,
-                              m.param4, m.x, m.y, m.z, m.current, m.autocontinue))
+                              m.param4, x, y, m.z, m.current, m.autocontinue))
         self.mav.mission_ack_send(self.target, 1, M.MAV_MISSION_ACCEPTED, mission_type)
         return items

@@ -29,16 +29,6 @@ BOAT_SPACING_M = 6.0
 BURST_BUDGET_S = 0.005  # at speedup 0, how long I/O may hold the world during a transfer
 
 
-class WorldClock:
-    """The simulated clock every autopilot reads: the world's own time."""
-
-    def __init__(self, world: World) -> None:
-        self._world = world
-
-    def now_s(self) -> float:
-        return self._world.time_s
-
-
 @dataclass
 class SitlBoat:
     autopilot: Autopilot
@@ -56,7 +46,6 @@ class Sitl:
             raise ValueError("speedup must be >= 0")
         self.speedup = speedup
         self.world = World(world_spec, seed=seed)
-        self.sim_clock = WorldClock(self.world)
         self.wall = WallClock()
         self.router = Router(links, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[SitlBoat] = []
@@ -66,9 +55,9 @@ class Sitl:
             sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0)
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
             params = ParamStore(defs, boat_dir / "params.parm" if boat_dir else None)
-            params.set("SYSID_THISMAV", i + 1)
+            params.set("SYSID_THISMAV", i + 1)  # the contract of `corral sim`: ids 1..N
             missions = MissionStore(boat_dir / "missions.json" if boat_dir else None)
-            ap = Autopilot(params, SimBoards(sim_boat), self.sim_clock, missions,
+            ap = Autopilot(params, SimBoards(sim_boat), self.world.clock, missions,
                            home_is_item_zero=params.get("MAV_AUTOPILOT") == 3)
             vehicle = MavlinkVehicle(ap, self.router, self.wall)
             self.boats.append(SitlBoat(ap, vehicle, boat_dir))

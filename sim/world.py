@@ -14,6 +14,7 @@ import numpy as np
 import pymunk
 
 from companion.boards import BatteryReading, SensorFrame
+from companion.clock import SimClock
 from companion.geo import LocalFrame
 from sim.hull import Hull, HullSpec, thrust_n
 from sim.sensors import CompassModel, GpsModel, ImuModel, SensorSpec, TrueState
@@ -60,7 +61,8 @@ class World:
         self.space.gravity = (0.0, 0.0)
         self.space.damping = 1.0
         self.boats: list[SimBoat] = []
-        self.time_s = 0.0
+        self.clock = SimClock()
+        """Simulated time: what every component in the world, and every autopilot, reads."""
         self._step_count = 0
         self._seed_seq = np.random.SeedSequence(seed)
 
@@ -81,9 +83,13 @@ class World:
                 boat.hull.apply_forces(self.spec.current_en_m_s)
             self.space.step(sub_dt)
         self._step_count += 1
-        self.time_s = self._step_count * dt
+        self.clock.advance(dt)
         for boat in self.boats:
             self._update_boat(boat, dt)
+
+    @property
+    def time_s(self) -> float:
+        return self.clock.now_s()
 
     def _update_boat(self, boat: SimBoat, dt: float) -> None:
         b = boat.hull.body

@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import math
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 from pymavlink import mavutil
 
 from autopilot_bridge.dialect import mavlink as M
+from companion.clock import unix_time_us
 from companion.geo import distance_bearing
 from companion.modes import Mode
 from mission.gcs_client import Gcs, Item
 from tests.sitl.missions import lawnmower
 from tests.sitl.sim_process import SimProcess
+
+
+def time_now_s() -> float:
+    return unix_time_us() / 1e6
+
 
 ENCODING_BITS = (M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                  | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
@@ -100,6 +108,10 @@ def test_refused_parameter_keeps_old_value_and_says_why(gcs: Gcs) -> None:
     echo = gcs.set_param("WP_RADIUS", 1000.0)
     assert echo.param_value == 2.0
     text = gcs.recv("STATUSTEXT", 3.0, lambda m: "WP_RADIUS" in m.text, since=mark)
+    mark = gcs.mark()
+    bits = struct.unpack("<f", struct.pack("<i", 9))[0]
+    assert gcs.set_param("SYSID_THISMAV", bits, M.MAV_PARAM_TYPE_INT32) is not None
+    assert gcs.recv("STATUSTEXT", 3.0, lambda m: "after reboot" in m.text, since=mark)
     assert text is not None and "outside" in text.text
     assert gcs.set_param("WP_RADIUS", math.nan).param_value == 2.0
     assert gcs.read_param("WP_RADIUS").param_value == 2.0
@@ -141,6 +153,9 @@ def test_legacy_mission_item_upload(gcs: Gcs) -> None:
     assert gcs.upload(items, legacy=True) == M.MAV_MISSION_ACCEPTED
     down = gcs.download()
     assert [(i.seq, i.command) for i in down] == [(i.seq, i.command) for i in items]
+    legacy_down = gcs.download(legacy=True)
+    for a, b in zip(legacy_down, down, strict=True):
+        assert a.seq == b.seq and abs(a.x - b.x) <= 80 and abs(a.y - b.y) <= 80
     for a, b in zip(down, items, strict=True):
         # float32 degrees on the wire: 96.3° is resolved to 7.6e-6° (76 in degE7, < 1 m)
         assert abs(a.x - b.x) <= 80 and abs(a.y - b.y) <= 80
@@ -337,14 +352,19 @@ def test_malformed_frames_are_dropped_and_the_link_lives_on(gcs: Gcs, sim: SimPr
         M.MAV_RESULT_ACCEPTED
 
 
-def test_tlog_is_readable_by_pymavlink(sim: SimProcess, gcs: Gcs, state_dir: Path) -> None:
+def test_tlog_is_readable_by_mavlogdump(sim: SimProcess, gcs: Gcs, state_dir: Path) -> None:
     assert gcs.command(31999) == M.MAV_RESULT_UNSUPPORTED
     sim.stop()
-    log = mavutil.mavlink_connection(str(state_dir.parent / "sim.tlog"), dialect="all")
-    types = set()
-    while (msg := log.recv_match()) is not None:
-        types.add(msg.get_type())
-    assert {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK"} <= types
+    tlog = state_dir.parent / "sim.tlog"
+    mavlogdump = Path(sys.executable).with_name("mavlogdump.py")
+    out = subprocess.run([sys.executable, str(mavlogdump), "--dialect", "all", str(tlog)],
+                         capture_output=True, text=True, timeout=120).stdout
+    assert "HEARTBEAT {type : 11" in out
+    assert "COMMAND_LONG {target_system : 1, target_component : 1, command : 31999" in out
+    assert "COMMAND_ACK {command : 31999, result : 3" in out
+    log = mavutil.mavlink_connection(str(tlog), dialect="all")
+    first = log.recv_match()
+    assert first is not None and abs(first._timestamp - time_now_s()) < 600  # real UTC stamps
 
 
 def test_set_current_by_message_and_by_command(gcs: Gcs) -> None:
