@@ -52,6 +52,20 @@ def _median_ms(fn: Callable[[], object], reps: int) -> float:
     return statistics.median(times)
 
 
+def _warm_up(action: Callable[[], object], tries: int = 50) -> None:
+    """Retry until the client has learnt what it needs (e.g. AUTOPILOT_VERSION's bits)."""
+    from companion.clock import WallClock
+
+    for attempt in range(tries):
+        try:
+            action()
+            return
+        except Exception:
+            if attempt == tries - 1:
+                raise
+            WallClock().sleep_s(0.1)
+
+
 def transfer_times(cmd: list[str], port: int, reps: int) -> dict[str, float]:
     """Median ms for each transfer, by one MAVSDK client against the vehicle `cmd` starts."""
     from mavsdk import ComponentType, Configuration, Mavsdk
@@ -69,7 +83,7 @@ def transfer_times(cmd: list[str], port: int, reps: int) -> dict[str, float]:
         items = [MissionItem(i, 6, 16, 1 if i == 0 else 0, 1, 0.0, 0.0, 0.0, float("nan"),
                              306190000 + 300 * i, -963390000 + 200 * (i % 2), 0.0, 0)
                  for i in range(MISSION_ITEMS)]
-        mission.upload_mission(items)  # warm-up: discovery and first-use costs
+        _warm_up(lambda: mission.upload_mission(items))  # discovery and first-use costs
         mission.download_mission()
         param.get_all_params()
         return {
@@ -98,6 +112,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--sim-seconds", type=float, default=120.0,
                    help="simulated time for the real-time-factor row")
     args = p.parse_args(argv)
+    from mavsdk import log_subscribe
+
+    log_subscribe(lambda *_: True)  # keep MAVSDK's own log lines out of the table
 
     rtf = sim_real_time_factor(1, args.sim_seconds)
     with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
