@@ -1,13 +1,15 @@
-"""The simulated water: a pymunk space of boats, a steady current and the sensor clocks.
+"""The simulated water: a pymunk space of boats in an environment, on one clock.
 
-Time advances only through `World.step()`, by a fixed `dt_s`. Each boat's sensors
-fire on exact multiples of their periods on that clock, so the same seed gives the
-same trajectory and the same readings, bit for bit.
+Time advances only through `World.step()`, by a fixed `dt_s` split into sub-steps.
+Each boat's sensors fire on exact multiples of their periods on that clock, every
+random source is spawned from the world's seed, so the same seed gives the same
+trajectory and the same readings, bit for bit.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +18,9 @@ import pymunk
 from companion.boards import BatteryReading, SensorFrame
 from companion.clock import SimClock
 from companion.geo import LocalFrame
-from sim.hull import Hull, HullSpec, thrust_n
+from sim.environment import GRAVITY_M_S2, Environment, EnvironmentSpec, wind_forces
+from sim.hull import Hull
+from sim.hydrodynamics import HullSpec, thrust_n
 from sim.sensors import CompassModel, GpsModel, ImuModel, SensorSpec, TrueState
 
 DEFAULT_ORIGIN = (30.6190, -96.3390)  # a lake near Texas A&M, where the paper's boats ran
@@ -26,7 +30,8 @@ DEFAULT_ORIGIN = (30.6190, -96.3390)  # a lake near Texas A&M, where the paper's
 class WorldSpec:
     origin_lat_deg: float = DEFAULT_ORIGIN[0]
     origin_lon_deg: float = DEFAULT_ORIGIN[1]
-    current_en_m_s: tuple[float, float] = (0.05, 0.02)
+    environment: EnvironmentSpec = EnvironmentSpec(current_speed_m_s=0.05,
+                                                   current_toward_rad=math.radians(70))
     dt_s: float = 0.01
     substeps: int = 2
 
@@ -41,16 +46,25 @@ class SimBoat:
     compass: CompassModel
     imu: ImuModel
     sensor_spec: SensorSpec
+    rng: np.random.Generator
     pending: SensorFrame = field(default_factory=SensorFrame)
     battery_wh: float = 100.0
     capacity_wh: float = 100.0
-    prev_vel_en: tuple[float, float] = (0.0, 0.0)
     accel_body: tuple[float, float] = (0.0, 0.0)
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    wave_tau: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def truth(self, time_s: float) -> TrueState:
         b = self.hull.body
         return TrueState(time_s, b.position.y, b.position.x, (b.velocity.y, b.velocity.x),
-                         self.accel_body, self.hull.heading_rad, self.hull.yaw_rate_rad_s)
+                         self.accel_body, self.hull.heading_rad, self.hull.yaw_rate_rad_s,
+                         self.roll_rad, self.pitch_rad)
+
+    @property
+    def north_east_m(self) -> tuple[float, float]:
+        p = self.hull.body.position
+        return p.y, p.x
 
 
 class World:
@@ -65,56 +79,114 @@ class World:
         """Simulated time: what every component in the world, and every autopilot, reads."""
         self._step_count = 0
         self._seed_seq = np.random.SeedSequence(seed)
+        self.environment = Environment(spec.environment, self._spawn_rng())
+        self._pre_step: list[Callable[[float], None]] = []
+        self._post_step: list[Callable[[float], None]] = []
 
-    def add_boat(self, north_m: float, east_m: float, heading_rad: float,
-                 hull: HullSpec = HullSpec(), sensors: SensorSpec = SensorSpec()) -> SimBoat:
-        (rng,) = (np.random.default_rng(s) for s in self._seed_seq.spawn(1))
-        boat = SimBoat(len(self.boats), Hull(self.space, hull, east_m, north_m, heading_rad),
-                       GpsModel(sensors, self.frame, rng), CompassModel(sensors, rng),
-                       ImuModel(sensors, rng), sensors)
-        self.boats.append(boat)
-        return boat
-
-    def step(self) -> None:
-        dt = self.spec.dt_s
-        sub_dt = dt / self.spec.substeps
-        for _ in range(self.spec.substeps):
-            for boat in self.boats:
-                boat.hull.apply_forces(self.spec.current_en_m_s)
-            self.space.step(sub_dt)
-        self._step_count += 1
-        self.clock.advance(dt)
-        for boat in self.boats:
-            self._update_boat(boat, dt)
+    def _spawn_rng(self) -> np.random.Generator:
+        return np.random.default_rng(self._seed_seq.spawn(1)[0])
 
     @property
     def time_s(self) -> float:
         return self.clock.now_s()
 
-    def _update_boat(self, boat: SimBoat, dt: float) -> None:
+    @property
+    def step_count(self) -> int:
+        return self._step_count
+
+    def add_boat(self, north_m: float, east_m: float, heading_rad: float,
+                 hull: HullSpec = HullSpec(), sensors: SensorSpec = SensorSpec()) -> SimBoat:
+        rng = self._spawn_rng()
+        index = len(self.boats)
+        boat = SimBoat(index, Hull(self.space, hull, east_m, north_m, heading_rad, index),
+                       GpsModel(sensors, self.frame, rng), CompassModel(sensors, rng),
+                       ImuModel(sensors, rng), sensors, rng)
+        self.boats.append(boat)
+        return boat
+
+    def on_substep(self, before: Callable[[float], None] | None = None,
+                   after: Callable[[float], None] | None = None) -> None:
+        """Hooks for other bodies in the water (booms, oil) that need forces each sub-step."""
+        if before:
+            self._pre_step.append(before)
+        if after:
+            self._post_step.append(after)
+
+    def step(self) -> None:
+        dt = self.spec.dt_s
+        sub_dt = dt / self.spec.substeps
+        env = self.environment
+        env.step(dt)
+        self._wave_forces()
+        prev_vel = [(b.hull.body.velocity.x, b.hull.body.velocity.y) for b in self.boats]
+        for _ in range(self.spec.substeps):
+            for boat in self.boats:
+                hull = boat.hull
+                wind_body = hull.to_body(*env.wind_en_m_s)
+                vel_body = hull.to_body(*hull.body.velocity)
+                w = wind_forces(wind_body, vel_body, hull.spec.length_m,
+                                hull.spec.windage_front_m2, hull.spec.windage_side_m2)
+                tau = (w[0] + boat.wave_tau[0], w[1] + boat.wave_tau[1],
+                       w[2] + boat.wave_tau[2])
+                hull.apply_forces(env.current_en_m_s, tau)
+            for hook in self._pre_step:
+                hook(sub_dt)
+            self.space.step(sub_dt)
+            for hook in self._post_step:
+                hook(sub_dt)
+        self._step_count += 1
+        self.clock.advance(dt)
+        for boat, (vx0, vy0) in zip(self.boats, prev_vel, strict=True):
+            self._update_boat(boat, dt, vx0, vy0)
+
+    def _wave_forces(self) -> None:
+        """Slopes at each hull's bow, centre and stern: forces, yaw moment, roll and pitch."""
+        waves = self.environment.waves
+        if not self.boats or waves.amplitude_m.size == 0:
+            return
+        east, north = [], []
+        for boat in self.boats:
+            body, q = boat.hull.body, boat.hull.spec.length_m / 4
+            fx, fy = math.cos(body.angle), math.sin(body.angle)
+            for along in (q, 0.0, -q):
+                east.append(body.position.x + along * fx)
+                north.append(body.position.y + along * fy)
+        _, d_east, d_north = waves.elevation_and_slope(np.array(east), np.array(north),
+                                                       self.time_s)
+        for i, boat in enumerate(self.boats):
+            hull = boat.hull
+            m = hull.spec.mass_kg
+            bow, mid, stern = (hull.to_body(float(d_east[3 * i + j]), float(d_north[3 * i + j]))
+                               for j in range(3))
+            # A hull short against the wavelength is pushed down the local slope.
+            x = -m * GRAVITY_M_S2 * mid[0]
+            y = -m * GRAVITY_M_S2 * mid[1]
+            n = -(m / 2) * GRAVITY_M_S2 * (bow[1] - stern[1]) * hull.spec.length_m / 4
+            boat.wave_tau = (x, y, n)
+            boat.pitch_rad = math.atan(mid[0])  # bow up when the water rises ahead
+            boat.roll_rad = -math.atan(mid[1])  # starboard down when it falls to starboard
+
+    def _update_boat(self, boat: SimBoat, dt: float, vx0: float, vy0: float) -> None:
         b = boat.hull.body
-        ax = (b.velocity.x - boat.prev_vel_en[0]) / dt
-        ay = (b.velocity.y - boat.prev_vel_en[1]) / dt
-        boat.prev_vel_en = (b.velocity.x, b.velocity.y)
-        c, s = math.cos(b.angle), math.sin(b.angle)
-        boat.accel_body = (ax * c + ay * s, ax * s - ay * c)
+        boat.accel_body = boat.hull.to_body((b.velocity.x - vx0) / dt, (b.velocity.y - vy0) / dt)
         power_w = 5.0 + sum(abs(thrust_n(cmd, boat.hull.spec)) * 4.0 for cmd in boat.hull.command)
         boat.battery_wh = max(0.0, boat.battery_wh - power_w * dt / 3600.0)
         truth = boat.truth(self.time_s)
         sp = boat.sensor_spec
-        if self._fires(sp.imu_rate_hz):
+        if self.fires(sp.imu_rate_hz):
             boat.pending.imu.append(boat.imu.sample(truth))
-        if self._fires(sp.compass_rate_hz):
+        if self.fires(sp.compass_rate_hz):
             boat.pending.compass.append(boat.compass.sample(truth))
-        if self._fires(sp.gps_rate_hz):
+        if self.fires(sp.gps_rate_hz):
             boat.pending.gps.append(boat.gps.sample(truth))
-        if self._fires(1.0):
+        if self.fires(1.0):
             frac = boat.battery_wh / boat.capacity_wh
             voltage = 13.2 + 3.6 * frac
             boat.pending.battery.append(
                 BatteryReading(self.time_s, voltage, power_w / voltage, 100.0 * frac))
 
-    def _fires(self, rate_hz: float) -> bool:
+    def fires(self, rate_hz: float) -> bool:
+        """True on the steps where something sampled at `rate_hz` is due."""
         every = max(1, round(1.0 / (rate_hz * self.spec.dt_s)))
         return self._step_count % every == 0
 

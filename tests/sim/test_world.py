@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 
-from sim.hull import HullSpec
+from sim.environment import EnvironmentSpec
+from sim.hydrodynamics import HullSpec
 from sim.world import SimBoards, World, WorldSpec
 
 
@@ -31,16 +32,17 @@ def test_same_seed_gives_the_same_trajectory_bit_for_bit() -> None:
 
 
 def test_with_thrusters_off_a_boat_drifts_at_the_current() -> None:
-    w = World(WorldSpec(current_en_m_s=(0.3, -0.1)), seed=1)
+    w = World(WorldSpec(environment=EnvironmentSpec(0.3, math.radians(135))), seed=1)
     boat = w.add_boat(0, 0, 1.0)
     run(w, 60.0)
     vx, vy = boat.hull.body.velocity
-    assert math.isclose(vx, 0.3, abs_tol=0.01) and math.isclose(vy, -0.1, abs_tol=0.01)
+    c = 0.3 / math.sqrt(2)
+    assert math.isclose(vx, c, abs_tol=0.005) and math.isclose(vy, -c, abs_tol=0.005)
 
 
 def test_top_speed_matches_the_data_sheet() -> None:
     spec = HullSpec()
-    w = World(WorldSpec(current_en_m_s=(0.0, 0.0)), seed=1)
+    w = World(WorldSpec(environment=EnvironmentSpec()), seed=1)
     boat = w.add_boat(0, 0, 0.0)
     SimBoards(boat).command_thrusters(1.0, 1.0)
     run(w, 40.0)
@@ -53,7 +55,7 @@ def test_top_speed_matches_the_data_sheet() -> None:
 
 
 def test_more_port_thrust_turns_to_starboard() -> None:
-    w = World(WorldSpec(current_en_m_s=(0.0, 0.0)), seed=1)
+    w = World(WorldSpec(environment=EnvironmentSpec()), seed=1)
     boat = w.add_boat(0, 0, 0.0)
     SimBoards(boat).command_thrusters(0.8, 0.2)
     run(w, 2.0)
@@ -72,7 +74,7 @@ def test_sensors_report_at_the_papers_rates() -> None:
 
 
 def test_gps_error_is_metre_level() -> None:
-    w = World(WorldSpec(current_en_m_s=(0.0, 0.0)), seed=3)
+    w = World(WorldSpec(environment=EnvironmentSpec()), seed=3)
     boat = w.add_boat(0, 0, 0.0)
     run(w, 600.0)
     fixes = SimBoards(boat).read().gps

@@ -1,0 +1,58 @@
+"""Each sensor model against the statistics it is configured with."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from companion.geo import LocalFrame
+from sim.sensors import GpsModel, ImuModel, SensorSpec, TrueState
+
+AT_REST = TrueState(0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), 0.0, 0.0)
+
+
+def test_gps_error_has_the_configured_sigma_and_correlation_time() -> None:
+    spec = SensorSpec(gps_white_m=0.0)
+    frame = LocalFrame(30.0, -96.0)
+    errors = []
+    for seed in range(8):
+        gps = GpsModel(spec, frame, np.random.default_rng(seed))
+        for _ in range(2 * 3600):  # an hour at 2 Hz
+            fix = gps.sample(AT_REST)
+            errors.append(frame.to_ne_m(fix.lat_deg, fix.lon_deg)[0])
+    e = np.array(errors).reshape(8, -1)
+    assert math.isclose(e.std(), spec.gps_sigma_m, rel_tol=0.15)
+    lag = round(spec.gps_tau_s * spec.gps_rate_hz)  # one correlation time
+    rho = np.mean([np.corrcoef(run[:-lag], run[lag:])[0, 1] for run in e])
+    assert math.isclose(rho, math.exp(-1), abs_tol=0.12)  # correlated, not white
+    one_step = np.mean([np.corrcoef(run[:-1], run[1:])[0, 1] for run in e])
+    assert one_step > 0.95
+
+
+def test_imu_bias_follows_its_random_walk() -> None:
+    spec = SensorSpec()
+    seconds = 20.0
+    steps = round(seconds * spec.imu_rate_hz)
+    finals = []
+    for seed in range(100):
+        imu = ImuModel(spec, np.random.default_rng(seed))
+        for _ in range(steps):
+            imu.sample(AT_REST)
+        finals.append(imu.accel_bias_m_s2.copy())
+    # Var b(t) = σ_b² t for a walk started at zero
+    expected = spec.accel_bias_walk_m_s2_sqrt_s * math.sqrt(seconds)
+    assert math.isclose(np.std(finals), expected, rel_tol=0.1)
+
+
+def test_accelerometer_sees_gravity_through_roll_and_pitch() -> None:
+    imu = ImuModel(SensorSpec(accel_sigma_m_s2=0.0, accel_bias_walk_m_s2_sqrt_s=0.0),
+                   np.random.default_rng(0))
+    tilted = TrueState(0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), 0.0, 0.0,
+                       roll_rad=math.radians(10), pitch_rad=math.radians(5))
+    ax, ay, az = imu.sample(tilted).accel_m_s2
+    g = 9.80665
+    assert math.isclose(ax, g * math.sin(math.radians(5)), rel_tol=1e-6)
+    assert math.isclose(ay, -g * math.cos(math.radians(5)) * math.sin(math.radians(10)),
+                        rel_tol=1e-6)
+    assert math.isclose(math.sqrt(ax**2 + ay**2 + az**2), g, rel_tol=1e-6)
