@@ -141,7 +141,6 @@ class Camera:
 
     # ------------------------------------------------------------ rendering
     def render(self) -> CameraFrame:
-        sp = self.spec
         pos, rot = self._pose()
         img = self._background(pos, rot)
         targets = self._draw_boats(img, pos, rot)
@@ -206,7 +205,7 @@ class Camera:
             if np.any(z < 0.2):
                 continue  # behind or beside the camera
             centre = np.array([[*boat.hull.body.position, boat.hull.spec.freeboard_m / 2]])
-            cuv, cz = self._project(centre, pos, rot)
+            cuv, _cz = self._project(centre, pos, rot)
             offset = float(self.rng.normal(0, self.image_noise_px)) if self.image_noise_px else 0.0
             uv = uv + np.array([offset, 0.0])
             x0, y0 = np.floor(uv.min(axis=0)).astype(int)
@@ -287,7 +286,7 @@ class Camera:
         sp = self.spec
         blur_px = abs(self.boat.hull.yaw_rate_rad_s) * sp.exposure_s * self.fx
         if blur_px >= 1.5:
-            k = int(round(blur_px))
+            k = round(blur_px)
             img = cv2.blur(img, (k, 1))
         gain = max(0.4, 1.0 + self._gain.step(1.0 / sp.rate_hz))
         noise = self._noise_bank[int(self.rng.integers(len(self._noise_bank)))]
