@@ -1,0 +1,274 @@
+"""Bodies in the water besides the hulls: booms, oil, moorings, and the docking contact sensor.
+
+Collision categories keep the physics cheap and the behaviour right: hulls hit hulls
+and oil; boom sections hit oil only (they are pinned to the hulls they join); oil
+particles hit booms and hulls but not each other.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from sim.hull import HULL_COLLISION_TYPE
+from sim.world import SimBoat, World
+
+HULL, BOOM, OIL = 0b001, 0b010, 0b100
+HULL_FILTER = pymunk.ShapeFilter(categories=HULL, mask=HULL | OIL)
+BOOM_FILTER = pymunk.ShapeFilter(categories=BOOM, mask=OIL)
+OIL_FILTER = pymunk.ShapeFilter(categories=OIL, mask=HULL | BOOM)
+
+
+def stern_anchor(boat: SimBoat) -> tuple[float, float]:
+    return (-boat.hull.spec.length_m / 2, 0.0)
+
+
+def bow_anchor(boat: SimBoat) -> tuple[float, float]:
+    return (boat.hull.spec.length_m / 2, 0.0)
+
+
+@dataclass(frozen=True)
+class Contact:
+    time_s: float
+    boats: tuple[int, int]
+    point_en_m: tuple[float, float]
+    closing_speed_m_s: float
+
+
+class ContactSensor:
+    """Reports hull-to-hull contact: the paper counts a docking only on contact."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.touching: set[tuple[int, int]] = set()
+        self.events: list[Contact] = []
+        world.space.on_collision(HULL_COLLISION_TYPE, HULL_COLLISION_TYPE, begin=self._begin,
+                                 separate=self._separate)
+        for boat in world.boats:
+            boat.hull.shape.filter = HULL_FILTER
+
+    def _pair(self, arbiter: pymunk.Arbiter) -> tuple[int, int]:
+        a, b = arbiter.shapes
+        return tuple(sorted((a.index, b.index)))  # type: ignore[attr-defined,return-value]
+
+    def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        pair = self._pair(arbiter)
+        self.touching.add(pair)
+        a, b = arbiter.shapes
+        rel = a.body.velocity - b.body.velocity
+        points = arbiter.contact_point_set.points
+        point = points[0].point_a if points else a.body.position
+        self.events.append(Contact(self.world.time_s, pair, (point.x, point.y), rel.length))
+
+    def _separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.touching.discard(self._pair(arbiter))
+
+    def docked(self, a: int, b: int) -> bool:
+        return tuple(sorted((a, b))) in self.touching
+
+
+class Mooring:
+    """Holds a boat on station with a soft spring to the bottom: a docking target at rest."""
+
+    def __init__(self, world: World, boat: SimBoat, stiffness_n_m: float = 40.0,
+                 damping_n_s_m: float = 30.0) -> None:
+        body = boat.hull.body
+        self.spring = pymunk.DampedSpring(world.space.static_body, body, tuple(body.position),
+                                          (0.0, 0.0), 0.0, stiffness_n_m, damping_n_s_m)
+        self.heading = pymunk.DampedRotarySpring(world.space.static_body, body, -body.angle,
+                                                 20.0, 20.0)
+        world.space.add(self.spring, self.heading)
+
+
+class Boom:
+    """A containment boom between two boats: sections pinned end to end.
+
+    Made at docking with one section out; as the boats separate, sections pay out of
+    the reel on boat A (a slack line holds the chain to the reel until the next
+    section is due), up to the boom's length, after which it is pinned to boat A and
+    holds the boats together. Each section feels drag through the water and a light
+    bending spring to its neighbour.
+    """
+
+    SECTION_MASS_KG = 0.4
+    RADIUS_M = 0.05
+    DRAG_N_S_M = 3.0
+
+    def __init__(self, world: World, boat_a: SimBoat, boat_b: SimBoat, length_m: float,
+                 section_m: float = 0.5, deployed: bool = False) -> None:
+        self.world, self.a, self.b = world, boat_a, boat_b
+        self.section_m = section_m
+        self.max_sections = max(1, round(length_m / section_m))
+        self.sections: list[pymunk.Body] = []  # from the reel (A) end to B
+        self._joints: list[pymunk.Constraint] = []
+        self._reel_line: pymunk.Constraint | None = None
+        start = self._world_anchor_a()
+        end = self._world_anchor_b()
+        count = self.max_sections if deployed else 1
+        for p0, p1 in _lay_out(start, end, count, section_m):
+            self._append_section(p0, p1)
+        self._pin_chain()
+        self._attach_reel(pinned=deployed)
+        world.on_substep(before=self._drag, after=self._pay_out)
+
+    @property
+    def deployed_m(self) -> float:
+        return len(self.sections) * self.section_m
+
+    @property
+    def fully_deployed(self) -> bool:
+        return len(self.sections) >= self.max_sections
+
+    def points_en_m(self) -> list[tuple[float, float]]:
+        """The boom's line from A to B, for tests and plots."""
+        pts = [self._world_anchor_a()]
+        pts += [tuple(s.local_to_world((-self.section_m / 2, 0))) for s in self.sections]
+        pts += [tuple(self.sections[-1].local_to_world((self.section_m / 2, 0))),
+                self._world_anchor_b()]
+        return pts  # type: ignore[return-value]
+
+    # ---------------------------------------------------------- building
+    def _world_anchor_a(self) -> tuple[float, float]:
+        return tuple(self.a.hull.body.local_to_world(stern_anchor(self.a)))  # type: ignore[return-value]
+
+    def _world_anchor_b(self) -> tuple[float, float]:
+        return tuple(self.b.hull.body.local_to_world(bow_anchor(self.b)))  # type: ignore[return-value]
+
+    def _new_section(self, p0: tuple[float, float], p1: tuple[float, float]) -> pymunk.Body:
+        half = self.section_m / 2
+        moment = pymunk.moment_for_segment(self.SECTION_MASS_KG, (-half, 0), (half, 0),
+                                           self.RADIUS_M)
+        body = pymunk.Body(self.SECTION_MASS_KG, moment)
+        body.position = ((p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2)
+        body.angle = math.atan2(p1[1] - p0[1], p1[0] - p0[0])
+        shape = pymunk.Segment(body, (-half, 0), (half, 0), self.RADIUS_M)
+        shape.filter = BOOM_FILTER
+        shape.friction = 0.3
+        self.world.space.add(body, shape)
+        return body
+
+    def _append_section(self, p0: tuple[float, float], p1: tuple[float, float]) -> None:
+        self.sections.append(self._new_section(p0, p1))
+
+    def _pin_chain(self) -> None:
+        half = self.section_m / 2
+        space = self.world.space
+        for s0, s1 in zip(self.sections, self.sections[1:], strict=False):
+            self._link(s0, s1)
+        pin_b = pymunk.PivotJoint(self.sections[-1], self.b.hull.body, (half, 0),
+                                  bow_anchor(self.b))
+        space.add(pin_b)
+
+    def _link(self, s0: pymunk.Body, s1: pymunk.Body) -> None:
+        half = self.section_m / 2
+        joint = pymunk.PivotJoint(s0, s1, (half, 0), (-half, 0))
+        bend = pymunk.DampedRotarySpring(s0, s1, 0.0, 0.5, 0.2)
+        self.world.space.add(joint, bend)
+        self._joints += [joint, bend]
+
+    def _attach_reel(self, pinned: bool) -> None:
+        space = self.world.space
+        if self._reel_line is not None:
+            space.remove(self._reel_line)
+        half = self.section_m / 2
+        anchor = stern_anchor(self.a)
+        first = self.sections[0]
+        if pinned:
+            self._reel_line = pymunk.PivotJoint(self.a.hull.body, first, anchor, (-half, 0))
+        else:
+            self._reel_line = pymunk.SlideJoint(self.a.hull.body, first, anchor, (-half, 0),
+                                                0.0, self.section_m)
+        space.add(self._reel_line)
+
+    # ----------------------------------------------------------- physics
+    def _drag(self, dt_s: float) -> None:
+        cx, cy = self.world.environment.current_en_m_s
+        k = self.DRAG_N_S_M * self.section_m
+        for s in self.sections:
+            v = s.velocity
+            s.apply_force_at_world_point((-k * (v.x - cx), -k * (v.y - cy)), s.position)
+            s.angular_velocity *= 0.98
+
+    def _pay_out(self, dt_s: float) -> None:
+        if self.fully_deployed:
+            return
+        reel = self._world_anchor_a()
+        first = self.sections[0]
+        start = first.local_to_world((-self.section_m / 2, 0))
+        if math.dist(reel, start) < 0.9 * self.section_m:
+            return
+        # The next section comes off the reel, between it and the chain.
+        section = self._new_section(reel, tuple(start))
+        section.velocity = first.velocity
+        self.sections.insert(0, section)
+        self._link(section, first)
+        self._attach_reel(pinned=self.fully_deployed)
+
+
+def _lay_out(start: tuple[float, float], end: tuple[float, float], count: int,
+             section_m: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Sections from start to end along a shallow arc (slack when longer than the gap)."""
+    gap = math.dist(start, end)
+    length = count * section_m
+    ex, ey = end[0] - start[0], end[1] - start[1]
+    nx, ny = (-ey / gap, ex / gap) if gap > 0 else (0.0, 1.0)
+    sag = math.sqrt(max(0.0, (length / 2) ** 2 - (gap / 2) ** 2))  # a triangle's height
+    pts = []
+    for i in range(count + 1):
+        t = i / count
+        bulge = sag * math.sin(math.pi * t)
+        pts.append((start[0] + ex * t + nx * bulge, start[1] + ey * t + ny * bulge))
+    return list(itertools.pairwise(pts))
+
+
+class OilSlick:
+    """Floating oil as particles that drift with the current and are held back by booms."""
+
+    RADIUS_M = 0.08
+    MASS_KG = 0.05
+    RELAX_S = 2.0
+
+    def __init__(self, world: World, centre_en_m: tuple[float, float], radius_m: float,
+                 count: int, rng: np.random.Generator) -> None:
+        self.world = world
+        self.rng = rng
+        self.particles: list[pymunk.Body] = []
+        moment = pymunk.moment_for_circle(self.MASS_KG, 0, self.RADIUS_M)
+        for _ in range(count):
+            r = radius_m * math.sqrt(rng.random())
+            a = 2 * math.pi * rng.random()
+            body = pymunk.Body(self.MASS_KG, moment)
+            body.position = (centre_en_m[0] + r * math.cos(a), centre_en_m[1] + r * math.sin(a))
+            shape = pymunk.Circle(body, self.RADIUS_M)
+            shape.filter = OIL_FILTER
+            shape.friction = 0.2
+            world.space.add(body, shape)
+            self.particles.append(body)
+        world.on_substep(before=self._drift)
+
+    def positions_en_m(self) -> np.ndarray:
+        return np.array([tuple(p.position) for p in self.particles])
+
+    def _drift(self, dt_s: float) -> None:
+        cx, cy = self.world.environment.current_en_m_s
+        k = self.MASS_KG / self.RELAX_S
+        for p in self.particles:
+            v = p.velocity
+            p.apply_force_at_world_point((k * (cx - v.x), k * (cy - v.y)), p.position)
+
+
+def inside(points: np.ndarray, polygon: list[tuple[float, float]]) -> np.ndarray:
+    """Even-odd rule: which points lie inside the closed polygon."""
+    poly = np.array(polygon)
+    x, y = points[:, 0], points[:, 1]
+    result = np.zeros(len(points), bool)
+    for (x0, y0), (x1, y1) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        crosses = (y0 > y) != (y1 > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        result ^= crosses & (x < x_cross)
+    return result
