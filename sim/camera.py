@@ -95,14 +95,11 @@ class Camera:
         w, h = spec.width_px, spec.height_px
         self.fx = self.fy = spec.fx_px
         self.cx, self.cy = w / 2, h / 2
-        tex = self.rng.normal(0, 1, (h // 4 + 2, 2 * w // 4 + 2)).astype(np.float32)
-        tex = cv2.GaussianBlur(tex, (0, 0), 1.5)
-        self._water_tex = cv2.resize(tex, (2 * w, h), interpolation=cv2.INTER_LINEAR) * 14
-        self._noise_bank = [self.rng.normal(0, spec.noise_sigma, (h, w)).astype(np.float32)
-                            for _ in range(4)]
-        self._rows = np.arange(h, dtype=np.float32)[:, None]
-        self._cols = np.arange(w, dtype=np.float32)[None, :]
+        self._noise_bank = [
+            cv2.merge([np.clip(self.rng.normal(128, spec.noise_sigma, (h, w)), 0, 255)
+                       .astype(np.uint8)] * 3) for _ in range(4)]
         self._markers: dict[int, np.ndarray] = {}
+        self._build_panorama()
 
     def due(self) -> bool:
         return self.world.fires(self.spec.rate_hz)
@@ -148,40 +145,56 @@ class Camera:
         return CameraFrame(self.world.time_s, self.boat.index, img, targets)
 
     def _background(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Sky and water: a slice of the pre-rendered panorama, turned by the roll."""
         sp = self.spec
         h, w = sp.height_px, sp.width_px
         psi = self.boat.hull.heading_rad
         # The horizon: where directions with no vertical component project.
         far = 1e5
-        dirs = [psi + a for a in (-1.2, 0.0, 1.2)]
         pts = np.array([[pos[0] + far * math.sin(d), pos[1] + far * math.cos(d), pos[2]]
-                        for d in dirs])
+                        for d in (psi - 0.5, psi, psi + 0.5)])
         uv, _ = self._project(pts, pos, rot)
-        (u0, v0), (u1, v1) = uv[0], uv[2]
-        slope = (v1 - v0) / (u1 - u0) if u1 != u0 else 0.0
-        horizon = v0 + slope * (self._cols - u0)  # row of the horizon in each column
-        below = self._rows > horizon  # water mask
-        depth = np.clip((self._rows - horizon) / h, 0, 1)
-        sky = np.empty((h, w, 3), np.float32)
-        sky[..., 0] = 235 - 60 * np.clip((horizon - self._rows) / h, 0, 1)
-        sky[..., 1] = 200 - 40 * np.clip((horizon - self._rows) / h, 0, 1)
-        sky[..., 2] = 170 - 30 * np.clip((horizon - self._rows) / h, 0, 1)
+        tilt = math.atan2(uv[2, 1] - uv[0, 1], uv[2, 0] - uv[0, 0])
+        v_h = int(np.clip(round(uv[1, 1]), -h // 2, h + h // 2))
         shift = int((psi / (2 * math.pi)) * w * 6 + pos[0] * 40 + pos[1] * 25) % w
-        tex = self._water_tex[:, shift:shift + w]
-        water = np.empty_like(sky)
-        water[..., 0] = 120 + 40 * depth + tex
-        water[..., 1] = 95 + 25 * depth + tex
-        water[..., 2] = 60 + 10 * depth + tex * 0.6
+        top = self._horizon_row - v_h
+        img = self._panorama[top:top + h, shift:shift + w].copy()
+        if abs(tilt) > 1e-3:
+            turn = cv2.getRotationMatrix2D((self.cx, float(v_h)), -math.degrees(tilt), 1.0)
+            img = cv2.warpAffine(img, turn, (w, h), borderMode=cv2.BORDER_REFLECT)
         # Sun glare on the water below the sun's azimuth.
         rel = math.remainder(math.radians(sp.sun_azimuth_deg) - psi, 2 * math.pi)
-        if abs(rel) < math.radians(sp.hfov_deg):
-            gu = self.cx + self.fx * math.tan(rel)
-            gv = float(horizon[0, int(np.clip(gu, 0, w - 1))]) + 0.12 * h
-            glare = 110 * np.exp(-(((self._cols - gu) / (0.12 * w)) ** 2
-                                   + ((self._rows - gv) / (0.06 * h)) ** 2))
-            water += glare[..., None]
-        img = np.where(below[..., None], water, sky)
+        if abs(rel) < math.radians(sp.hfov_deg) * 0.6:
+            gu = int(self.cx + self.fx * math.tan(rel))
+            gv = v_h + int(0.12 * h)
+            gw, gh = self._glare.shape[1] // 2, self._glare.shape[0] // 2
+            x0, x1 = max(0, gu - gw), min(w, gu + gw)
+            y0, y1 = max(0, gv - gh), min(h, gv + gh)
+            if x0 < x1 and y0 < y1:
+                patch = self._glare[y0 - gv + gh:y1 - gv + gh, x0 - gu + gw:x1 - gu + gw]
+                img[y0:y1, x0:x1] = cv2.add(img[y0:y1, x0:x1], patch)
         return img
+
+    def _build_panorama(self) -> None:
+        """Sky over water, two frames high and wide, rendered once; frames are slices."""
+        h, w = self.spec.height_px, self.spec.width_px
+        rows = np.arange(2 * h, dtype=np.float32)[:, None]
+        self._horizon_row = h
+        above = np.clip((h - rows) / h, 0, 1)
+        below = np.clip((rows - h) / h, 0, 1)
+        tex = self.rng.normal(0, 1, (h // 2 + 2, w // 2 + 2)).astype(np.float32)
+        tex = cv2.resize(cv2.GaussianBlur(tex, (0, 0), 1.5), (2 * w, h)) * 14
+        pano = np.empty((2 * h, 2 * w, 3), np.float32)
+        pano[:h, :, 0] = 235 - 60 * above[:h]
+        pano[:h, :, 1] = 200 - 40 * above[:h]
+        pano[:h, :, 2] = 170 - 30 * above[:h]
+        pano[h:, :, 0] = 120 + 40 * below[h:] + tex
+        pano[h:, :, 1] = 95 + 25 * below[h:] + tex
+        pano[h:, :, 2] = 60 + 10 * below[h:] + 0.6 * tex
+        self._panorama = np.clip(pano, 0, 255).astype(np.uint8)
+        gy, gx = np.mgrid[-h // 8:h // 8, -w // 5:w // 5].astype(np.float32)
+        blob = 110 * np.exp(-((gx / (0.12 * w)) ** 2 + (gy / (0.06 * h)) ** 2))
+        self._glare = cv2.merge([blob.astype(np.uint8)] * 3)
 
     def _hull_points(self, boat: SimBoat) -> np.ndarray:
         """The hull's outline at the waterline and at the freeboard, in (east, north, up)."""
@@ -280,18 +293,17 @@ class Camera:
         patch = cv2.warpPerspective(marker, warp, roi).astype(np.float32)
         mask = cv2.warpPerspective(np.full((m, m), 1.0, np.float32), warp, roi)[..., None]
         view = img[y0:y1, x0:x1]
-        view[:] = view * (1 - mask) + patch * mask
+        view[:] = (view * (1 - mask) + patch * mask).astype(np.uint8)
 
     def _camera_effects(self, img: np.ndarray) -> np.ndarray:
         sp = self.spec
         blur_px = abs(self.boat.hull.yaw_rate_rad_s) * sp.exposure_s * self.fx
         if blur_px >= 1.5:
-            k = round(blur_px)
-            img = cv2.blur(img, (k, 1))
+            img = cv2.blur(img, (round(blur_px), 1))
         gain = max(0.4, 1.0 + self._gain.step(1.0 / sp.rate_hz))
         noise = self._noise_bank[int(self.rng.integers(len(self._noise_bank)))]
-        out = img * gain + noise[..., None]
-        return np.clip(out, 0, 255).astype(np.uint8)
+        # img · gain + (noise + 128) − 128, saturating: exposure and sensor noise in one pass
+        return cv2.addWeighted(img, gain, noise, 1.0, -128.0)
 
 
 def _signed_area(poly: np.ndarray) -> float:
