@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from autopilot_bridge import identity
-from companion import autopilot, guidance, heading_speed, mixer
+from companion import autopilot, camera, guidance, heading_speed, mixer
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, guidance, heading_speed, mixer)
+OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer)
 
 
 def all_params() -> list[ParamDef]:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from autopilot_bridge.link import open_link
 from companion.clock import perf_s
+from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
 
 MISSION_ITEMS = 100
@@ -32,15 +33,34 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def sim_real_time_factor(boats: int, sim_s: float) -> float:
+def sim_real_time_factor(boats: int, sim_s: float, cameras: bool = False,
+                         scenario: str = "lake") -> float:
     link = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
-    sitl = Sitl(boats, [link], seed=1, speedup=0.0)
+    sitl = Sitl(boats, [link], seed=1, speedup=0.0, cameras=cameras,
+                scenario=SCENARIOS[scenario])
     try:
         start = perf_s()
         sitl.run(sim_s)
         return sim_s / (perf_s() - start)
     finally:
         sitl.close()
+
+
+def frame_render_ms(renders: int = 100) -> float:
+    """Median time to render one 640×480 frame with four other boats in view, in waves."""
+    import math
+
+    from sim.camera import Camera, CameraSpec
+    from sim.world import World, WorldSpec
+
+    world = World(WorldSpec(environment=SCENARIOS["choppy"].environment), seed=1)
+    me = world.add_boat(0.0, 0.0, 0.0)
+    for i in range(4):
+        world.add_boat(4.0 + 2.5 * i, -3.0 + 2.0 * i, math.radians(60 * i))
+    world.step()
+    camera = Camera(world, me, CameraSpec(width_px=640, height_px=480))
+    camera.render()
+    return _median_ms(camera.render, renders)
 
 
 def _median_ms(fn: Callable[[], object], reps: int) -> float:
@@ -117,6 +137,10 @@ def main(argv: list[str]) -> int:
     log_subscribe(lambda *_: True)  # keep MAVSDK's own log lines out of the table
 
     rtf = sim_real_time_factor(1, args.sim_seconds)
+    camera_rtf = {n: sim_real_time_factor(n, args.sim_seconds / (4 if n > 4 else 1),
+                                          cameras=True, scenario="river")
+                  for n in (1, 4, 16)}
+    render_ms = frame_render_ms()
     with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
         port = free_udp_port()
         ours = transfer_times(corral_command(port, Path(tmp)), port, args.reps)
@@ -126,6 +150,11 @@ def main(argv: list[str]) -> int:
     print("| row | Corral | reference (MAVSDK C++ servers) | ratio |")
     print("|---|---|---|---|")
     print(f"| sim real-time factor, 1 boat, companion in the loop | {rtf:.1f}× | — | — |")
+    for n, value in camera_rtf.items():
+        print(f"| sim real-time factor, {n} boat{'s' if n > 1 else ''}, cameras at 10 Hz, river "
+              f"| {value:.1f}× | — | — |")
+    print(f"| camera frame render, 640×480, 4 boats in view (median ms) | {render_ms:.2f} "
+          "| — | — |")
     labels = {"upload": f"mission upload, {MISSION_ITEMS} items (median ms)",
               "download": f"mission download, {MISSION_ITEMS} items (median ms)",
               "params": "full parameter download (median ms)"}

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from autopilot_bridge.link import LinkError
+from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl, open_links
 
 DEFAULT_GCS = "udpout:127.0.0.1:14550"  # where QGroundControl listens
@@ -25,6 +26,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where each boat keeps its parameters and missions")
     p.add_argument("--tlog", type=Path, help="write every frame sent and received here")
     p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="lake",
+                   help="sea state: current, wind, waves, image noise (default lake)")
+    p.add_argument("--record", type=Path, metavar="DIR",
+                   help="save camera frames and a ground-truth log here")
+    p.add_argument("--cameras", action="store_true",
+                   help="render every boat's camera even when not recording")
     return p
 
 
@@ -42,12 +49,15 @@ def main(argv: list[str]) -> int:
         print(f"corral sim: {e}", file=sys.stderr)
         return 2
     sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
-                state_dir=args.state_dir, tlog_path=args.tlog)
+                state_dir=args.state_dir, tlog_path=args.tlog,
+                scenario=SCENARIOS[args.scenario], cameras=args.cameras,
+                record_dir=args.record)
     signal.signal(signal.SIGTERM, lambda *_: sitl.stop())
     signal.signal(signal.SIGINT, lambda *_: sitl.stop())
     ids = ", ".join(str(b.vehicle.system_id) for b in sitl.boats)
     print(f"corral sim: {args.boats} boat(s), system id(s) {ids}, on "
-          f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}",
+          f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}, "
+          f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else ""),
           flush=True)
     try:
         sitl.run(args.duration)

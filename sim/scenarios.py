@@ -2,6 +2,7 @@
 
 | name | what it is | current | wind | waves H_s | image noise |
 |---|---|---|---|---|---|
+| `lake` | the default: a faint drift | 0.05 m/s | — | — | — |
 | `calm` | the paper's ground-vehicle control case: no disturbance | — | — | — | — |
 | `river` | the paper's flowing river with wind | 0.3 m/s, varying | 4 m/s, gusting | 0.08 m | — |
 | `choppy` | a breezy open reach | 0.15 m/s | 8 m/s, gusting | 0.25 m | — |
@@ -25,6 +26,8 @@ class Scenario:
 
 
 SCENARIOS: dict[str, Scenario] = {
+    "lake": Scenario("lake", EnvironmentSpec(current_speed_m_s=0.05,
+                                             current_toward_rad=math.radians(70))),
     "calm": Scenario("calm", EnvironmentSpec()),
     "river": Scenario("river", EnvironmentSpec(
         current_speed_m_s=0.3, current_toward_rad=math.radians(90),

@@ -19,10 +19,15 @@ from autopilot_bridge.router import Router
 from autopilot_bridge.tlog import TelemetryLog
 from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot
+from companion.camera import CameraConfig
 from companion.clock import WallClock
 from mission.store import MissionStore
 from params import ParamStore
 from params.catalog import all_params
+from sim.camera import Camera, CameraSpec
+from sim.fleet import ContactSensor
+from sim.recorder import Recorder
+from sim.scenarios import SCENARIOS, Scenario
 from sim.world import SimBoards, World, WorldSpec
 
 BOAT_SPACING_M = 6.0
@@ -39,13 +44,16 @@ class SitlBoat:
 class Sitl:
     def __init__(self, boats: int, links: list[Link], seed: int = 0, speedup: float = 1.0,
                  state_dir: Path | None = None, tlog_path: Path | None = None,
-                 world_spec: WorldSpec = WorldSpec()) -> None:
+                 scenario: Scenario = SCENARIOS["lake"], cameras: bool = False,
+                 record_dir: Path | None = None) -> None:
+        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it."""
         if boats < 1:
             raise ValueError("need at least one boat")
         if speedup < 0:
             raise ValueError("speedup must be >= 0")
         self.speedup = speedup
-        self.world = World(world_spec, seed=seed)
+        self.scenario = scenario
+        self.world = World(WorldSpec(environment=scenario.environment), seed=seed)
         self.wall = WallClock()
         self.router = Router(links, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[SitlBoat] = []
@@ -61,6 +69,21 @@ class Sitl:
                            home_is_item_zero=params.get("MAV_AUTOPILOT") == 3)
             vehicle = MavlinkVehicle(ap, self.router, self.wall)
             self.boats.append(SitlBoat(ap, vehicle, boat_dir))
+        self.contacts = ContactSensor(self.world)
+        self.cameras: list[Camera] = []
+        if cameras or record_dir is not None:
+            for sim_boat, b in zip(self.world.boats, self.boats, strict=True):
+                spec = camera_spec(CameraConfig.from_params(b.autopilot.params))
+                self.cameras.append(Camera(self.world, sim_boat, spec, scenario.image_noise_px))
+        self.recorder = None
+        if record_dir is not None:
+            meta = {"scenario": scenario.name, "seed": seed, "boats": boats,
+                    "origin_lat_lon_deg": [self.world.spec.origin_lat_deg,
+                                           self.world.spec.origin_lon_deg],
+                    "dt_s": self.world.spec.dt_s,
+                    "camera": self.cameras[0].spec.__dict__ if self.cameras else None}
+            self.recorder = Recorder(record_dir, self.world, self.contacts, meta)
+        self.frames_rendered = 0
         self._stop = False
 
     def stop(self) -> None:
@@ -71,6 +94,14 @@ class Sitl:
         self.world.step()
         for b in self.boats:
             b.autopilot.step()
+        for camera in self.cameras:
+            if camera.due():
+                frame = camera.render()
+                self.frames_rendered += 1
+                if self.recorder:
+                    self.recorder.frame(frame)
+        if self.recorder:
+            self.recorder.tick()
 
     def serve(self, timeout_s: float) -> int:
         handled = self.router.poll(timeout_s)
@@ -111,6 +142,16 @@ class Sitl:
 
     def close(self) -> None:
         self.router.close()
+        if self.recorder:
+            self.recorder.close()
+
+
+def camera_spec(config: CameraConfig) -> CameraSpec:
+    """The simulated camera the boat's camera parameters describe."""
+    return CameraSpec(width_px=config.width_px, height_px=config.height_px,
+                      hfov_deg=config.hfov_deg, rate_hz=config.rate_hz,
+                      mount_forward_m=config.mount_forward_m,
+                      mount_height_m=config.mount_height_m, tilt_down_deg=config.tilt_down_deg)
 
 
 def open_links(urls: list[str]) -> list[Link]:

@@ -21,6 +21,7 @@ from companion.geo import LocalFrame
 from sim.environment import GRAVITY_M_S2, Environment, EnvironmentSpec, wind_forces
 from sim.hull import Hull
 from sim.hydrodynamics import HullSpec, thrust_n
+from sim.scenarios import SCENARIOS
 from sim.sensors import CompassModel, GpsModel, ImuModel, SensorSpec, TrueState
 
 DEFAULT_ORIGIN = (30.6190, -96.3390)  # a lake near Texas A&M, where the paper's boats ran
@@ -30,8 +31,7 @@ DEFAULT_ORIGIN = (30.6190, -96.3390)  # a lake near Texas A&M, where the paper's
 class WorldSpec:
     origin_lat_deg: float = DEFAULT_ORIGIN[0]
     origin_lon_deg: float = DEFAULT_ORIGIN[1]
-    environment: EnvironmentSpec = EnvironmentSpec(current_speed_m_s=0.05,
-                                                   current_toward_rad=math.radians(70))
+    environment: EnvironmentSpec = SCENARIOS["lake"].environment
     dt_s: float = 0.01
     substeps: int = 2
 

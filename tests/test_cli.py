@@ -46,6 +46,9 @@ def test_bench_prints_every_row_with_figures() -> None:
     assert result.returncode == 0, result.stderr
     out = result.stdout
     assert re.search(r"sim real-time factor, 1 boat.*\| [\d.]+× \|", out)
+    for boats in ("1 boat", "4 boats", "16 boats"):
+        assert re.search(rf"{boats}, cameras at 10 Hz, river \| [\d.]+× \|", out), out
+    assert re.search(r"camera frame render, 640×480.*\| [\d.]+ \|", out)
     for row in ("mission upload, 100 items", "mission download, 100 items",
                 "full parameter download"):
         assert re.search(re.escape(row) + r".*\| [\d.]+ \| [\d.]+ \| [\d.]+× \|", out), out
@@ -55,3 +58,26 @@ def test_demo_flies_the_mission_and_says_so() -> None:
     result = corral("demo", "--speedup", "20", timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "mission complete: 8/8 way-points" in result.stdout
+
+
+def test_sim_runs_the_river_with_four_boats_and_records_frames_and_truth(tmp_path: Path) -> None:
+    import json
+
+    import cv2
+
+    from tests.sitl.sim_process import free_udp_port
+
+    record = tmp_path / "rec"
+    result = corral("sim", "--scenario", "river", "--boats", "4", "--speedup", "0",
+                    "--duration", "5", "--seed", "3", "--record", str(record), "--state-dir",
+                    str(tmp_path / "state"), "--gcs", f"udpout:127.0.0.1:{free_udp_port()}")
+    assert result.returncode == 0, result.stderr
+    meta = json.loads((record / "meta.json").read_text())
+    assert meta["scenario"] == "river" and meta["boats"] == 4
+    truth = [json.loads(line) for line in (record / "truth.jsonl").read_text().splitlines()]
+    assert len(truth) == 50 and len(truth[0]["boats"]) == 4
+    assert abs(truth[-1]["current_en_m_s"][0]) > 0.1  # the river flows
+    frames = [json.loads(line) for line in (record / "frames.jsonl").read_text().splitlines()]
+    assert len(frames) == 4 * 50
+    image = cv2.imread(str(record / frames[-1]["file"]))
+    assert image.shape == (480, 640, 3)
