@@ -19,7 +19,7 @@ from companion.boards import Boards
 from companion.clock import Clock
 from companion.geo import LocalFrame, distance_bearing
 from companion.guidance import waypoint_setpoint
-from companion.heading_speed import HeadingSpeedGains, heading_speed_demand
+from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
 from companion.loop_rates import GUIDANCE, INNER_LOOP, Schedule
 from companion.mission_executor import (
     CurrentChanged,
@@ -116,6 +116,7 @@ class Autopilot:
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
         self._schedule = Schedule()
+        self._inner = HeadingSpeedController()
         self._target: NavTarget | None = None
         self._setpoint_heading_rad = 0.0
         self._setpoint_speed_m_s = 0.0
@@ -199,17 +200,21 @@ class Autopilot:
                 self._braking = False
         elif (self.armed and self.mode.is_autonomous and self._target is not None
               and self._setpoint_speed_m_s > 0 and self.nav.fresh(now)["compass"]):
-            demand = heading_speed_demand(
+            demand = self._inner.update(
                 self._setpoint_heading_rad, self._setpoint_speed_m_s, self.nav.yaw_rad,
-                self.nav.yaw_rate_rad_s, self.nav.speed_m_s(), self._gains())
+                self.nav.yaw_rate_rad_s, self.nav.speed_m_s(), self._gains(),
+                INNER_LOOP.period_s)
             left, right = mixer.mix_differential(demand.surge, demand.yaw, limit)
+        if left == right == 0.0:
+            self._inner.reset()  # stopped (drifting, braking, disarmed): start afresh
         self.thrust = (left, right)
         self.boards.command_thrusters(left, right)
 
     def _gains(self) -> HeadingSpeedGains:
         p = self.params
         return HeadingSpeedGains(p.get("ATC_HDG_P"), p.get("ATC_HDG_D"), p.get("ATC_SPD_FF"),
-                                 p.get("ATC_SPD_P"), math.radians(p.get("ATC_TURN_ANG")))
+                                 p.get("ATC_SPD_P"), math.radians(p.get("ATC_TURN_ANG")),
+                                 p.get("ATC_SPD_I"))
 
     # ------------------------------------------------------------- commands
     def arming_failures(self) -> list[str]:
