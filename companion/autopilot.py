@@ -50,6 +50,7 @@ PARAMS = (
 
 FORCE_MAGIC = 21196  # MAVLink's "force" value for arm/disarm param2
 BRAKE_ABOVE_M_S = 0.15  # keeping station: reverse thrust to stop while faster than this
+LOITER_SPEED_M_S = 0.5  # keeping station: the most she may hurry back to the point
 
 
 class Severity(Enum):
@@ -163,13 +164,15 @@ class Autopilot:
             radius = self.params.get("LOIT_RADIUS")
             if dist > radius:
                 self._loiter_returning = True
-            elif dist < 0.5 * radius:
+            elif dist < 0.3 * radius:
                 self._loiter_returning = False
             if not self._loiter_returning:
                 self._setpoint_speed_m_s = 0.0
                 self._braking = self.nav.speed_m_s() > BRAKE_ABOVE_M_S
                 return
-            sp = waypoint_setpoint(dist, bearing, min(0.5, self.cruise_speed_m_s), 0.0)
+            # Back towards the point, slowing as it nears so she does not coast through.
+            sp = waypoint_setpoint(dist, bearing, min(LOITER_SPEED_M_S, self.cruise_speed_m_s),
+                                   3.0 * radius, min_speed_m_s=0.1)
         else:
             sp = waypoint_setpoint(dist, bearing, self.cruise_speed_m_s,
                                    self.params.get("WP_SLOW_DIST"))

@@ -1,16 +1,17 @@
 """The boat's estimate of where it is, which way it points and how fresh that is.
 
-For now the latest GPS fix gives position and velocity, the compass gives heading
-and the gyro gives yaw rate. The IMU Kalman filter of the paper's Appendix A
-replaces the heading/rate part in a later issue; its interface stays this one.
+Position and velocity come from GPS through a constant-velocity Kalman filter
+(`position_filter`); heading from the compass, yaw rate from the gyro. The IMU
+Kalman filter of the paper's Appendix A joins in a later issue behind this interface.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from companion.boards import BatteryReading, CompassReading, GpsFix, ImuSample, SensorFrame
+from companion.position_filter import PositionFilter
 
 GPS_STALE_S = 2.0
 COMPASS_STALE_S = 1.0
@@ -27,8 +28,11 @@ class NavState:
     yaw_rate_rad_s: float = 0.0
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    filter: PositionFilter = field(default_factory=PositionFilter)
 
     def update(self, frame: SensorFrame) -> None:
+        for fix in frame.gps:
+            self.filter.update(fix)
         if frame.gps:
             self.gps = frame.gps[-1]
         if frame.compass:
@@ -51,11 +55,16 @@ class NavState:
         return self.gps is not None and self.gps.fix_type >= 2
 
     def position(self) -> tuple[float, float]:
+        """Filtered latitude and longitude (degrees)."""
         assert self.gps is not None
-        return self.gps.lat_deg, self.gps.lon_deg
+        return self.filter.lat_lon() if self.filter.ready else (self.gps.lat_deg,
+                                                                 self.gps.lon_deg)
+
+    def velocity_ne_m_s(self) -> tuple[float, float]:
+        return self.filter.velocity_ne_m_s() if self.filter.ready else (0.0, 0.0)
 
     def speed_m_s(self) -> float:
-        return self.gps.speed_m_s if self.gps else 0.0
+        return math.hypot(*self.velocity_ne_m_s())
 
     def fresh(self, now_s: float) -> dict[str, bool]:
         """Which sensors have delivered recently enough to be trusted."""

@@ -5,35 +5,11 @@ The demo speaks through it, and the SITL tests fly the vehicle with it.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 from pymavlink import mavutil
 
 from autopilot_bridge.dialect import mavlink as M
 from companion.clock import WallClock
-
-
-@dataclass(frozen=True)
-class Item:
-    seq: int
-    frame: int
-    command: int
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
-    current: int = 0
-    autocontinue: int = 1
-
-    def as_tuple(self) -> tuple:
-        nan_safe = tuple(
-            "nan" if isinstance(v, float) and math.isnan(v) else v
-            for v in (self.param1, self.param2, self.param3, self.param4, self.z))
-        return (self.seq, self.frame, self.command, *nan_safe, self.x, self.y)
+from mission.items import MissionItem, item
 
 
 class Gcs:
@@ -121,7 +97,7 @@ class Gcs:
         self.mav.param_request_read_send(self.target, 1, name.encode(), -1)
         return self.recv("PARAM_VALUE", 3.0, lambda m: m.param_id == name)
 
-    def upload(self, items: list[Item], mission_type: int = 0, legacy: bool = False,
+    def upload(self, items: list[MissionItem], mission_type: int = 0, legacy: bool = False,
                timeout_s: float = 10.0) -> int | None:
         """Answer the vehicle's requests until it acks; returns the MISSION_ACK type."""
         self.mav.mission_count_send(self.target, 1, len(items), mission_type)
@@ -135,7 +111,7 @@ class Gcs:
             self.send_item(items[msg.seq], mission_type, legacy)
         return None
 
-    def send_item(self, it: Item, mission_type: int = 0, legacy: bool = False) -> None:
+    def send_item(self, it: MissionItem, mission_type: int = 0, legacy: bool = False) -> None:
         if legacy:
             self.mav.mission_item_send(self.target, 1, it.seq, it.frame, it.command, it.current,
                                        it.autocontinue, it.param1, it.param2, it.param3,
@@ -145,7 +121,7 @@ class Gcs:
                                            it.current, it.autocontinue, it.param1, it.param2,
                                            it.param3, it.param4, it.x, it.y, it.z, mission_type)
 
-    def download(self, mission_type: int = 0, legacy: bool = False) -> list[Item] | None:
+    def download(self, mission_type: int = 0, legacy: bool = False) -> list[MissionItem] | None:
         self.mav.mission_request_list_send(self.target, 1, mission_type)
         count = self.recv("MISSION_COUNT", 3.0)
         if count is None:
@@ -161,7 +137,7 @@ class Gcs:
             if m is None:
                 return None
             x, y = (round(m.x * 1e7), round(m.y * 1e7)) if legacy else (m.x, m.y)
-            items.append(Item(m.seq, m.frame, m.command, m.param1, m.param2, m.param3,
-                              m.param4, x, y, m.z, m.current, m.autocontinue))
+            items.append(item(m.seq, m.frame, m.command, m.param1, m.param2, m.param3,
+                              m.param4, x, y, m.z, m.current, m.autocontinue, mission_type))
         self.mav.mission_ack_send(self.target, 1, M.MAV_MISSION_ACCEPTED, mission_type)
         return items

@@ -96,12 +96,27 @@ class MissionItem:
     def with_seq(self, seq: int) -> MissionItem:
         return replace(self, seq=seq)
 
+    def comparable(self) -> tuple:
+        """The fields a download must return unchanged, with NaN made comparable."""
+        floats = tuple("nan" if math.isnan(v) else v
+                       for v in (self.param1, self.param2, self.param3, self.param4, self.z))
+        return (self.seq, self.frame, self.command, *floats, self.x, self.y)
+
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, float]) -> MissionItem:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__})  # type: ignore[arg-type]
+
+
+def item(seq: int, frame: int, command: int, param1: float = 0.0, param2: float = 0.0,
+         param3: float = 0.0, param4: float = 0.0, x: int = 0, y: int = 0, z: float = 0.0,
+         current: int = 0, autocontinue: int = 1,
+         mission_type: int = MissionType.MISSION) -> MissionItem:
+    """A mission item in the order a plan lists its fields (command, params, position)."""
+    return MissionItem(seq, frame, command, current, autocontinue, param1, param2, param3,
+                       param4, x, y, z, mission_type)
 
 
 def check_item(item: MissionItem, mission_type: MissionType) -> MissionResult:

@@ -6,24 +6,24 @@ import math
 
 from autopilot_bridge.dialect import mavlink as M
 from companion.geo import LocalFrame
-from mission.gcs_client import Item
+from mission.items import MissionItem, item
 
 
-def waypoint(seq: int, frame: LocalFrame, north_m: float, east_m: float) -> Item:
+def waypoint(seq: int, frame: LocalFrame, north_m: float, east_m: float) -> MissionItem:
     lat, lon = frame.to_lat_lon(north_m, east_m)
-    return Item(seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0,
+    return item(seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 0.0, 0.0,
                 0.0, math.nan, round(lat * 1e7), round(lon * 1e7), 0.0)
 
 
-def change_speed(seq: int, speed_m_s: float) -> Item:
-    return Item(seq, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1, 0, 0, 0,
+def change_speed(seq: int, speed_m_s: float) -> MissionItem:
+    return item(seq, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1, 0, 0, 0,
                 0.0)
 
 
 def lawnmower(frame: LocalFrame, count: int, east0_m: float = 0.0, leg_m: float = 6.0,
-              spacing_m: float = 4.0, speed_m_s: float | None = 1.0) -> list[Item]:
+              spacing_m: float = 4.0, speed_m_s: float | None = 1.0) -> list[MissionItem]:
     """A back-and-forth survey of `count` items (a DO_CHANGE_SPEED first if a speed is given)."""
-    items: list[Item] = [change_speed(0, speed_m_s)] if speed_m_s else []
+    items: list[MissionItem] = [change_speed(0, speed_m_s)] if speed_m_s else []
     row = 0
     while len(items) < count:
         north = 4.0 + row * spacing_m
@@ -35,7 +35,7 @@ def lawnmower(frame: LocalFrame, count: int, east0_m: float = 0.0, leg_m: float 
 
 
 def perimeter(frame: LocalFrame, centre_ne_m: tuple[float, float], radius_m: float,
-              count: int) -> list[Item]:
+              count: int) -> list[MissionItem]:
     """`count` way-points evenly round a circle, clockwise from north: a spill's edge."""
     n0, e0 = centre_ne_m
     return [waypoint(i, frame, n0 + radius_m * math.cos(2 * math.pi * i / count),

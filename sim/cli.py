@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 from autopilot_bridge.link import LinkError
+from mission.store import MissionStoreError
+from params import ParamError
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl, open_links
 
@@ -48,10 +50,16 @@ def main(argv: list[str]) -> int:
     except LinkError as e:
         print(f"corral sim: {e}", file=sys.stderr)
         return 2
-    sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
-                state_dir=args.state_dir, tlog_path=args.tlog,
-                scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                record_dir=args.record)
+    try:
+        sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
+                    state_dir=args.state_dir, tlog_path=args.tlog,
+                    scenario=SCENARIOS[args.scenario], cameras=args.cameras,
+                    record_dir=args.record)
+    except (ParamError, MissionStoreError) as e:  # a bad state file names its line
+        for link in links:
+            link.close()
+        print(f"corral sim: {e}", file=sys.stderr)
+        return 2
     signal.signal(signal.SIGTERM, lambda *_: sitl.stop())
     signal.signal(signal.SIGINT, lambda *_: sitl.stop())
     ids = ", ".join(str(b.vehicle.system_id) for b in sitl.boats)

@@ -81,3 +81,15 @@ def test_sim_runs_the_river_with_four_boats_and_records_frames_and_truth(tmp_pat
     assert len(frames) == 4 * 50
     image = cv2.imread(str(record / frames[-1]["file"]))
     assert image.shape == (480, 640, 3)
+
+
+def test_sim_names_the_bad_line_of_a_parameter_file(tmp_path: Path) -> None:
+    from tests.sitl.sim_process import free_udp_port
+
+    state = tmp_path / "state"
+    (state / "boat-1").mkdir(parents=True)
+    (state / "boat-1" / "params.parm").write_text("WP_RADIUS 2.5\nWP_SPEED fast\n")
+    result = corral("sim", "--state-dir", str(state), "--gcs",
+                    f"udpout:127.0.0.1:{free_udp_port()}", "--duration", "1")
+    assert result.returncode == 2
+    assert "params.parm:2: 'fast' is not a number" in result.stderr

@@ -6,7 +6,7 @@ import pytest
 
 from autopilot_bridge.link import open_link
 from companion.geo import distance_bearing
-from mission.items import MissionItem, MissionType
+from mission.items import MissionType
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
 from tests.sitl.missions import lawnmower
@@ -19,9 +19,7 @@ def test_flies_a_survey_and_keeps_station_at_the_end(scenario: str) -> None:
                 scenario=SCENARIOS[scenario])
     ap = sitl.boats[0].autopilot
     plan = lawnmower(16)
-    ap.missions.replace(MissionType.MISSION, [
-        MissionItem(i.seq, i.frame, i.command, 0, 1, i.param1, i.param2, i.param3, i.param4,
-                    i.x, i.y, i.z) for i in plan])
+    ap.missions.replace(MissionType.MISSION, plan)
     ap.mission_replaced(MissionType.MISSION)
     sitl.run(3.0)
     assert ap.arm().accepted and ap.start_mission().accepted

@@ -9,10 +9,10 @@ from contextlib import contextmanager
 
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.mavlink_direct import MavlinkDirect, MavlinkMessage
-from mavsdk.plugins.mission_raw import MissionItem
+from mavsdk.plugins.mission_raw import MissionItem as MavsdkItem
 
 from companion.clock import WallClock
-from mission.gcs_client import Item
+from mission.items import MissionItem
 
 
 @contextmanager
@@ -25,12 +25,12 @@ def mavsdk_on(port: int) -> Iterator[Mavsdk]:
         m.destroy()
 
 
-def to_mavsdk(items: list[Item]) -> list[MissionItem]:
-    return [MissionItem(i.seq, i.frame, i.command, 1 if i.seq == 0 else 0, i.autocontinue,
+def to_mavsdk(items: list[MissionItem]) -> list[MavsdkItem]:
+    return [MavsdkItem(i.seq, i.frame, i.command, 1 if i.seq == 0 else 0, i.autocontinue,
                         i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, 0) for i in items]
 
 
-def key(item: MissionItem) -> tuple:
+def key(item: MavsdkItem) -> tuple:
     params = tuple("nan" if math.isnan(p) else p for p in
                    (item.param1, item.param2, item.param3, item.param4, item.z))
     return (item.seq, item.frame, item.command, item.autocontinue, *params, item.x, item.y)

@@ -6,13 +6,13 @@ import math
 from pathlib import Path
 
 from autopilot_bridge.dialect import mavlink as M
-from mission.gcs_client import Item
+from mission.items import MissionItem
 from tests.sitl.mavproxy import MavProxy
 from tests.sitl.missions import lawnmower
 from tests.sitl.sim_process import SimProcess
 
 
-def write_wpl(path: Path, items: list[Item]) -> None:
+def write_wpl(path: Path, items: list[MissionItem]) -> None:
     """QGC WPL 110, the text format MAVProxy's `wp load` reads."""
     lines = ["QGC WPL 110"]
     for i in items:

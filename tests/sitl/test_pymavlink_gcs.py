@@ -14,7 +14,8 @@ from autopilot_bridge.dialect import mavlink as M
 from companion.clock import unix_time_us
 from companion.geo import distance_bearing
 from companion.modes import Mode
-from mission.gcs_client import Gcs, Item
+from mission.gcs_client import Gcs
+from mission.items import item
 from tests.sitl.missions import lawnmower
 from tests.sitl.sim_process import SimProcess
 
@@ -138,13 +139,13 @@ def test_mission_upload_download_round_trip_and_survives_restart(state_dir: Path
         assert g.heartbeat(15.0), proc.log()
         assert g.upload(items) == M.MAV_MISSION_ACCEPTED
         down = g.download()
-        assert [i.as_tuple() for i in down] == [i.as_tuple() for i in items]
+        assert [i.comparable() for i in down] == [i.comparable() for i in items]
         g.close()
     with SimProcess(state_dir, port) as proc:
         g = Gcs(port)
         assert g.heartbeat(15.0), proc.log()
         down = g.download()
-        assert [i.as_tuple() for i in down] == [i.as_tuple() for i in items]
+        assert [i.comparable() for i in down] == [i.comparable() for i in items]
         g.close()
 
 
@@ -179,13 +180,13 @@ def test_failed_upload_keeps_previous_mission(gcs: Gcs) -> None:
     good = lawnmower(6)
     assert gcs.upload(good) == M.MAV_MISSION_ACCEPTED
     bad = lawnmower(6)
-    bad[3] = Item(3, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0,
+    bad[3] = item(3, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0,
                   bad[3].x, bad[3].y, 10.0)
     assert gcs.upload(bad) == M.MAV_MISSION_UNSUPPORTED
     bad_frame = lawnmower(6)
-    bad_frame[2] = Item(2, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 1, 1, 0.0)
+    bad_frame[2] = item(2, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, 1, 1, 0.0)
     assert gcs.upload(bad_frame) == M.MAV_MISSION_UNSUPPORTED_FRAME
-    assert [i.as_tuple() for i in gcs.download()] == [i.as_tuple() for i in good]
+    assert [i.comparable() for i in gcs.download()] == [i.comparable() for i in good]
 
 
 def test_cancelled_upload_keeps_previous_mission(gcs: Gcs) -> None:
@@ -196,7 +197,7 @@ def test_cancelled_upload_keeps_previous_mission(gcs: Gcs) -> None:
     gcs.send_item(good[0])
     assert gcs.recv("MISSION_REQUEST_INT").seq == 1
     gcs.mav.mission_ack_send(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, 0)
-    assert [i.as_tuple() for i in gcs.download()] == [i.as_tuple() for i in good]
+    assert [i.comparable() for i in gcs.download()] == [i.comparable() for i in good]
 
 
 def test_stalled_upload_is_retried_then_cancelled(gcs: Gcs) -> None:
@@ -221,10 +222,10 @@ def test_fence_and_rally_lists_are_separate(gcs: Gcs) -> None:
     mission = lawnmower(4)
     assert gcs.upload(mission) == M.MAV_MISSION_ACCEPTED
     x, y = mission[1].x, mission[1].y
-    fence = [Item(i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4, 0, 0, 0,
+    fence = [item(i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4, 0, 0, 0,
                   x + dx, y + dy, 0.0) for i, (dx, dy) in
              enumerate([(-2000, -2000), (2000, -2000), (2000, 2000), (-2000, 2000)])]
-    rally = [Item(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, 0, 0, 0, x, y,
+    rally = [item(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT, 0, 0, 0, 0, x, y,
                   0.0)]
     assert gcs.upload(fence, mission_type=M.MAV_MISSION_TYPE_FENCE) == M.MAV_MISSION_ACCEPTED
     assert gcs.upload(rally, mission_type=M.MAV_MISSION_TYPE_RALLY) == M.MAV_MISSION_ACCEPTED
