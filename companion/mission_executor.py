@@ -86,6 +86,7 @@ class MissionExecutor:
     def set_current(self, seq: int) -> None:
         self.current = seq
         self.finished = False
+        self._final_target = None
         self._arrived_at_s = None
         self._jumps_done.clear()
 
@@ -98,7 +99,8 @@ class MissionExecutor:
             if self.finished or self.current >= len(self.items):
                 if not self.finished:
                     self.finished = True
-                    self._final_target = NavTarget(lat_deg, lon_deg, default_radius_m, True)
+                    if self._final_target is None:  # no way-point at all: stay where she is
+                        self._final_target = NavTarget(lat_deg, lon_deg, default_radius_m, True)
                     events.append(MissionFinished())
                 return self._final_target, events
             item = self.items[self.current]

@@ -47,6 +47,8 @@ def test_reaches_waypoints_in_order_then_finishes_loitering() -> None:
     target, events = ex.step(2.0, *at(10, 9), HOME, 2.0)
     assert ItemReached(2) in events and MissionFinished() in events
     assert target.loiter and ex.finished
+    # Station is kept on the last way-point itself, not where she was on reaching it.
+    assert math.isclose(FRAME.to_ne_m(target.lat_deg, target.lon_deg)[1], 10, abs_tol=0.01)
 
 
 def test_hold_time_keeps_station_before_moving_on() -> None:
