@@ -332,6 +332,13 @@ class SerialLink:
         self.port.close()
 
 
+def free_loopback_port(kind: int = socket.SOCK_DGRAM) -> int:
+    """A port on 127.0.0.1 that nothing holds right now (for tests, the demo and the bench)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 _KINDS = {
     "udpin": UdpInLink,
     "udpout": UdpOutLink,

@@ -25,16 +25,17 @@ def encode_value(value: float, ptype: ParamType, bytewise: bool) -> float:
     return float(value)
 
 
+_SIGNED_INT_TYPES = frozenset({mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_INT16,
+                               mavlink.MAV_PARAM_TYPE_INT32})
+_UNSIGNED_INT_TYPES = frozenset({mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_UINT16,
+                                 mavlink.MAV_PARAM_TYPE_UINT32})
+
+
 def decode_value(wire: float, mav_type: int, ptype: ParamType, bytewise: bool) -> float:
-    if bytewise and mav_type in (mavlink.MAV_PARAM_TYPE_INT32, mavlink.MAV_PARAM_TYPE_UINT32,
-                                 mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16,
-                                 mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8):
-        fmt = "<I" if mav_type == mavlink.MAV_PARAM_TYPE_UINT32 else "<i"
-        raw = struct.unpack(fmt, struct.pack("<f", wire))[0]
-        if mav_type in (mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT8,
-                        mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT16):
-            raw = struct.unpack("<i", struct.pack("<f", wire))[0]
-        return float(raw)
+    """The value a PARAM_SET carries: byte-wise integers are their bits in the float."""
+    if bytewise and mav_type in _SIGNED_INT_TYPES | _UNSIGNED_INT_TYPES:
+        fmt = "<I" if mav_type in _UNSIGNED_INT_TYPES else "<i"
+        return float(struct.unpack(fmt, struct.pack("<f", wire))[0])
     return float(wire)
 
 

@@ -9,24 +9,18 @@ vehicle reports it. Until chain formation exists this is the whole scenario.
 from __future__ import annotations
 
 import argparse
-import socket
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.link import free_loopback_port
 from companion.clock import WallClock
 from companion.geo import LocalFrame, distance_bearing
 from mission import patterns
 from mission.gcs_client import Gcs
 from sim.world import DEFAULT_ORIGIN
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def main(argv: list[str]) -> int:
@@ -37,7 +31,7 @@ def main(argv: list[str]) -> int:
     args = p.parse_args(argv)
 
     clock = WallClock()
-    port = _free_port()
+    port = free_loopback_port()
     with tempfile.TemporaryDirectory(prefix="corral-demo-") as tmp:
         cmd = [sys.executable, "-m", "companion.cli", "sim", "--gcs",
                f"udpout:127.0.0.1:{port}", "--speedup", str(args.speedup), "--seed",

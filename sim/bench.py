@@ -11,7 +11,6 @@ Rows:
 from __future__ import annotations
 
 import argparse
-import socket
 import statistics
 import subprocess
 import sys
@@ -19,7 +18,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from autopilot_bridge.link import open_link
+from autopilot_bridge.link import free_loopback_port, open_link
 from companion.clock import perf_s
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
@@ -27,15 +26,9 @@ from sim.sitl import Sitl
 MISSION_ITEMS = 100
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def sim_real_time_factor(boats: int, sim_s: float, cameras: bool = False,
                          scenario: str = "lake") -> float:
-    link = open_link(f"udpout:127.0.0.1:{free_udp_port()}")
+    link = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")
     sitl = Sitl(boats, [link], seed=1, speedup=0.0, cameras=cameras,
                 scenario=SCENARIOS[scenario])
     try:
@@ -142,9 +135,9 @@ def main(argv: list[str]) -> int:
                   for n in (1, 4, 16)}
     render_ms = frame_render_ms()
     with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
-        port = free_udp_port()
+        port = free_loopback_port()
         ours = transfer_times(corral_command(port, Path(tmp)), port, args.reps)
-    port = free_udp_port()
+    port = free_loopback_port()
     reference = transfer_times(reference_command(port), port, args.reps)
 
     print("| row | Corral | reference (MAVSDK C++ servers) | ratio |")

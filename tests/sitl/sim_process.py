@@ -8,13 +8,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+from autopilot_bridge.link import free_loopback_port
 from companion.clock import WallClock
 
 
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_loopback_port(socket.SOCK_DGRAM)
 
 
 def corral_command() -> list[str]:

@@ -10,15 +10,14 @@ import tty
 from pathlib import Path
 
 from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.link import free_loopback_port
 from companion.clock import WallClock
 from mission.gcs_client import Gcs
 from tests.sitl.sim_process import corral_command, free_udp_port
 
 
 def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_loopback_port(socket.SOCK_STREAM)
 
 
 def read_messages(read, seconds: float) -> list:  # type: ignore[no-untyped-def]
