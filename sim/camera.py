@@ -15,6 +15,7 @@ renders only when a camera's frame is due.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import cv2
@@ -24,6 +25,8 @@ from sim.environment import GaussMarkov
 from sim.world import SimBoat, World
 
 ORANGE_BGR = np.array([0, 110, 255], dtype=np.float32)
+_HULL_CACHE: weakref.WeakKeyDictionary[World, tuple[int, dict[int, np.ndarray]]] = (
+    weakref.WeakKeyDictionary())
 
 
 @dataclass(frozen=True)
@@ -159,9 +162,10 @@ class Camera:
         shift = int((psi / (2 * math.pi)) * w * 6 + pos[0] * 40 + pos[1] * 25) % w
         top = self._horizon_row - v_h
         img = self._panorama[top:top + h, shift:shift + w].copy()
-        if abs(tilt) > 1e-3:
+        if abs(tilt) > math.radians(0.2):  # below that the turn moves no pixel that matters
             turn = cv2.getRotationMatrix2D((self.cx, float(v_h)), -math.degrees(tilt), 1.0)
-            img = cv2.warpAffine(img, turn, (w, h), borderMode=cv2.BORDER_REFLECT)
+            img = cv2.warpAffine(img, turn, (w, h), flags=cv2.INTER_NEAREST,
+                                 borderMode=cv2.BORDER_REPLICATE)
         # Sun glare on the water below the sun's azimuth.
         rel = math.remainder(math.radians(sp.sun_azimuth_deg) - psi, 2 * math.pi)
         if abs(rel) < math.radians(sp.hfov_deg) * 0.6:
@@ -197,14 +201,27 @@ class Camera:
         self._glare = cv2.merge([blob.astype(np.uint8)] * 3)
 
     def _hull_points(self, boat: SimBoat) -> np.ndarray:
-        """The hull's outline at the waterline and at the freeboard, in (east, north, up)."""
-        hull = boat.hull
-        pts = []
-        for z in (0.0, hull.spec.freeboard_m):
-            for fwd, stbd in hull.outline:
-                e, n = hull.to_world(fwd, -stbd)  # outline y is port-positive in pymunk
-                pts.append((hull.body.position.x + e, hull.body.position.y + n, z))
-        return np.array(pts)
+        """The hull's outline at the waterline and at the freeboard, in (east, north, up).
+
+        Shared by every camera in the world for the current step.
+        """
+        step, cache = _HULL_CACHE.get(self.world, (-1, {}))
+        if step != self.world.step_count:
+            cache = {}
+            _HULL_CACHE[self.world] = (self.world.step_count, cache)
+        pts = cache.get(boat.index)
+        if pts is None:
+            body = boat.hull.body
+            c, s = math.cos(body.angle), math.sin(body.angle)
+            outline = np.asarray(boat.hull.outline)  # body frame: x forward, y to port
+            en = outline @ np.array([[c, s], [-s, c]]) + np.array(tuple(body.position))
+            n = len(outline)
+            pts = np.empty((2 * n, 3))
+            pts[:n, :2] = pts[n:, :2] = en
+            pts[:n, 2] = 0.0
+            pts[n:, 2] = boat.hull.spec.freeboard_m
+            cache[boat.index] = pts
+        return pts
 
     def _draw_boats(self, img: np.ndarray, pos: np.ndarray, rot: np.ndarray) -> list[TargetTruth]:
         h, w = img.shape[:2]
