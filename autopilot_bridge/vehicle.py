@@ -18,7 +18,7 @@ from autopilot_bridge.modes import available_modes, mode_from_base, mode_from_cu
 from autopilot_bridge.param_service import ParamService
 from autopilot_bridge.router import Router
 from autopilot_bridge.telemetry import Streams, TelemetryBuilder
-from companion.autopilot import Autopilot, StatusText
+from companion.autopilot import Autopilot, HomeChanged, StatusText
 from companion.clock import Clock
 from companion.mission_executor import CurrentChanged, ItemReached
 from mission.items import NAV_WAYPOINT, MissionItem
@@ -89,6 +89,8 @@ class MavlinkVehicle:
                 self.send(M.MAVLink_mission_item_reached_message(ev.seq))
             elif isinstance(ev, CurrentChanged):
                 self.streams.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT)
+            elif isinstance(ev, HomeChanged):  # GCSs redraw home at once, not at 0.2 Hz
+                self.streams.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
         self.streams.update(now)
         self.params.update(now)
         self.missions.update(now)

@@ -88,7 +88,13 @@ def failed(reason: str) -> Outcome:
     return Outcome(False, reason, failed=True)
 
 
-AutopilotEvent = StatusText | ItemReached | CurrentChanged
+@dataclass(frozen=True)
+class HomeChanged:
+    lat_deg: float
+    lon_deg: float
+
+
+AutopilotEvent = StatusText | ItemReached | CurrentChanged | HomeChanged
 
 
 @dataclass
@@ -133,6 +139,7 @@ class Autopilot:
         self.nav.update(self.boards.read())
         if self.home is None and self.nav.has_position():
             self.home = self.nav.position()
+            self.events.append(HomeChanged(*self.home))
             self.say(Severity.INFO, "Home set to first GPS fix")
         if self._schedule.due(GUIDANCE.name, now):
             self._guidance(now)
@@ -331,6 +338,7 @@ class Autopilot:
                 return failed("no GPS position for home")
             lat_deg, lon_deg = self.nav.position()
         self.home = (lat_deg, lon_deg)
+        self.events.append(HomeChanged(lat_deg, lon_deg))
         self.say(Severity.INFO, "Home position set")
         return ACCEPTED
 

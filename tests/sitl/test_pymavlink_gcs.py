@@ -382,7 +382,8 @@ def test_set_home_then_return_to_launch_goes_there(gcs: Gcs) -> None:
     home_lat, home_lon = pos.lat / 1e7 + 0.0001, pos.lon / 1e7  # ~11 m north
     assert gcs.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, home_lat, home_lon, 0) == \
         M.MAV_RESULT_ACCEPTED
-    home = gcs.recv("HOME_POSITION", 8.0, lambda m: abs(m.latitude / 1e7 - home_lat) < 1e-6)
+    # Sent at once on the change, not at the next 5 s stream slot.
+    home = gcs.recv("HOME_POSITION", 2.0, lambda m: abs(m.latitude / 1e7 - home_lat) < 1e-6)
     assert home is not None
     assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
     assert gcs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.5) == M.MAV_RESULT_ACCEPTED
