@@ -14,6 +14,7 @@ renders only when a camera's frame is due.
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 from dataclasses import dataclass, field
@@ -69,6 +70,7 @@ class CameraFrame:
     targets: list[TargetTruth] = field(default_factory=list)
 
 
+@functools.lru_cache(maxsize=256)
 def marker_image(boat_index: int, size_px: int = 96) -> np.ndarray:
     """A boat's marker: seeded high-contrast blobs at two scales in a black frame.
 
@@ -101,7 +103,6 @@ class Camera:
         self._noise_bank = [
             cv2.merge([np.clip(self.rng.normal(128, spec.noise_sigma, (h, w)), 0, 255)
                        .astype(np.uint8)] * 3) for _ in range(4)]
-        self._markers: dict[int, np.ndarray] = {}
         self._build_panorama()
 
     def due(self) -> bool:
@@ -302,7 +303,7 @@ class Camera:
         x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
         if x1 - x0 < 4 or y1 - y0 < 4:
             return
-        marker = self._markers.setdefault(index, marker_image(index))
+        marker = marker_image(index)
         m = marker.shape[0]
         src = np.array([[0, m], [m, m], [m, 0], [0, 0]], np.float32)
         warp = cv2.getPerspectiveTransform(src, dst - np.array([x0, y0], np.float32))
@@ -324,8 +325,12 @@ class Camera:
 
 
 def _signed_area(poly: np.ndarray) -> float:
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    """Shoelace formula; positive when the vertices run clockwise on screen (y down)."""
+    pts = poly.tolist()
+    area = 0.0
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True):
+        area += x0 * y1 - x1 * y0
+    return 0.5 * area
 
 
 def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
