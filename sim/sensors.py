@@ -18,8 +18,7 @@ import numpy as np
 
 from companion.boards import CompassReading, GpsFix, ImuSample
 from companion.geo import LocalFrame
-
-GRAVITY_M_S2 = 9.80665
+from sim.environment import GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
