@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from autopilot_bridge import identity
 from companion import autopilot, camera, guidance, heading_speed, mixer
 from params.registry import ParamDef, check_catalog
@@ -27,3 +29,23 @@ def reference_markdown() -> str:
         lines.append(f"| `{d.name}` | {d.type.value} | {d.default:g} | {d.min:g} | {d.max:g} | "
                      f"{d.units or '—'} | {'yes' if d.reboot_required else 'no'} | {desc} |")
     return "\n".join(lines) + "\n"
+
+
+def metadata_json() -> str:
+    """The parameters in MAVLink's component-metadata parameter schema (what QGC reads)."""
+    params = []
+    for d in all_params():
+        entry: dict[str, object] = {
+            "name": d.name,
+            "type": "Int32" if d.type.value == "INT32" else "Float",
+            "shortDesc": d.description.split(".")[0].split(":")[0][:80],
+            "longDesc": d.description,
+            "default": d.default, "min": d.min, "max": d.max,
+            "rebootRequired": d.reboot_required,
+        }
+        if d.units:
+            entry["units"] = d.units
+        if d.values:
+            entry["values"] = [{"value": v, "description": label} for v, label in d.values]
+        params.append(entry)
+    return json.dumps({"version": 1, "parameters": params}, indent=1) + "\n"

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from params.catalog import reference_markdown
+from params.catalog import metadata_json, reference_markdown
 
 
 def main(argv: list[str]) -> int:
-    argparse.ArgumentParser(prog="corral params", description=__doc__).parse_args(argv)
-    print(reference_markdown(), end="")
+    p = argparse.ArgumentParser(prog="corral params", description=__doc__)
+    p.add_argument("--json", action="store_true",
+                   help="MAVLink component-metadata parameter JSON instead of Markdown")
+    args = p.parse_args(argv)
+    print(metadata_json() if args.json else reference_markdown(), end="")
     return 0

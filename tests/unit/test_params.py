@@ -1,12 +1,13 @@
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import pytest
 
 from params import ParamDef, ParamError, ParamStore, ParamType
-from params.catalog import all_params, reference_markdown
+from params.catalog import all_params, metadata_json, reference_markdown
 from params.registry import UNITS, check_catalog
 
 
@@ -86,3 +87,11 @@ def test_committed_reference_matches_the_declarations() -> None:
     committed = Path(__file__).parents[2] / "docs" / "parameters.md"
     assert committed.read_text() == reference_markdown(), \
         "docs/parameters.md is stale: regenerate it with `corral params > docs/parameters.md`"
+
+
+def test_committed_metadata_json_matches_the_declarations() -> None:
+    committed = Path(__file__).parents[2] / "docs" / "parameters.json"
+    assert committed.read_text() == metadata_json(), \
+        "docs/parameters.json is stale: regenerate it with `corral params --json`"
+    doc = json.loads(committed.read_text())
+    assert {p["name"] for p in doc["parameters"]} == {d.name for d in all_params()}
