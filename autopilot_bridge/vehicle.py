@@ -128,7 +128,7 @@ class MavlinkVehicle:
             index = 0 if math.isnan(index) else int(index)
             modes = available_modes()
             if index == 0:
-                return lambda: [self.send(m) for m in modes] and None
+                return lambda: self._send_all(modes)
             if 1 <= index <= len(modes):
                 return lambda: self.send(modes[index - 1])
             return None
@@ -138,6 +138,10 @@ class MavlinkVehicle:
         if msg is None:
             return None
         return lambda: self.send(msg)
+
+    def _send_all(self, msgs: list) -> None:
+        for msg in msgs:
+            self.send(msg)
 
     def _set_current(self, seq: int) -> bool:
         ok = self.ap.set_current_item(seq).accepted

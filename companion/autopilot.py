@@ -258,6 +258,10 @@ class Autopilot:
         return ACCEPTED
 
     def disarm(self, force: bool = False) -> Outcome:
+        """Always allowed: a boat is never "in the air", and stopping is the safe state.
+
+        `force` is accepted for the protocol's sake and changes nothing.
+        """
         if self.armed:
             self.armed = False
             self.say(Severity.INFO, "Disarmed")
