@@ -49,8 +49,9 @@ PARAMS = (
 )
 
 FORCE_MAGIC = 21196  # MAVLink's "force" value for arm/disarm param2
-BRAKE_ABOVE_M_S = 0.15  # keeping station: reverse thrust to stop while faster than this
+BRAKE_ABOVE_M_S = 0.08  # keeping station: reverse thrust to stop while faster than this
 LOITER_SPEED_M_S = 0.5  # keeping station: the most she may hurry back to the point
+AIM_AT_FRACTION = 0.6  # keeping station: beyond this share of LOIT_RADIUS, face the point
 
 
 class Severity(Enum):
@@ -129,6 +130,7 @@ class Autopilot:
         self._setpoint_speed_m_s = 0.0
         self._loiter_returning = False
         self._braking = False
+        self._aiming = False
         self._manual: tuple[float, float, float] | None = None  # surge, yaw, time_s
         self._motor_test: MotorTest | None = None
         params.on_change(self._on_param_change)
@@ -176,7 +178,11 @@ class Autopilot:
             if not self._loiter_returning:
                 self._setpoint_speed_m_s = 0.0
                 self._braking = self.nav.speed_m_s() > BRAKE_ABOVE_M_S
+                # Drifting off: turn to face the point now, so she can drive straight back.
+                self._aiming = dist > AIM_AT_FRACTION * radius
+                self._setpoint_heading_rad = bearing
                 return
+            self._aiming = False
             # Back towards the point, slowing as it nears so she does not coast through.
             sp = waypoint_setpoint(dist, bearing, min(LOITER_SPEED_M_S, self.cruise_speed_m_s),
                                    3.0 * radius, min_speed_m_s=0.1)
@@ -200,6 +206,12 @@ class Autopilot:
         elif self.armed and self.mode is Mode.MANUAL:
             if self._manual and now - self._manual[2] <= self.params.get("MANUAL_TIMEOUT"):
                 left, right = mixer.mix_differential(self._manual[0], self._manual[1], limit)
+        elif (self.armed and self.mode.is_autonomous and self._aiming and not self._braking
+              and self.nav.fresh(now)["compass"]):
+            demand = self._inner.update(self._setpoint_heading_rad, 0.0, self.nav.yaw_rad,
+                                        self.nav.yaw_rate_rad_s, self.nav.speed_m_s(),
+                                        self._gains(), INNER_LOOP.period_s)
+            left, right = mixer.mix_differential(0.0, demand.yaw, limit)
         elif (self.armed and self.mode.is_autonomous and self._braking
               and self._setpoint_speed_m_s == 0):
             # Arrived with way on: back the thrusters until she has (nearly) stopped.
@@ -285,6 +297,7 @@ class Autopilot:
         self._target = None
         self._setpoint_speed_m_s = 0.0
         self._loiter_returning = False
+        self._aiming = False
         self._schedule = Schedule(start_s=self.clock.now_s())  # run guidance now
         if not self.nav.has_position():
             return
