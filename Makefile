@@ -27,6 +27,7 @@ demo: $(STAMP)
 
 test: $(STAMP) $(MAVPROXY_STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

@@ -20,7 +20,6 @@ from companion.clock import WallClock
 from companion.geo import LocalFrame, distance_bearing
 from mission import patterns
 from mission.gcs_client import Gcs
-from sim.world import DEFAULT_ORIGIN
 
 
 def main(argv: list[str]) -> int:
@@ -68,10 +67,10 @@ def _fly(gcs: Gcs, args: argparse.Namespace, clock: WallClock) -> int:
     pos = gcs.recv("GLOBAL_POSITION_INT", 5.0)
     say(f"ready to arm at {pos.lat / 1e7:.6f}, {pos.lon / 1e7:.6f}")
 
-    frame = LocalFrame(*DEFAULT_ORIGIN)
+    frame = LocalFrame(pos.lat / 1e7, pos.lon / 1e7)  # as a GCS sees it: where the boat is
     items = patterns.perimeter(frame, (25.0, 0.0), 12.0, args.waypoints)
     result = gcs.upload(items)
-    say(f"uploaded {len(items)} way-points round a 12 m spill 25 m north: "
+    say(f"uploaded {len(items)} way-points round a 12 m spill 25 m north of her: "
         f"MISSION_ACK {result} ({'accepted' if result == 0 else 'refused'})")
     if result != M.MAV_MISSION_ACCEPTED:
         return 1

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from autopilot_bridge.link import LinkError
+from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
 from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
@@ -18,16 +19,19 @@ DEFAULT_GCS = "udpout:127.0.0.1:14550"  # where QGroundControl listens
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="corral sim", description=__doc__)
-    p.add_argument("--boats", type=int, default=1, help="number of boats (default 1)")
+    p.add_argument("--boats", type=int_in(1, MAX_SYSTEM_ID), default=1,
+                   help=f"number of boats, 1..{MAX_SYSTEM_ID} (default 1)")
     p.add_argument("--gcs", action="append", metavar="URL",
                    help=f"link to a GCS or another system, repeatable (default {DEFAULT_GCS})")
-    p.add_argument("--speedup", type=float, default=1.0,
+    p.add_argument("--speedup", type=finite_float(0.0), default=1.0,
                    help="simulated seconds per wall second; 0 = as fast as possible")
-    p.add_argument("--seed", type=int, default=0, help="seed for every random source")
+    p.add_argument("--seed", type=int_in(0, MAX_SEED), default=0,
+                   help="seed for every random source")
     p.add_argument("--state-dir", type=Path, default=Path("state/sim"),
                    help="where each boat keeps its parameters and missions")
     p.add_argument("--tlog", type=Path, help="write every frame sent and received here")
-    p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    p.add_argument("--duration", type=finite_float(0.0, low_inclusive=False),
+                   help="stop after this many simulated seconds")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="lake",
                    help="sea state: current, wind, waves, image noise (default lake)")
     p.add_argument("--record", type=Path, metavar="DIR",
@@ -39,12 +43,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
-    if args.boats < 1:
-        print("corral sim: --boats must be at least 1", file=sys.stderr)
-        return 2
-    if args.speedup < 0:
-        print("corral sim: --speedup must be >= 0", file=sys.stderr)
-        return 2
     try:
         links = open_links(args.gcs or [DEFAULT_GCS])
     except LinkError as e:
@@ -55,9 +53,11 @@ def main(argv: list[str]) -> int:
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
                     record_dir=args.record)
-    except (ParamError, MissionStoreError) as e:  # a bad state file names its line
+    except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
         for link in links:
             link.close()
+        if isinstance(e, OSError) and e.filename:
+            e = f"{e.filename}: {e.strerror}"
         print(f"corral sim: {e}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, lambda *_: sitl.stop())

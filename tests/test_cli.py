@@ -6,6 +6,8 @@ import re
 import subprocess
 from pathlib import Path
 
+import pytest
+
 from params.catalog import all_params
 from tests.sitl.sim_process import corral_command
 
@@ -93,3 +95,94 @@ def test_sim_names_the_bad_line_of_a_parameter_file(tmp_path: Path) -> None:
                     f"udpout:127.0.0.1:{free_udp_port()}", "--duration", "1")
     assert result.returncode == 2
     assert "params.parm:2: 'fast' is not a number" in result.stderr
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (["--speedup", "nan"], "--speedup: 'nan' is not a finite number"),
+    (["--speedup", "inf"], "--speedup: 'inf' is not a finite number"),
+    (["--speedup", "-1"], "--speedup: -1 must be >= 0"),
+    (["--seed", "-1"], "--seed: -1 is outside 0.."),
+    (["--seed", "1.5"], "--seed: '1.5' is not a whole number"),
+    (["--boats", "1000"], "--boats: 1000 is outside 1..254"),
+    (["--boats", "0"], "--boats: 0 is outside 1..254"),
+    (["--duration", "0"], "--duration: 0 must be > 0"),
+    (["--duration", "-3"], "--duration: -3 must be > 0"),
+    (["--duration", "nan"], "--duration: 'nan' is not a finite number"),
+])
+def test_sim_refuses_bad_numbers_on_the_command_line_in_one_line(
+        tmp_path: Path, args: list[str], says: str) -> None:
+    state = tmp_path / "state"
+    result = corral("sim", "--state-dir", str(state), *args)
+    assert result.returncode == 2 and says in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+    assert not state.exists()  # refused before anything is written
+
+
+def test_sim_names_a_tlog_or_record_path_it_cannot_write(tmp_path: Path) -> None:
+    from tests.sitl.sim_process import free_udp_port
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for args in (["--tlog", str(tmp_path)], ["--tlog", str(blocker / "x.tlog")],
+                 ["--record", str(blocker / "rec")]):
+        result = corral("sim", "--state-dir", str(tmp_path / "state"), "--duration", "1",
+                        "--gcs", f"udpout:127.0.0.1:{free_udp_port()}", *args)
+        assert result.returncode == 2, result.stderr
+        assert "Traceback" not in result.stderr and str(tmp_path) in result.stderr
+
+
+@pytest.mark.parametrize(("config", "says"), [
+    ('[link]\nurls = ["udpin:0.0.0.0:14550"]\n', "unknown table [link]"),
+    ('[links]\nurl = ["udpin:0.0.0.0:14550"]\n', "unknown key links.url"),
+    ('[links]\nurls = "udpin:0.0.0.0:14550"\n', "links.urls (MAVLink connection strings) "
+                                                 "must be a list, not str"),
+    ('[links]\nurls = [5]\n', "links.urls must be a list of strings"),
+    ('[state]\ndir = 3\n', "state.dir (where parameters and missions are kept) must be a str"),
+    ('boards = "sim"\n', "boards must be a table"),
+    ('[boards]\nkind = "usb"\n', "boards.kind = 'usb': expected one of 'sim', 'can'"),
+])
+def test_run_refuses_a_config_it_does_not_understand(tmp_path: Path, config: str,
+                                                     says: str) -> None:
+    path = tmp_path / "boat.toml"
+    path.write_text(config)
+    result = corral("run", "--config", str(path))
+    assert result.returncode == 2 and says in result.stderr, result.stderr
+
+
+def test_run_names_the_line_of_a_config_that_is_not_text(tmp_path: Path) -> None:
+    path = tmp_path / "boat.toml"
+    path.write_bytes(b'[boards]\nkind = "sim"\n\x89PNG\x00\xff\n')
+    result = corral("run", "--config", str(path))
+    assert result.returncode == 2 and f"{path}:3: not UTF-8 text" in result.stderr
+
+
+def test_run_flies_the_configured_boat_with_its_stored_system_id(tmp_path: Path) -> None:
+    """`corral run` keeps SYSID_THISMAV as the GCS set it, and answers on its link."""
+    from pymavlink import mavutil
+
+    from params import ParamStore
+    from params.catalog import all_params
+    from tests.sitl.sim_process import free_udp_port
+
+    state = tmp_path / "boat"
+    state.mkdir()
+    ParamStore(all_params(), state / "params.parm").set("SYSID_THISMAV", 7)
+    port = free_udp_port()
+    config = tmp_path / "boat.toml"
+    config.write_text(f'[links]\nurls = ["udpout:127.0.0.1:{port}"]\n'
+                      f'[state]\ndir = "{state}"\n')
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="all")
+    proc = subprocess.Popen([*corral_command(), "run", "--config", str(config)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=30)
+        assert hb is not None and hb.get_srcSystem() == 7
+        assert hb.type == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
+        pos = gcs.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=30)
+        assert pos is not None and pos.get_srcSystem() == 7
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=15)
+        gcs.close()
+    assert proc.returncode == 0, out
+    assert "system id 7" in out

@@ -1,0 +1,186 @@
+"""The one runtime: boats on a control clock, the links through the router, slow work aside.
+
+`corral run` drives it on the wall clock with the configured boards; SITL drives the same
+`Runner` in lock-step, letting a `Plant` (the simulated world) advance the control clock
+by one tick before the boats run. Either way one loop does, in order, every tick:
+
+1. the plant, if any, advances the world and the control clock by `tick_s`;
+2. every boat runs the loops the rate table says are due (a boat whose step raises is put
+   into HOLD with its thrusters stopped and a STATUSTEXT; the other boats fly on);
+3. the router serves the links until the next tick is due on the wall clock
+   (`speedup` × real time; at 0, as fast as possible, with a small burst budget so a bulk
+   transfer runs at link speed).
+
+Link-level timing (stream rates, retries) runs on the wall clock, control on the control
+clock: a fast simulation never confuses a real GCS.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+from autopilot_bridge.router import Router
+from autopilot_bridge.vehicle import MavlinkVehicle
+from companion.autopilot import Autopilot, Severity
+from companion.boards import Boards
+from companion.clock import Clock, WallClock
+from companion.modes import Mode
+from mission.store import MissionStore
+from params import ParamStore
+from params.catalog import all_params
+
+log = logging.getLogger(__name__)
+
+TICK_S = 0.01  # the fastest loop in the rate table (sensor read, 100 Hz)
+BURST_BUDGET_S = 0.005  # at speedup 0, how long I/O may hold the world during a transfer
+FAR_BEHIND_S = 0.5  # a slow machine: start pacing afresh rather than burst to catch up
+
+
+class Plant(Protocol):
+    """What advances the world (and the control clock) by one tick: the simulator."""
+
+    def step(self) -> None: ...
+
+
+@dataclass
+class Boat:
+    """One boat's stack: the autopilot on its boards and the MAVLink vehicle around it."""
+
+    autopilot: Autopilot
+    vehicle: MavlinkVehicle
+    state_dir: Path | None
+    faults: int = 0
+    _faulted: bool = field(default=False, repr=False)
+
+
+def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
+               state_dir: Path | None, system_id: int | None = None) -> Boat:
+    """Parameters and missions from `state_dir` (None: in memory), autopilot, vehicle.
+
+    `system_id` forces the MAVLink id (SITL's contract: boats 1..N); None keeps the stored
+    SYSID_THISMAV, which is what a boat on the water must do.
+    """
+    params = ParamStore(all_params(), state_dir / "params.parm" if state_dir else None)
+    if system_id is not None:
+        params.set("SYSID_THISMAV", system_id)
+    missions = MissionStore(state_dir / "missions.json" if state_dir else None)
+    ap = Autopilot(params, boards, clock, missions,
+                   home_is_item_zero=params.get("MAV_AUTOPILOT") == 3)
+    return Boat(ap, MavlinkVehicle(ap, router, link_clock), state_dir)
+
+
+class Runner:
+    """Runs boats and links together until `stop()` or a duration of control time."""
+
+    def __init__(self, router: Router, boats: Sequence[Boat], clock: Clock,
+                 speedup: float = 1.0, plant: Plant | None = None,
+                 wall: WallClock | None = None, tick_s: float = TICK_S,
+                 on_tick: Callable[[], None] | None = None) -> None:
+        """`clock` is the control clock the boats run on; `plant` advances it (SITL).
+
+        Without a plant the control clock must be the wall clock and `speedup` 1.
+        """
+        if not math.isfinite(speedup) or speedup < 0:
+            raise ValueError(f"speedup must be a finite number >= 0, not {speedup}")
+        if not math.isfinite(tick_s) or tick_s <= 0:
+            raise ValueError(f"tick must be a finite number > 0, not {tick_s}")
+        if plant is None and speedup != 1.0:
+            raise ValueError("without a simulated plant the runner runs in real time only")
+        self.router = router
+        self.boats = list(boats)
+        self.clock = clock
+        self.speedup = speedup
+        self.plant = plant
+        self.wall = wall or WallClock()
+        self.tick_s = tick_s
+        self.on_tick = on_tick
+        self._stop = False
+
+    def stop(self) -> None:
+        """Safe from a signal handler: the loop checks it at least once per wait slice."""
+        self._stop = True
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop
+
+    def step(self) -> None:
+        """One tick of control: the plant, then every boat."""
+        if self.plant is not None:
+            self.plant.step()
+        for boat in self.boats:
+            self._step_boat(boat)
+        if self.on_tick is not None:
+            self.on_tick()
+
+    def serve(self, timeout_s: float) -> int:
+        handled = self.router.poll(max(0.0, timeout_s))
+        for boat in self.boats:
+            boat.vehicle.update()
+        return handled
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Until `stop()`, or `duration_s` of control time has passed."""
+        if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"duration must be a finite number > 0, not {duration_s}")
+        end = math.inf if duration_s is None else self.clock.now_s() + duration_s
+        next_wall = self.wall.now_s()
+        while not self._stop and self.clock.now_s() < end - 1e-9:
+            self.step()
+            if self.speedup == 0:
+                self._serve_burst()
+                continue
+            next_wall += self.tick_s / self.speedup
+            now = self.wall.now_s()
+            if now - next_wall > FAR_BEHIND_S:
+                next_wall = now
+            while not self._stop:
+                self.serve(min(next_wall - self.wall.now_s(), 0.1))
+                if self.wall.now_s() >= next_wall:
+                    break
+        if self.router.tlog:
+            self.router.tlog.flush()
+
+    def _serve_burst(self) -> None:
+        deadline = self.wall.now_s() + BURST_BUDGET_S
+        handled = self.serve(0.0)
+        while (handled or any(b.vehicle.busy for b in self.boats)) and \
+                self.wall.now_s() < deadline and not self._stop:
+            handled = self.serve(0.0005)
+
+    def _step_boat(self, boat: Boat) -> None:
+        try:
+            boat.autopilot.step()
+        except Exception as e:  # one boat's bug must not take the process or the fleet
+            boat.faults += 1
+            if not boat._faulted:  # the traceback once per run of failures; then count
+                log.exception("boat %d: control step failed", boat.vehicle.system_id)
+            self._make_safe(boat, e)
+        else:
+            boat._faulted = False
+
+    @staticmethod
+    def _make_safe(boat: Boat, error: Exception) -> None:
+        """Thrusters off and HOLD; say so once per run of failures, not every tick."""
+        ap = boat.autopilot
+        try:
+            ap.boards.command_thrusters(0.0, 0.0)
+        except Exception:
+            log.exception("boat %d: could not stop the thrusters", boat.vehicle.system_id)
+        if boat._faulted:
+            return
+        boat._faulted = True
+        try:
+            if ap.mode is not Mode.HOLD:
+                ap.set_mode(Mode.HOLD)
+            ap.say(Severity.CRITICAL, f"Control fault, HOLD: {type(error).__name__}")
+        except Exception:
+            log.exception("boat %d: could not enter HOLD", boat.vehicle.system_id)
+
+    def close(self) -> None:
+        self.router.close()

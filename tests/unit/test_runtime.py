@@ -1,0 +1,166 @@
+"""The one runtime: fault isolation, stopping, pacing inputs, and slow work stamped in time."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+from pymavlink import mavutil
+
+from autopilot_bridge.link import open_link
+from autopilot_bridge.router import Router
+from companion.clock import SimClock, WallClock
+from companion.modes import Mode
+from companion.runtime import Runner, build_boat
+from companion.worker import LockstepWorker, ThreadWorker
+from sim.world import SimBoards, World
+from tests.sitl.sim_process import free_udp_port
+
+
+class BrokenBoards(SimBoards):
+    """Real simulated boards whose sensor read starts raising after `after_s`."""
+
+    def __init__(self, boat, world: World, after_s: float) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(boat)
+        self.world, self.after_s, self.stops = world, after_s, 0
+
+    def read(self):  # type: ignore[no-untyped-def]
+        if self.world.time_s >= self.after_s:
+            raise RuntimeError("sensor board returned garbage")
+        return super().read()
+
+    def command_thrusters(self, left: float, right: float) -> None:
+        if left == right == 0.0:
+            self.stops += 1
+        super().command_thrusters(left, right)
+
+
+def two_boats(after_s: float, port: int) -> tuple[World, Runner, BrokenBoards]:
+    world = World(seed=1)
+    router = Router([open_link(f"udpout:127.0.0.1:{port}")])
+    broken = BrokenBoards(world.add_boat(0.0, 0.0, 0.0), world, after_s)
+    fine = SimBoards(world.add_boat(0.0, 6.0, 0.0))
+    wall = WallClock()
+    boats = [build_boat(broken, world.clock, router, wall, None, system_id=1),
+             build_boat(fine, world.clock, router, wall, None, system_id=2)]
+    return world, Runner(router, boats, world.clock, speedup=0.0, plant=world, wall=wall,
+                         tick_s=world.spec.dt_s), broken
+
+
+def test_a_boat_whose_step_raises_holds_with_thrusters_off_and_the_other_flies_on() -> None:
+    port = free_udp_port()
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="all")
+    world, runner, broken = two_boats(after_s=3.0, port=port)
+    a, b = (boat.autopilot for boat in runner.boats)
+    for ap in (a, b):
+        ap.set_mode(Mode.MANUAL)
+        assert ap.arm(force=True).accepted
+    runner.on_tick = lambda: [ap.manual_control(1.0, 0.0) for ap in (a, b)]  # a GCS's stick
+    runner.run(6.0)
+    assert world.time_s == pytest.approx(6.0)
+    assert runner.boats[0].faults > 250 and runner.boats[1].faults == 0
+    assert a.mode is Mode.HOLD
+    assert world.boats[0].hull.body.velocity.length < world.boats[1].hull.body.velocity.length
+    assert broken.stops >= runner.boats[0].faults  # thrusters stopped on every failed tick
+    said = []
+    while (msg := gcs.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)) is not None:
+        said.append((msg.get_srcSystem(), msg.severity, msg.text))
+    faults = [s for s in said if "Control fault" in s[2]]
+    assert faults == [(1, mavutil.mavlink.MAV_SEVERITY_CRITICAL,
+                       "Control fault, HOLD: RuntimeError")]  # once, not every tick
+    gcs.close()
+    runner.close()
+
+
+def test_stop_ends_a_slow_real_time_run_from_another_thread() -> None:
+    world = World(seed=1)
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")])
+    boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
+                      WallClock(), None, system_id=1)
+    # One tick per 10^4 wall seconds: the loop must still notice stop() while waiting.
+    runner = Runner(router, [boat], world.clock, speedup=1e-6, plant=world)
+    thread = threading.Thread(target=runner.run, daemon=True)
+    thread.start()
+    runner.stop()
+    thread.join(timeout=30.0)
+    assert not thread.is_alive()
+    runner.close()
+
+
+@pytest.mark.parametrize("speedup", [float("nan"), float("inf"), -1.0])
+def test_the_runner_refuses_a_speedup_that_is_not_a_finite_non_negative_number(
+        speedup: float) -> None:
+    router = Router([])
+    with pytest.raises(ValueError, match="speedup"):
+        Runner(router, [], SimClock(), speedup=speedup, plant=World(seed=0))
+
+
+@pytest.mark.parametrize("duration", [0.0, -1.0, float("nan")])
+def test_the_runner_refuses_a_duration_that_is_not_positive(duration: float) -> None:
+    world = World(seed=0)
+    runner = Runner(Router([]), [], world.clock, speedup=0.0, plant=world)
+    with pytest.raises(ValueError, match="duration"):
+        runner.run(duration)
+
+
+def test_without_a_simulated_plant_the_runner_is_real_time_only() -> None:
+    with pytest.raises(ValueError, match="real time"):
+        Runner(Router([]), [], WallClock(), speedup=0.0)
+
+
+def test_lockstep_results_arrive_after_their_latency_stamped_with_the_frame_time() -> None:
+    clock = SimClock()
+    worker = LockstepWorker(clock, latency_s=0.3)
+    clock.advance(1.0)
+    assert worker.submit(lambda: "boat at 120 px", stamp_s=0.95)
+    assert not worker.submit(lambda: "second frame", stamp_s=1.0)  # depth 1: refused
+    clock.advance(0.24)
+    assert worker.results() == []  # ready at max(0.95, 1.0) + 0.3 = 1.3
+    clock.advance(0.06)
+    [result] = worker.results()
+    assert result.ok and result.value == "boat at 120 px"
+    assert result.stamp_s == 0.95 and result.done_s == pytest.approx(1.3)
+    assert not worker.busy
+
+
+def test_a_failing_job_is_a_result_with_its_error_not_a_crash() -> None:
+    clock = SimClock()
+    worker = LockstepWorker(clock, latency_s=0.0)
+    worker.submit(lambda: 1 / 0, stamp_s=0.0)
+    [result] = worker.results()
+    assert not result.ok and "ZeroDivisionError" in (result.error or "")
+
+
+def test_the_thread_worker_runs_jobs_off_the_caller_and_keeps_their_stamps() -> None:
+    clock = SimClock()
+    worker = ThreadWorker(clock)
+    started = threading.Event()
+    release = threading.Event()
+    caller = threading.get_ident()
+
+    def job() -> int:
+        started.set()
+        release.wait(10.0)
+        return threading.get_ident()
+
+    assert worker.submit(job, stamp_s=2.5)
+    assert started.wait(10.0)
+    assert worker.results() == [] and worker.busy
+    release.set()
+    results: list = []
+    for _ in range(1000):
+        results = worker.results()
+        if results:
+            break
+        threading.Event().wait(0.01)
+    [result] = results
+    assert result.value != caller and result.stamp_s == 2.5
+    worker.close()
+
+
+@pytest.mark.parametrize("stamp", [float("nan"), float("inf")])
+def test_workers_refuse_a_stamp_that_is_not_a_time(stamp: float) -> None:
+    for worker in (LockstepWorker(SimClock(), 0.1), ThreadWorker(SimClock())):
+        with pytest.raises(ValueError, match="stamp"):
+            worker.submit(lambda: None, stamp)
+        worker.close()
