@@ -4,6 +4,20 @@ Frames: pymunk's world is x east, y north, angles counter-clockwise from east. T
 body frame is x forward, y starboard; heading ψ is clockwise from north
 (ψ = π/2 − θ) and the yaw rate r = −ω. The model (`sim.hydrodynamics`) works on the
 velocity relative to the water, so with thrusters off a boat drifts with the current.
+
+Added mass in what pymunk resolves (contacts, moorings, booms). The hull's inertia is
+M = M_RB + M_A = diag(m + X_u̇, m + Y_v̇, I_z + N_ṙ), but a pymunk body has one mass for
+every direction. So the body carries the surge total m₁₁ = m + X_u̇ and the yaw total
+I_z + N_ṙ; the model's ν̇ is applied as a force with those same masses, so the model's
+forces and the solver's impulses act on one inertia. After each pymunk step the sway part
+of the impulse the solver applied (contact, joint or spring) is scaled by m₁₁ / m₂₂, so an
+impulse J changes ν by exactly M⁻¹J and momentum with added mass is conserved. A hard
+contact along the sway axis is then under-resolved in one sub-step; it is still closing
+in the next, so the impulses add up geometrically (by 1 − m₁₁/m₂₂ ≈ 0.56 per sub-step) to
+the right total within a few sub-steps. The alternatives fail: a body with the sway total
+over-resolves surge contacts and that iteration diverges; a body with only the rigid mass
+lets every constraint see 15 kg where the water adds more, and lets the model's drag
+reach a mooring scaled by m / (m + Y_v̇) (4.8 N of a 12 N drag).
 """
 
 from __future__ import annotations
@@ -21,7 +35,10 @@ class Hull:
     def __init__(self, space: pymunk.Space, spec: HullSpec, east_m: float, north_m: float,
                  heading_rad: float, index: int = 0) -> None:
         self.spec = spec
-        self.body = pymunk.Body(spec.mass_kg, spec.inertia_kg_m2)
+        self.m_surge_kg = spec.mass_kg + spec.added_mass_surge_kg
+        self.m_sway_kg = spec.mass_kg + spec.added_mass_sway_kg
+        self.m_yaw_kg_m2 = spec.inertia_kg_m2 + spec.added_inertia_yaw_kg_m2
+        self.body = pymunk.Body(self.m_surge_kg, self.m_yaw_kg_m2)
         self.body.position = (east_m, north_m)
         self.body.angle = math.pi / 2 - heading_rad
         half_l, half_b = spec.length_m / 2, spec.beam_m / 2
@@ -36,6 +53,8 @@ class Hull:
         self.command = (0.0, 0.0)
         self.nu_dot = (0.0, 0.0, 0.0)
         """Last ν̇_r computed: ground truth for the IMU."""
+        self._before_step = (0.0, 0.0, 0.0, 0.0, 0.0)
+        """Velocity east, north, the model's acceleration east, north, and the angle."""
 
     @property
     def heading_rad(self) -> float:
@@ -73,6 +92,25 @@ class Hull:
         self.nu_dot = (du, dv, dr)
         # d/dt (R ν_r + V_c) = R (ν̇_r + ω × ν_r) for a steady current; ω × ν = (−r v, r u).
         ax, ay = self.to_world(du - r * v, dv + r * u)
-        m = self.spec.mass_kg
+        m = self.m_surge_kg  # the body's mass: pymunk divides by it again
         self.body.apply_force_at_world_point((m * ax, m * ay), self.body.position)
-        self.body.torque -= self.spec.inertia_kg_m2 * dr  # pymunk's torque is counter-clockwise
+        self.body.torque -= self.m_yaw_kg_m2 * dr  # pymunk's torque is counter-clockwise
+        vel = self.body.velocity
+        self._before_step = (vel.x, vel.y, ax, ay, self.body.angle)
+
+    def add_sway_added_mass(self, dt_s: float) -> None:
+        """After a pymunk step of `dt_s`: make the solver's impulses act on m₂₂ in sway.
+
+        Whatever changed the velocity beyond the model's own ν̇ was an impulse J from a
+        contact or constraint, applied by pymunk as J / m₁₁; its sway part should have
+        been J_y / m₂₂. pymunk moves positions at the start of its step, with the
+        velocity left by the one before, so correcting the velocity is enough.
+        """
+        vx0, vy0, ax, ay, angle = self._before_step
+        vel = self.body.velocity
+        jx, jy = vel.x - vx0 - ax * dt_s, vel.y - vy0 - ay * dt_s  # J / m₁₁, world frame
+        c, s = math.cos(angle), math.sin(angle)  # the body frame the solver worked in
+        sway_m_s = jx * s - jy * c
+        k = (1.0 - self.m_surge_kg / self.m_sway_kg) * sway_m_s
+        dvx, dvy = -k * s, k * c  # −k along starboard, which is (s, −c)
+        self.body.velocity = (vel.x + dvx, vel.y + dvy)  # positions move at the next step

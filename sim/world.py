@@ -132,6 +132,8 @@ class World:
             for hook in self._pre_step:
                 hook(sub_dt)
             self.space.step(sub_dt)
+            for boat in self.boats:
+                boat.hull.add_sway_added_mass(sub_dt)
             for hook in self._post_step:
                 hook(sub_dt)
         self._step_count += 1

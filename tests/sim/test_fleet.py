@@ -8,6 +8,7 @@ import numpy as np
 
 from sim.environment import EnvironmentSpec
 from sim.fleet import Boom, ContactSensor, Mooring, OilSlick, inside
+from sim.hydrodynamics import HullSpec
 from sim.scenarios import SCENARIOS
 from sim.world import SimBoards, World, WorldSpec
 
@@ -89,8 +90,58 @@ def test_oil_stays_inside_a_closed_boom_ring_in_the_river_for_ten_minutes() -> N
 
 def test_oil_escapes_a_ring_with_a_gap() -> None:
     w = World(WorldSpec(environment=SCENARIOS["river"].environment, dt_s=0.05), seed=3)
-    _booms, oil = closed_ring(w, 4, 6.0, 10.0, leave_gap=True)
+    booms, oil = closed_ring(w, 4, 6.0, 10.0, leave_gap=True)
     run(w, 300.0)
-    full = [b.hull.body.position for b in w.boats]
-    polygon = [tuple(p) for p in full]
-    assert not inside(oil.positions_en_m(), polygon).all()
+    pos = oil.positions_en_m()
+    # The ring as if closed: the three booms, and a straight line across the gap. Oil
+    # inside a closed ring stays inside this (the test above); here it has left it and
+    # gone on downstream, past the ring's outermost point.
+    ring = ring_polygon(booms)
+    reach_m = max(math.hypot(*p) for p in ring)
+    escaped = ~inside(pos, ring) & (np.hypot(pos[:, 0], pos[:, 1]) > reach_m + 1.0)
+    assert escaped.sum() >= 0.75 * len(pos)
+
+
+def test_a_moored_boat_beam_on_to_the_current_carries_the_sway_drag() -> None:
+    spec = HullSpec()
+    current_m_s = 0.3
+    w = World(WorldSpec(environment=EnvironmentSpec(current_m_s, math.radians(90))), seed=1)
+    boat = w.add_boat(0.0, 0.0, 0.0)  # heading north, the current flowing east: beam-on
+    mooring = Mooring(w, boat)
+    run(w, 60.0)
+    sub_dt_s = w.spec.dt_s / w.spec.substeps
+    tensions = []
+    for _ in range(200):
+        w.step()
+        tensions.append(abs(mooring.spring.impulse) / sub_dt_s)  # what pymunk's spring applied
+    # By hand: the water passes the hull sideways at 0.3 m/s, so D(ν)ν in sway is
+    # Y_v v + Y_v|v| v² = 25 × 0.3 + 50 × 0.09 = 12 N.
+    drag_n = spec.sway_lin * current_m_s + spec.sway_quad * current_m_s**2
+    assert math.isclose(drag_n, 12.0)
+    assert math.isclose(float(np.mean(tensions)), drag_n, rel_tol=0.10)
+
+
+def test_a_struck_boat_moves_off_as_momentum_with_added_mass_says() -> None:
+    spec = HullSpec()
+    m_surge = spec.mass_kg + spec.added_mass_surge_kg
+    m_sway = spec.mass_kg + spec.added_mass_sway_kg
+    w = World(CALM, seed=1)
+    target = w.add_boat(1.0, 0.0, math.pi / 2)  # heading east, its port side facing south
+    striker = w.add_boat(0.2, 0.0, 0.0)  # heading north, bow 5 cm short of the target's side
+    sensor = ContactSensor(w)
+    striker.hull.body.velocity = (0.0, 0.5)
+    speed_before = 0.5
+    while not sensor.events:
+        speed_before = striker.hull.body.velocity.y
+        w.step()
+        assert w.time_s < 1.0
+    peak = 0.0
+    for _ in range(50):
+        w.step()
+        peak = max(peak, target.hull.body.velocity.y)
+    # By hand: the striker's surge momentum goes into its own surge and the target's
+    # sway, with the hulls' restitution e = 0.1 × 0.1:
+    #   v = (1 + e) m_surge u / (m_surge + m_sway) = 1.01 × 16.5 / 54 × u ≈ 0.31 u.
+    e = 0.1 * 0.1
+    expected = (1 + e) * m_surge * speed_before / (m_surge + m_sway)
+    assert math.isclose(peak, expected, rel_tol=0.05), (peak, expected)

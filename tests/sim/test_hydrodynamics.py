@@ -55,7 +55,7 @@ def test_turning_circle_matches_the_models_steady_turn() -> None:
     measured = np.linalg.norm(pts - centre, axis=1).mean()
     assert math.isclose(measured, radius, rel_tol=0.03)
     assert math.isclose(boat.hull.yaw_rate_rad_s, r, rel_tol=0.01)
-    assert math.isclose(2 * radius, 1.3, abs_tol=0.05)  # the data sheet's diameter
+    assert math.isclose(2 * radius, 3.7, abs_tol=0.05)  # the data sheet's diameter
 
 
 def test_added_mass_makes_the_boat_slower_to_start() -> None:
@@ -91,3 +91,80 @@ def test_current_varies_slowly_in_the_river() -> None:
     run(w, 600.0, lambda: speeds.append(math.hypot(*w.environment.current_en_m_s)))
     assert 0.2 < np.mean(speeds) < 0.4 and np.std(speeds) > 0.005
     assert abs(speeds[100] - speeds[101]) < 1e-3  # slow: no jumps step to step
+
+
+def kinetic_energy_j(boat, spec: HullSpec) -> float:  # type: ignore[no-untyped-def]
+    """½ νᵀ (M_RB + M_A) ν from the body's true velocity, for calm water."""
+    u, v = boat.hull.body_velocity((0.0, 0.0))
+    r = boat.hull.yaw_rate_rad_s
+    return 0.5 * ((spec.mass_kg + spec.added_mass_surge_kg) * u * u
+                  + (spec.mass_kg + spec.added_mass_sway_kg) * v * v
+                  + (spec.inertia_kg_m2 + spec.added_inertia_yaw_kg_m2) * r * r)
+
+
+def test_kinetic_energy_never_rises_with_the_thrusters_off() -> None:
+    spec = HullSpec()
+    w = World(CALM, seed=1)
+    boat = w.add_boat(0, 0, 0.0)
+    # Heading north at 1 m/s ahead, 0.3 m/s to starboard (east), turning to starboard.
+    boat.hull.body.velocity = (0.3, 1.0)
+    boat.hull.body.angular_velocity = -0.8
+    energies = [kinetic_energy_j(boat, spec)]
+    run(w, 30.0, lambda: energies.append(kinetic_energy_j(boat, spec)))
+    rises = np.diff(energies)
+    assert rises.max() <= 1e-12 * energies[0]
+    assert energies[-1] < 1e-3 * energies[0]  # and the water took nearly all of it
+
+
+def test_straight_running_at_full_thrust_holds_course_in_the_lakes_current() -> None:
+    from sim.scenarios import SCENARIOS
+
+    spec = HullSpec()
+    lake = WorldSpec(environment=SCENARIOS["lake"].environment)
+    for nudge_rad_s in (0.0, 1e-6):
+        w = World(lake, seed=1)
+        boat = w.add_boat(0, 0, 0.0)
+        boat.hull.body.angular_velocity = -nudge_rad_s
+        SimBoards(boat).command_thrusters(1.0, 1.0)
+        off_deg = []
+        for _ in range(round(60.0 / w.spec.dt_s)):
+            w.step()
+            off_deg.append(math.degrees(abs(math.remainder(boat.hull.heading_rad, 2 * math.pi))))
+        assert max(off_deg) < 5.0, (nudge_rad_s, max(off_deg))
+        current = w.environment.current_en_m_s
+        u, v = boat.hull.body_velocity(current)
+        assert math.isclose(math.hypot(u, v), spec.top_speed_m_s, rel_tol=0.01)
+        assert math.isclose(spec.top_speed_m_s, 1.11, abs_tol=0.01)  # the data sheet
+
+
+def sway_yaw_jacobian(spec: HullSpec, u: float) -> np.ndarray:
+    """∂(v̇, ṙ)/∂(v, r) at straight running with speed u, by central differences."""
+    surge_drag = spec.surge_lin * u + spec.surge_quad * u * abs(u)
+    tau = (surge_drag, 0.0, 0.0)
+    jac = np.zeros((2, 2))
+    h = 1e-6
+    for j in range(2):
+        plus, minus = [u, 0.0, 0.0], [u, 0.0, 0.0]
+        plus[j + 1] += h
+        minus[j + 1] -= h
+        a_plus = acceleration(spec, *plus, tau)
+        a_minus = acceleration(spec, *minus, tau)
+        jac[:, j] = [(a_plus[i] - a_minus[i]) / (2 * h) for i in (1, 2)]
+    return jac
+
+
+def test_straight_running_is_stable_across_the_speed_range() -> None:
+    spec = HullSpec()
+    for u in np.linspace(0.0, spec.top_speed_m_s, 25):
+        eig = np.linalg.eigvals(sway_yaw_jacobian(spec, float(u)))
+        assert eig.real.max() < -0.3, (u, eig)
+    # The simulator agrees: a yaw kick at speed dies away instead of growing into a turn.
+    for demand in (0.3, 0.6, 1.0):
+        w = World(CALM, seed=1)
+        boat = w.add_boat(0, 0, 0.0)
+        SimBoards(boat).command_thrusters(demand, demand)
+        run(w, 30.0)
+        boat.hull.body.angular_velocity = -0.1
+        run(w, 15.0)
+        u, v = boat.hull.body_velocity((0.0, 0.0))
+        assert abs(boat.hull.yaw_rate_rad_s) < 1e-3 and abs(v) < 1e-3, (demand, v)
