@@ -15,9 +15,10 @@ impulse J changes ν by exactly M⁻¹J and momentum with added mass is conserve
 contact along the sway axis is then under-resolved in one sub-step; it is still closing
 in the next, so the impulses add up geometrically (by 1 − m₁₁/m₂₂ ≈ 0.56 per sub-step) to
 the right total within a few sub-steps. The alternatives fail: a body with the sway total
-over-resolves surge contacts and that iteration diverges; a body with only the rigid mass
-lets every constraint see 15 kg where the water adds more, and lets the model's drag
-reach a mooring scaled by m / (m + Y_v̇) (4.8 N of a 12 N drag).
+would over-resolve surge contacts 2.3-fold, and scaling that back overshoots every
+sub-step, which does not converge; a body with only the rigid mass lets every constraint
+see 15 kg where the water adds more, and lets the model's drag reach a mooring scaled by
+m / (m + Y_v̇) (4.8 N of a 12 N drag).
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ class Hull:
         self.command = (0.0, 0.0)
         self.nu_dot = (0.0, 0.0, 0.0)
         """Last ν̇_r computed: ground truth for the IMU."""
-        self._before_step = (0.0, 0.0, 0.0, 0.0, 0.0)
-        """Velocity east, north, the model's acceleration east, north, and the angle."""
+        self._before_step = (0.0, 0.0, 0.0, 0.0)
+        """Velocity east, north and the model's acceleration east, north before a step."""
 
     @property
     def heading_rad(self) -> float:
@@ -96,7 +97,7 @@ class Hull:
         self.body.apply_force_at_world_point((m * ax, m * ay), self.body.position)
         self.body.torque -= self.m_yaw_kg_m2 * dr  # pymunk's torque is counter-clockwise
         vel = self.body.velocity
-        self._before_step = (vel.x, vel.y, ax, ay, self.body.angle)
+        self._before_step = (vel.x, vel.y, ax, ay)
 
     def add_sway_added_mass(self, dt_s: float) -> None:
         """After a pymunk step of `dt_s`: make the solver's impulses act on m₂₂ in sway.
@@ -104,12 +105,13 @@ class Hull:
         Whatever changed the velocity beyond the model's own ν̇ was an impulse J from a
         contact or constraint, applied by pymunk as J / m₁₁; its sway part should have
         been J_y / m₂₂. pymunk moves positions at the start of its step, with the
-        velocity left by the one before, so correcting the velocity is enough.
+        velocity left by the one before, and then solves at the new angle: so the sway
+        axis is the body's as it stands now, and correcting the velocity is enough.
         """
-        vx0, vy0, ax, ay, angle = self._before_step
+        vx0, vy0, ax, ay = self._before_step
         vel = self.body.velocity
         jx, jy = vel.x - vx0 - ax * dt_s, vel.y - vy0 - ay * dt_s  # J / m₁₁, world frame
-        c, s = math.cos(angle), math.sin(angle)  # the body frame the solver worked in
+        c, s = math.cos(self.body.angle), math.sin(self.body.angle)
         sway_m_s = jx * s - jy * c
         k = (1.0 - self.m_surge_kg / self.m_sway_kg) * sway_m_s
         dvx, dvy = -k * s, k * c  # −k along starboard, which is (s, −c)

@@ -10,7 +10,7 @@ from sim.environment import EnvironmentSpec
 from sim.fleet import Boom, ContactSensor, Mooring, OilSlick, inside
 from sim.hydrodynamics import HullSpec
 from sim.scenarios import SCENARIOS
-from sim.world import SimBoards, World, WorldSpec
+from sim.world import SimBoards, SimBoat, World, WorldSpec
 
 CALM = WorldSpec(environment=EnvironmentSpec())
 
@@ -145,3 +145,30 @@ def test_a_struck_boat_moves_off_as_momentum_with_added_mass_says() -> None:
     e = 0.1 * 0.1
     expected = (1 + e) * m_surge * speed_before / (m_surge + m_sway)
     assert math.isclose(peak, expected, rel_tol=0.05), (peak, expected)
+
+
+def test_kinetic_energy_never_rises_through_a_glancing_collision() -> None:
+    spec = HullSpec()
+    inertia = (spec.mass_kg + spec.added_mass_surge_kg, spec.mass_kg + spec.added_mass_sway_kg,
+               spec.inertia_kg_m2 + spec.added_inertia_yaw_kg_m2)
+
+    def energy_j(boats: list[SimBoat]) -> float:
+        total = 0.0
+        for boat in boats:  # ½ νᵀ (M_RB + M_A) ν, calm water
+            u, v = boat.hull.body_velocity((0.0, 0.0))
+            r = boat.hull.yaw_rate_rad_s
+            total += 0.5 * (inertia[0] * u * u + inertia[1] * v * v + inertia[2] * r * r)
+        return total
+
+    w = World(CALM, seed=1)
+    w.add_boat(1.0, 0.3, math.pi / 2 + 0.3)
+    striker = w.add_boat(0.0, 0.0, 0.4)
+    sensor = ContactSensor(w)
+    striker.hull.body.velocity = (0.8 * math.sin(0.4), 0.8 * math.cos(0.4))
+    striker.hull.body.angular_velocity = -0.3  # turning to starboard as it strikes
+    energies = [energy_j(w.boats)]
+    for _ in range(500):
+        w.step()
+        energies.append(energy_j(w.boats))
+    assert sensor.events  # they did hit
+    assert np.diff(energies).max() <= 0.0

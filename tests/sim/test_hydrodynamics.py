@@ -9,7 +9,7 @@ from scipy.optimize import fsolve
 
 from sim.environment import EnvironmentSpec
 from sim.hydrodynamics import HullSpec, acceleration, thruster_forces
-from sim.world import SimBoards, World, WorldSpec
+from sim.world import SimBoards, SimBoat, World, WorldSpec
 
 CALM = WorldSpec(environment=EnvironmentSpec())
 
@@ -93,7 +93,7 @@ def test_current_varies_slowly_in_the_river() -> None:
     assert abs(speeds[100] - speeds[101]) < 1e-3  # slow: no jumps step to step
 
 
-def kinetic_energy_j(boat, spec: HullSpec) -> float:  # type: ignore[no-untyped-def]
+def kinetic_energy_j(boat: SimBoat, spec: HullSpec) -> float:
     """½ νᵀ (M_RB + M_A) ν from the body's true velocity, for calm water."""
     u, v = boat.hull.body_velocity((0.0, 0.0))
     r = boat.hull.yaw_rate_rad_s
