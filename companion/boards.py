@@ -40,6 +40,19 @@ class ImuSample:
     accel_m_s2: tuple[float, float, float]
     """Specific force in the body frame (x forward, y starboard, z down)."""
     gyro_rad_s: tuple[float, float, float]
+    """Body rates (p, q, r): roll, pitch and yaw rate about x, y and z."""
+
+    @property
+    def roll_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[0]
+
+    @property
+    def pitch_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[1]
+
+    @property
+    def yaw_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[2]
 
 
 @dataclass(frozen=True)

@@ -5,10 +5,14 @@
 * Wind: a mean plus gusts from a first-order filtered noise process (as VRX models
   gusts); force ∝ V_rw|V_rw| and a yaw moment from the relative wind's angle of attack
   (Fossen 2011, 8.1: X = q C_X A_F, Y = q C_Y A_L, N = q C_N A_L L).
-* Waves: a Pierson–Moskowitz spectrum for the significant height, sampled as a sum of
-  components with seeded phases and spread directions (as VRX does); the local slope
-  gives surge/sway forces and a yaw moment on a hull small against the wavelength, and
-  the roll and pitch that move the camera and the IMU.
+* Waves: a Pierson–Moskowitz sea (or the two-parameter ITTC spectrum when a peak period
+  is given), sampled as many components at seeded, irregularly spaced frequencies with
+  seeded phases and spread directions, so the sea never repeats within an experiment.
+  The Froude–Krylov pressure of each component is integrated over a box hull (length,
+  beam, draft), which gives sinc-type factors: waves shorter than the hull cancel along
+  it, and long waves push it down the slope with m g ∇η (Faltinsen 1990, Sea Loads,
+  3.1; Fossen 2011, 8.2). The waterplane-averaged slope gives roll and pitch, quasi-
+  static, and their rates.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 
 GRAVITY_M_S2 = 9.80665
 RHO_AIR_KG_M3 = 1.225
+RHO_WATER_KG_M3 = 1000.0  # fresh: lakes and rivers
 
 
 @dataclass(frozen=True)
@@ -37,8 +42,10 @@ class EnvironmentSpec:
     gust_tau_s: float = 5.0
     wave_height_m: float = 0.0
     """Significant wave height H_s of the Pierson–Moskowitz sea."""
+    wave_peak_period_s: float = 0.0
+    """Modal period T_p of the spectrum; 0 for a fully developed sea (T_p from H_s)."""
     wave_from_rad: float = 0.0
-    wave_components: int = 12
+    wave_components: int = 128
     wave_spread_rad: float = math.radians(30.0)
 
 
@@ -57,28 +64,72 @@ class GaussMarkov:
         return self.value
 
 
+SHORTEST_WAVE_M = 0.25
+"""Shorter waves are left out: over a hull a few times longer they cancel (the sinc)."""
+
+
+@dataclass(frozen=True)
+class HullWaveLoads:
+    """Wave loads and attitude of each hull (arrays over hulls), body frame."""
+
+    force_x_n: np.ndarray
+    force_y_n: np.ndarray
+    moment_n_nm: np.ndarray
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    roll_rate_rad_s: np.ndarray
+    """Euler-angle rates φ̇, θ̇ (not body rates)."""
+    pitch_rate_rad_s: np.ndarray
+
+
+def _sinc_and_slope(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """s(u) = sin(u)/u and s'(u) = (cos u − s(u))/u, with their limits 1 and −u/3 at 0."""
+    tiny = np.abs(u) < 1e-4
+    if not tiny.any():
+        s = np.sin(u) / u
+        return s, (np.cos(u) - s) / u
+    safe = np.where(tiny, 1.0, u)
+    s = np.sin(safe) / safe
+    ds = (np.cos(safe) - s) / safe
+    return np.where(tiny, 1.0, s), np.where(tiny, -u / 3, ds)
+
+
+def wave_spectrum(omega_rad_s: np.ndarray, hs_m: float, omega_peak_rad_s: float) -> np.ndarray:
+    """S(ω) = 5/16 H_s² ω_p⁴ ω⁻⁵ exp(−5/4 (ω_p/ω)⁴), m² s (ITTC two-parameter form).
+
+    With ω_p⁴ = 0.8 · 3.11/H_s² it is Pierson–Moskowitz, A = 8.1e-3 g², B = 3.11/H_s²;
+    its area is m₀ = H_s²/16 whatever ω_p.
+    """
+    return (5 / 16 * hs_m**2 * omega_peak_rad_s**4 / omega_rad_s**5
+            * np.exp(-1.25 * (omega_peak_rad_s / omega_rad_s) ** 4))
+
+
 class Waves:
-    """η(x, t) = Σ a_i cos(k_i · x − ω_i t + φ_i) from a Pierson–Moskowitz spectrum."""
+    """η(x, t) = Σ a_i cos(k_i · x − ω_i t + φ_i), a_i = √(2 S(ω_i) Δω_i), deep water."""
 
     def __init__(self, spec: EnvironmentSpec, rng: np.random.Generator) -> None:
         n = spec.wave_components
         hs = spec.wave_height_m
+        self._decay_key, self._decay = b"", np.zeros(0)
         if hs <= 0 or n == 0:
             self.amplitude_m = np.zeros(0)
             self.k_en = np.zeros((0, 2))
-            self.omega = self.phase = np.zeros(0)
+            self.k = self.omega = self.phase = np.zeros(0)
             return
-        # S(ω) = A/ω⁵ exp(−B/ω⁴), A = 8.1e-3 g², B = 3.11/H_s² (ITTC form of Pierson–Moskowitz)
-        a_pm, b_pm = 8.1e-3 * GRAVITY_M_S2**2, 3.11 / hs**2
-        omega_peak = (4 * b_pm / 5) ** 0.25
-        omega = np.linspace(0.6 * omega_peak, 2.5 * omega_peak, n)
-        d_omega = omega[1] - omega[0]
-        spectrum = a_pm / omega**5 * np.exp(-b_pm / omega**4)
-        self.amplitude_m = np.sqrt(2 * spectrum * d_omega)
+        if spec.wave_peak_period_s > 0:
+            omega_peak = 2 * math.pi / spec.wave_peak_period_s
+        else:
+            omega_peak = (0.8 * 3.11 / hs**2) ** 0.25  # Pierson–Moskowitz: dS/dω = 0
+        omega_max = max(3.0 * omega_peak, math.sqrt(2 * math.pi * GRAVITY_M_S2 / SHORTEST_WAVE_M))
+        # One component at a random frequency inside each of n log-spaced bands: no
+        # common period, so the sea does not repeat (evenly spaced ones repeat every 2π/Δω).
+        edges = np.geomspace(0.5 * omega_peak, omega_max, n + 1)
+        omega = edges[:-1] + rng.uniform(0, 1, n) * np.diff(edges)
+        self.amplitude_m = np.sqrt(2 * wave_spectrum(omega, hs, omega_peak) * np.diff(edges))
         self.omega = omega
-        k = omega**2 / GRAVITY_M_S2  # deep water dispersion
+        self.k = omega**2 / GRAVITY_M_S2  # deep-water dispersion
         toward = spec.wave_from_rad + math.pi + rng.uniform(-1, 1, n) * spec.wave_spread_rad
-        self.k_en = np.stack([k * np.sin(toward), k * np.cos(toward)], axis=1)
+        self.k_en = np.stack([self.k * np.sin(toward), self.k * np.cos(toward)], axis=1)
         self.phase = rng.uniform(0, 2 * math.pi, n)
 
     def elevation_and_slope(self, east_m: np.ndarray, north_m: np.ndarray,
@@ -92,6 +143,59 @@ class Waves:
         eta = np.cos(arg) @ self.amplitude_m
         s = -np.sin(arg) * self.amplitude_m
         return eta, s @ self.k_en[:, 0], s @ self.k_en[:, 1]
+
+    def hull_loads(self, east_m: np.ndarray, north_m: np.ndarray, vel_en_m_s: np.ndarray,
+                   angle_rad: np.ndarray, yaw_rate_rad_s: np.ndarray, length_m: np.ndarray,
+                   beam_m: np.ndarray, draft_m: np.ndarray, displaced_kg: np.ndarray,
+                   time_s: float) -> HullWaveLoads:
+        """Froude–Krylov loads on box hulls, one row per hull.
+
+        `angle_rad` is pymunk's (counter-clockwise from east), `vel_en_m_s` is (hulls, 2).
+        Per component, with κ = (κ_x, κ_y) its wavenumber in the body frame, u_x = κ_x L/2,
+        u_y = κ_y B/2, θ₀ its phase at the hull centre and D = (1 − e^(−kT))/(kT) the
+        pressure's decay over the draft, integrating p = ρ g a e^(kz) cos θ over the hull:
+            X, Y = m g a D (κ_x, κ_y) s(u_x) s(u_y) sin θ₀                    s(u) = sin u/u
+            N = m g a D ½ (κ_x B s(u_x) s'(u_y) − κ_y L s'(u_x) s(u_y)) cos θ₀
+        For kL → 0 these are −m g ∇η and m g a κ_x κ_y (L² − B²)/12 cos θ₀. The waterplane's
+        least-squares slope, ∫x η dA / ∫x² dA, is Σ a (6/L) s'(u_x) s(u_y) sin θ₀ (and so on
+        in y), which for kL → 0 is ∇η.
+        """
+        n = len(east_m)
+        if self.amplitude_m.size == 0:
+            z = np.zeros(n)
+            return HullWaveLoads(z, z, z, z, z, z, z)
+        c, s = np.cos(angle_rad)[:, None], np.sin(angle_rad)[:, None]
+        ke, kn = self.k_en[:, 0], self.k_en[:, 1]
+        kx, ky = ke * c + kn * s, ke * s - kn * c  # Hull.to_body, per component
+        length, beam = length_m[:, None], beam_m[:, None]
+        ux, uy = kx * length / 2, ky * beam / 2
+        (sx, dsx), (sy, dsy) = _sinc_and_slope(ux), _sinc_and_slope(uy)
+        key = draft_m.tobytes()
+        if key != self._decay_key:  # the same hulls step after step
+            kt = self.k * draft_m[:, None]
+            self._decay, self._decay_key = -np.expm1(-kt) / kt, key
+        decay = self._decay
+        theta0 = (np.outer(east_m, ke) + np.outer(north_m, kn) - self.omega * time_s
+                  + self.phase)
+        sin0, cos0 = np.sin(theta0), np.cos(theta0)
+        a = self.amplitude_m
+        mg = (displaced_kg * GRAVITY_M_S2)[:, None]
+        common = mg * a * decay * sx * sy * sin0
+        force_x = (common * kx).sum(axis=1)
+        force_y = (common * ky).sum(axis=1)
+        moment = (mg * a * decay * 0.5 * (kx * beam * sx * dsy - ky * length * dsx * sy)
+                  * cos0).sum(axis=1)
+        gain_x, gain_y = a * 6 / length * dsx * sy, a * 6 / beam * sx * dsy
+        slope_x, slope_y = (gain_x * sin0).sum(axis=1), (gain_y * sin0).sum(axis=1)
+        # d/dt at the moving hull: each phase runs at k · v − ω (the encounter frequency),
+        # and the body axes turn under the slope at −r (exact for waves long against the hull).
+        rate = vel_en_m_s[:, :1] * ke + vel_en_m_s[:, 1:] * kn - self.omega
+        r = yaw_rate_rad_s
+        dslope_x = (gain_x * cos0 * rate).sum(axis=1) + r * slope_y
+        dslope_y = (gain_y * cos0 * rate).sum(axis=1) - r * slope_x
+        # Bow up when the water rises ahead; starboard down when it falls to starboard.
+        return HullWaveLoads(force_x, force_y, moment, -np.arctan(slope_y), np.arctan(slope_x),
+                             -dslope_y / (1 + slope_y**2), dslope_x / (1 + slope_x**2))
 
 
 class Environment:

@@ -6,7 +6,8 @@
 * Compass, 4 Hz: heading with white noise.
 * IMU, 100 Hz: accelerometer and gyro, each with white noise and a bias that follows
   a random walk, b(k+1) = b(k) + σ_b √dt w(k) (the paper's Appendix A model); the
-  accelerometer measures specific force, so gravity is projected through roll and pitch.
+  accelerometer measures specific force, so gravity is projected through roll and pitch;
+  the gyro measures the body rates (p, q, r) of the wave-driven roll and pitch and the yaw.
 """
 
 from __future__ import annotations
@@ -51,6 +52,10 @@ class TrueState:
     yaw_rate_rad_s: float
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    roll_rate_rad_s: float = 0.0
+    """Euler-angle rate φ̇."""
+    pitch_rate_rad_s: float = 0.0
+    """Euler-angle rate θ̇."""
 
 
 class GpsModel:
@@ -110,7 +115,12 @@ class ImuModel:
         accel = tuple(float(a + b + w) for a, b, w in
                       zip(accel, self.accel_bias_m_s2, white_a, strict=True))
         white_g = self.rng.normal(0.0, sp.gyro_sigma_rad_s, 3)
-        rates = (0.0, 0.0, truth.yaw_rate_rad_s)
+        # Body rates from the Euler-angle rates, ω = T_Θ⁻¹ Θ̇ (Fossen 2011, eq. 2.29)
+        d_phi, d_theta, d_psi = truth.roll_rate_rad_s, truth.pitch_rate_rad_s, \
+            truth.yaw_rate_rad_s
+        rates = (d_phi - d_psi * math.sin(theta),
+                 d_theta * math.cos(phi) + d_psi * math.cos(theta) * math.sin(phi),
+                 -d_theta * math.sin(phi) + d_psi * math.cos(theta) * math.cos(phi))
         gyro = tuple(float(r + b + w) for r, b, w in
                      zip(rates, self.gyro_bias_rad_s, white_g, strict=True))
         return ImuSample(truth.time_s, accel, gyro)  # type: ignore[arg-type]

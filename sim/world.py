@@ -8,7 +8,6 @@ trajectory and the same readings, bit for bit.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -18,7 +17,7 @@ import pymunk
 from companion.boards import BatteryReading, SensorFrame
 from companion.clock import SimClock
 from companion.geo import LocalFrame
-from sim.environment import GRAVITY_M_S2, Environment, EnvironmentSpec, wind_forces
+from sim.environment import RHO_WATER_KG_M3, Environment, EnvironmentSpec, wind_forces
 from sim.hull import Hull
 from sim.hydrodynamics import HullSpec, thrust_n
 from sim.scenarios import SCENARIOS
@@ -53,13 +52,17 @@ class SimBoat:
     accel_body: tuple[float, float] = (0.0, 0.0)
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    roll_rate_rad_s: float = 0.0
+    """Euler-angle rates φ̇ and θ̇ of the wave-driven roll and pitch: ground truth."""
+    pitch_rate_rad_s: float = 0.0
     wave_tau: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def truth(self, time_s: float) -> TrueState:
         b = self.hull.body
         return TrueState(time_s, b.position.y, b.position.x, (b.velocity.y, b.velocity.x),
                          self.accel_body, self.hull.heading_rad, self.hull.yaw_rate_rad_s,
-                         self.roll_rad, self.pitch_rad)
+                         self.roll_rad, self.pitch_rad, self.roll_rate_rad_s,
+                         self.pitch_rate_rad_s)
 
     @property
     def north_east_m(self) -> tuple[float, float]:
@@ -140,31 +143,27 @@ class World:
             self._update_boat(boat, dt, vx0, vy0)
 
     def _wave_forces(self) -> None:
-        """Slopes at each hull's bow, centre and stern: forces, yaw moment, roll and pitch."""
+        """Froude–Krylov loads over each hull's footprint, and its roll and pitch."""
         waves = self.environment.waves
         if not self.boats or waves.amplitude_m.size == 0:
             return
-        east, north = [], []
-        for boat in self.boats:
-            body, q = boat.hull.body, boat.hull.spec.length_m / 4
-            fx, fy = math.cos(body.angle), math.sin(body.angle)
-            for along in (q, 0.0, -q):
-                east.append(body.position.x + along * fx)
-                north.append(body.position.y + along * fy)
-        _, d_east, d_north = waves.elevation_and_slope(np.array(east), np.array(north),
-                                                       self.time_s)
+        bodies = [b.hull.body for b in self.boats]
+        specs = [b.hull.spec for b in self.boats]
+        length = np.array([sp.length_m for sp in specs])
+        beam = np.array([sp.beam_m for sp in specs])
+        mass = np.array([sp.mass_kg for sp in specs])
+        loads = waves.hull_loads(
+            np.array([b.position.x for b in bodies]), np.array([b.position.y for b in bodies]),
+            np.array([tuple(b.velocity) for b in bodies]), np.array([b.angle for b in bodies]),
+            np.array([-b.angular_velocity for b in bodies]), length, beam,
+            mass / (RHO_WATER_KG_M3 * length * beam),  # the box's draft, floating freely
+            mass, self.time_s)
         for i, boat in enumerate(self.boats):
-            hull = boat.hull
-            m = hull.spec.mass_kg
-            bow, mid, stern = (hull.to_body(float(d_east[3 * i + j]), float(d_north[3 * i + j]))
-                               for j in range(3))
-            # A hull short against the wavelength is pushed down the local slope.
-            x = -m * GRAVITY_M_S2 * mid[0]
-            y = -m * GRAVITY_M_S2 * mid[1]
-            n = -(m / 2) * GRAVITY_M_S2 * (bow[1] - stern[1]) * hull.spec.length_m / 4
-            boat.wave_tau = (x, y, n)
-            boat.pitch_rad = math.atan(mid[0])  # bow up when the water rises ahead
-            boat.roll_rad = -math.atan(mid[1])  # starboard down when it falls to starboard
+            boat.wave_tau = (float(loads.force_x_n[i]), float(loads.force_y_n[i]),
+                             float(loads.moment_n_nm[i]))
+            boat.roll_rad, boat.pitch_rad = float(loads.roll_rad[i]), float(loads.pitch_rad[i])
+            boat.roll_rate_rad_s = float(loads.roll_rate_rad_s[i])
+            boat.pitch_rate_rad_s = float(loads.pitch_rate_rad_s[i])
 
     def _update_boat(self, boat: SimBoat, dt: float, vx0: float, vy0: float) -> None:
         b = boat.hull.body

@@ -56,3 +56,44 @@ def test_accelerometer_sees_gravity_through_roll_and_pitch() -> None:
     assert math.isclose(ay, -g * math.cos(math.radians(5)) * math.sin(math.radians(10)),
                         rel_tol=1e-6)
     assert math.isclose(math.sqrt(ax**2 + ay**2 + az**2), g, rel_tol=1e-6)
+
+
+def test_gyro_turns_euler_angle_rates_into_body_rates() -> None:
+    quiet = SensorSpec(gyro_sigma_rad_s=0.0, gyro_bias_walk_rad_s_sqrt_s=0.0,
+                       gyro_bias_initial_rad_s=0.0)
+    imu = ImuModel(quiet, np.random.default_rng(0))
+    phi, theta = math.radians(10), math.radians(5)
+    d_phi, d_theta, d_psi = 0.2, -0.1, 0.5
+    truth = TrueState(0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), 0.0, d_psi, phi, theta,
+                      d_phi, d_theta)
+    # ω_b = φ̇ x̂ + R_x(φ)ᵀ (θ̇ ŷ + R_y(θ)ᵀ ψ̇ ẑ): each rate seen through the rotations after it
+    c, s = math.cos(phi), math.sin(phi)
+    rx_t = np.array([[1, 0, 0], [0, c, s], [0, -s, c]])
+    c, s = math.cos(theta), math.sin(theta)
+    ry_t = np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+    expected = (np.array([d_phi, 0, 0])
+                + rx_t @ (np.array([0, d_theta, 0]) + ry_t @ np.array([0, 0, d_psi])))
+    assert np.allclose(imu.sample(truth).gyro_rad_s, expected, atol=1e-12)
+
+
+def test_gyro_sees_the_roll_and_pitch_the_waves_give() -> None:
+    from sim.environment import EnvironmentSpec
+    from sim.world import SimBoards, World, WorldSpec
+
+    w = World(WorldSpec(environment=EnvironmentSpec(wave_height_m=0.25,
+                                                    wave_from_rad=math.radians(60))), seed=3)
+    boat = w.add_boat(0, 0, 0.0)
+    roll, pitch = [], []
+    for _ in range(3000):  # 30 s; the IMU samples every step
+        w.step()
+        roll.append(boat.roll_rad)
+        pitch.append(boat.pitch_rad)
+    imu = SimBoards(boat).read().imu
+    assert len(imu) == len(roll)
+    gyro = np.array([s.gyro_rad_s for s in imu])
+    for axis, angle in ((0, roll), (1, pitch)):
+        true_rate = np.gradient(np.array(angle), w.spec.dt_s)  # the truth, differenced
+        measured = gyro[:, axis]
+        assert np.std(true_rate) > math.radians(3)  # the waves do rock her
+        # left: white noise, bias and the yaw rate's share, against a rate of several °/s
+        assert np.sqrt(np.mean((measured - true_rate)[1:-1] ** 2)) < 0.1 * np.std(true_rate)
