@@ -14,6 +14,7 @@ from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import Identity
 from autopilot_bridge.modes import STANDARD_MODE, base_mode_flags
 from companion.autopilot import Autopilot
+from companion.boards import GpsFix
 from companion.clock import unix_time_us
 from companion.modes import Mode
 
@@ -39,6 +40,28 @@ SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_GPS
            | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | M.MAV_SYS_STATUS_AHRS
            | M.MAV_SYS_STATUS_SENSOR_BATTERY | M.MAV_SYS_STATUS_PREARM_CHECK)
+
+
+UINT16_UNKNOWN = 0xFFFF
+
+
+def gps_raw_int_message(gps: GpsFix | None) -> object:
+    """GPS_RAW_INT as the receiver said it: the fix's own epoch, type, satellites, HDOP and
+    accuracy; HDOP, speed and course marked unknown while it has no solution."""
+    if gps is None:
+        return M.MAVLink_gps_raw_int_message(0, M.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, UINT16_UNKNOWN,
+                                             UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN,
+                                             255)
+    epoch_s = gps.time_s if gps.fix_time_s is None else gps.fix_time_s
+    solved = gps.fix_type >= M.GPS_FIX_TYPE_2D_FIX
+    hdop = min(round(gps.hdop * 100), UINT16_UNKNOWN - 1) if solved else UINT16_UNKNOWN
+    vel = min(round(gps.speed_m_s * 100), UINT16_UNKNOWN - 1) if solved else UINT16_UNKNOWN
+    cog = round(math.degrees(gps.course_rad) * 100) % 36000 if solved else UINT16_UNKNOWN
+    h_acc_mm = min(round(gps.eph_m * 1000), 0xFFFFFFFF)
+    return M.MAVLink_gps_raw_int_message(
+        max(0, round(epoch_s * 1e6)), gps.fix_type, int(gps.lat_deg * 1e7),
+        int(gps.lon_deg * 1e7), int(gps.alt_m * 1000), hdop, UINT16_UNKNOWN, vel, cog,
+        min(gps.satellites, 254), int(gps.alt_m * 1000), h_acc_mm, 0, 0, 0, 0)
 
 
 class TelemetryBuilder:
@@ -130,15 +153,7 @@ class TelemetryBuilder:
                                           gyro[0], gyro[1], gyro[2])
 
     def gps_raw_int(self) -> object:
-        gps = self.ap.nav.gps
-        if gps is None:
-            return M.MAVLink_gps_raw_int_message(0, M.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, 0xFFFF,
-                                                 0xFFFF, 0xFFFF, 0xFFFF, 255)
-        return M.MAVLink_gps_raw_int_message(
-            int(gps.time_s * 1e6), gps.fix_type, int(gps.lat_deg * 1e7), int(gps.lon_deg * 1e7),
-            int(gps.alt_m * 1000), int(gps.hdop * 100), 0xFFFF, int(gps.speed_m_s * 100),
-            int(math.degrees(gps.course_rad) % 360 * 100), gps.satellites,
-            int(gps.alt_m * 1000), int(gps.eph_m * 1000), 0, 0, 0, 0)
+        return gps_raw_int_message(self.ap.nav.gps)
 
     def vfr_hud(self) -> object:
         ap = self.ap

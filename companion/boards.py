@@ -14,6 +14,7 @@ from typing import Protocol
 @dataclass(frozen=True)
 class GpsFix:
     time_s: float
+    """When the boards delivered it."""
     lat_deg: float
     lon_deg: float
     alt_m: float
@@ -25,6 +26,10 @@ class GpsFix:
     course_rad: float
     """Course over ground, clockwise from true north."""
     eph_m: float
+    """The receiver's own horizontal accuracy estimate (1 σ, drms)."""
+    fix_time_s: float | None = None
+    """The instant the position describes: earlier than `time_s` by the receiver's
+    latency. None when the receiver does not say."""
 
 
 @dataclass(frozen=True)

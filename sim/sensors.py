@@ -2,7 +2,11 @@
 
 * GPS, 2 Hz: position error is a first-order Gauss–Markov process per axis (σ 1.5 m,
   τ 60 s: the paper's ±3 m class, and correlated from fix to fix as a receiver's
-  error is) plus a little white noise; velocity with white noise.
+  error is) plus a little white noise; velocity with white noise. Each fix describes
+  the boat `gps_latency_s` before it is delivered. The satellites in view wander
+  (Gauss–Markov) and now and then drop out for a few seconds (a bridge, a wooded bank:
+  Poisson starts, exponential lengths); HDOP follows the count, HDOP ≈ c/√(N − 3),
+  the error scales with HDOP (σ = HDOP · σ_UERE), and the fix type and eph report it.
 * Compass, 4 Hz: heading with white noise.
 * IMU, 100 Hz: accelerometer and gyro, each with white noise and a bias that follows
   a random walk, b(k+1) = b(k) + σ_b √dt w(k) (the paper's Appendix A model); the
@@ -13,13 +17,19 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20.common import (
+    GPS_FIX_TYPE_2D_FIX,
+    GPS_FIX_TYPE_3D_FIX,
+    GPS_FIX_TYPE_NO_FIX,
+)
 
 from companion.boards import CompassReading, GpsFix, ImuSample
 from companion.geo import LocalFrame
-from sim.environment import GRAVITY_M_S2
+from sim.environment import GRAVITY_M_S2, GaussMarkov
 
 
 @dataclass(frozen=True)
@@ -29,6 +39,15 @@ class SensorSpec:
     gps_tau_s: float = 60.0
     gps_white_m: float = 0.3
     gps_speed_sigma_m_s: float = 0.05
+    gps_latency_s: float = 0.15
+    """How old the position is when the fix arrives (u-blox class receivers: 0.1–0.2 s)."""
+    gps_satellites_mean: float = 12.0
+    gps_satellites_sigma: float = 1.5
+    gps_satellites_tau_s: float = 120.0
+    gps_hdop_coeff: float = 2.4
+    """c in HDOP ≈ c/√(N − 3): 0.8 with 12 satellites in view, 2.4 with 4."""
+    gps_outage_rate_per_h: float = 2.0
+    gps_outage_mean_s: float = 3.0
     compass_rate_hz: float = 4.0
     compass_sigma_rad: float = math.radians(1.0)
     imu_rate_hz: float = 100.0
@@ -58,26 +77,99 @@ class TrueState:
     """Euler-angle rate θ̇."""
 
 
+NO_FIX_HDOP = 99.99  # what receivers report without a solution
+
+
 class GpsModel:
+    """A receiver: latency, satellites in view, HDOP, dropouts, and an error that follows."""
+
     def __init__(self, spec: SensorSpec, frame: LocalFrame, rng: np.random.Generator) -> None:
         self.spec, self.frame, self.rng = spec, frame, rng
         self.error_ne_m = rng.normal(0.0, spec.gps_sigma_m, 2)
-        """The correlated part of the error now: ground truth for tests."""
+        """The correlated part of the error at the reference HDOP: ground truth for tests."""
+        self._satellites = GaussMarkov(spec.gps_satellites_sigma, spec.gps_satellites_tau_s, rng)
+        self.hdop_ref = self._hdop(round(spec.gps_satellites_mean))
+        self.outage_left_s = 0.0
+        self._outage_satellites = 0
+        self._history: deque[TrueState] = deque()
+        self._last_good: GpsFix | None = None
+
+    def _hdop(self, satellites: int) -> float:
+        if satellites < 3:
+            return NO_FIX_HDOP
+        return self.spec.gps_hdop_coeff / math.sqrt(max(satellites - 3, 0.5))
+
+    def observe(self, truth: TrueState) -> None:
+        """Remember the boat's state, for the fix that will describe it `latency` later."""
+        self._history.append(truth)
+        while (len(self._history) > 2
+               and self._history[1].time_s < truth.time_s - self.spec.gps_latency_s):
+            self._history.popleft()
+
+    def _state_at(self, time_s: float) -> tuple[float, float, float, float]:
+        """North, east, v_n, v_e at `time_s`, linear between the states observed around it
+        (the oldest one kept, at start-up)."""
+        hist = self._history
+        if not hist or time_s <= hist[0].time_s:
+            t = hist[0] if hist else None
+            if t is None:
+                raise ValueError("GpsModel.sample before any state was observed")
+            return t.north_m, t.east_m, *t.vel_ne_m_s
+        for a, b in zip(hist, list(hist)[1:], strict=False):
+            if a.time_s <= time_s <= b.time_s:
+                w = (time_s - a.time_s) / (b.time_s - a.time_s) if b.time_s > a.time_s else 0.0
+                return (a.north_m + w * (b.north_m - a.north_m),
+                        a.east_m + w * (b.east_m - a.east_m),
+                        a.vel_ne_m_s[0] + w * (b.vel_ne_m_s[0] - a.vel_ne_m_s[0]),
+                        a.vel_ne_m_s[1] + w * (b.vel_ne_m_s[1] - a.vel_ne_m_s[1]))
+        t = hist[-1]
+        return t.north_m, t.east_m, *t.vel_ne_m_s
+
+    def _satellites_in_view(self, dt_s: float) -> int:
+        sp = self.spec
+        wander = self._satellites.step(dt_s)
+        if self.outage_left_s > 0:
+            self.outage_left_s -= dt_s
+        elif (sp.gps_outage_rate_per_h > 0
+              and self.rng.uniform() < -math.expm1(-sp.gps_outage_rate_per_h / 3600 * dt_s)):
+            self.outage_left_s = float(self.rng.exponential(sp.gps_outage_mean_s))
+            self._outage_satellites = int(self.rng.integers(0, 4))  # 0–2: no fix, 3: 2D
+        if self.outage_left_s > 0:
+            return self._outage_satellites
+        return max(0, round(sp.gps_satellites_mean + wander))
 
     def sample(self, truth: TrueState) -> GpsFix:
         sp = self.spec
+        self.observe(truth)
         dt = 1.0 / sp.gps_rate_hz
         phi = math.exp(-dt / sp.gps_tau_s)
         self.error_ne_m = phi * self.error_ne_m + self.rng.normal(
             0.0, sp.gps_sigma_m * math.sqrt(1 - phi * phi), 2)
         white = self.rng.normal(0.0, sp.gps_white_m, 2)
-        n = truth.north_m + float(self.error_ne_m[0] + white[0])
-        e = truth.east_m + float(self.error_ne_m[1] + white[1])
-        lat, lon = self.frame.to_lat_lon(n, e)
         vel = self.rng.normal(0.0, sp.gps_speed_sigma_m_s, 2)
-        vn, ve = truth.vel_ne_m_s[0] + float(vel[0]), truth.vel_ne_m_s[1] + float(vel[1])
-        return GpsFix(truth.time_s, lat, lon, 0.0, 3, 12, 0.8, math.hypot(vn, ve),
-                      math.atan2(ve, vn) % (2 * math.pi), 2.0 * sp.gps_sigma_m)
+        satellites = self._satellites_in_view(dt)
+        hdop = self._hdop(satellites)
+        fix_time = truth.time_s - sp.gps_latency_s
+        if hdop == NO_FIX_HDOP:  # no solution: the receiver holds its last position
+            last = self._last_good
+            lat, lon = (last.lat_deg, last.lon_deg) if last else self.frame.to_lat_lon(0, 0)
+            return GpsFix(truth.time_s, lat, lon, 0.0, GPS_FIX_TYPE_NO_FIX, satellites, hdop,
+                          0.0, 0.0, hdop / self.hdop_ref * math.sqrt(2) * sp.gps_sigma_m,
+                          fix_time)
+        # σ = HDOP · σ_UERE: the error grows with HDOP, and eph, the receiver's own
+        # horizontal 1-σ (drms), says so.
+        scale = hdop / self.hdop_ref
+        n0, e0, vn0, ve0 = self._state_at(fix_time)
+        n = n0 + scale * float(self.error_ne_m[0] + white[0])
+        e = e0 + scale * float(self.error_ne_m[1] + white[1])
+        lat, lon = self.frame.to_lat_lon(n, e)
+        vn, ve = vn0 + float(vel[0]), ve0 + float(vel[1])
+        eph = scale * math.sqrt(2 * (sp.gps_sigma_m**2 + sp.gps_white_m**2))
+        fix_type = GPS_FIX_TYPE_3D_FIX if satellites >= 4 else GPS_FIX_TYPE_2D_FIX
+        fix = GpsFix(truth.time_s, lat, lon, 0.0, fix_type, satellites, hdop,
+                     math.hypot(vn, ve), math.atan2(ve, vn) % (2 * math.pi), eph, fix_time)
+        self._last_good = fix
+        return fix
 
 
 class CompassModel:

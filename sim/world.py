@@ -178,6 +178,8 @@ class World:
             boat.pending.compass.append(boat.compass.sample(truth))
         if self.fires(sp.gps_rate_hz):
             boat.pending.gps.append(boat.gps.sample(truth))
+        else:
+            boat.gps.observe(truth)  # what a later fix will describe, `gps_latency_s` late
         if self.fires(1.0):
             frac = boat.battery_wh / boat.capacity_wh
             voltage = 13.2 + 3.6 * frac

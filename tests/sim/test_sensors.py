@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from companion.geo import LocalFrame
 from sim.sensors import GpsModel, ImuModel, SensorSpec, TrueState
@@ -13,7 +14,7 @@ AT_REST = TrueState(0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0), 0.0, 0.0)
 
 
 def test_gps_error_has_the_configured_sigma_and_correlation_time() -> None:
-    spec = SensorSpec(gps_white_m=0.0)
+    spec = SensorSpec(gps_white_m=0.0, gps_satellites_sigma=0.0, gps_outage_rate_per_h=0.0)
     frame = LocalFrame(30.0, -96.0)
     errors = []
     for seed in range(8):
@@ -97,3 +98,76 @@ def test_gyro_sees_the_roll_and_pitch_the_waves_give() -> None:
         assert np.std(true_rate) > math.radians(3)  # the waves do rock her
         # left: white noise, bias and the yaw rate's share, against a rate of several °/s
         assert np.sqrt(np.mean((measured - true_rate)[1:-1] ** 2)) < 0.1 * np.std(true_rate)
+
+
+def test_a_fix_describes_where_the_boat_was_one_latency_ago() -> None:
+    from sim.environment import EnvironmentSpec
+    from sim.world import SimBoards, World, WorldSpec
+
+    exact = SensorSpec(gps_sigma_m=0.0, gps_white_m=0.0, gps_speed_sigma_m_s=0.0,
+                       gps_satellites_sigma=0.0, gps_outage_rate_per_h=0.0, gps_latency_s=0.2)
+    w = World(WorldSpec(environment=EnvironmentSpec()), seed=1)
+    boat = w.add_boat(0, 0, 0.0, sensors=exact)
+    SimBoards(boat).command_thrusters(1.0, 0.6)  # a curving, accelerating track
+    track = []
+    for _ in range(2000):
+        w.step()
+        track.append((w.time_s, *boat.north_east_m))
+    t, north, east = (np.array(v) for v in zip(*track, strict=True))
+    fixes = SimBoards(boat).read().gps
+    assert len(fixes) == 40
+    lags = []
+    for fix in fixes[1:]:
+        assert fix.fix_time_s == pytest.approx(fix.time_s - 0.2)
+        n, e = w.frame.to_ne_m(fix.lat_deg, fix.lon_deg)
+        then = (np.interp(fix.fix_time_s, t, north), np.interp(fix.fix_time_s, t, east))
+        assert math.hypot(n - then[0], e - then[1]) < 1e-3  # where she was 0.2 s before
+        now = (np.interp(fix.time_s, t, north), np.interp(fix.time_s, t, east))
+        lags.append(math.hypot(n - now[0], e - now[1]))
+    speed = math.hypot(*boat.hull.body.velocity)
+    assert np.mean(lags[-10:]) == pytest.approx(0.2 * speed, rel=0.1)  # behind her, now
+
+
+def test_gps_drops_out_now_and_then_for_a_few_seconds() -> None:
+    spec = SensorSpec(gps_outage_rate_per_h=30.0, gps_outage_mean_s=6.0)
+    frame = LocalFrame(30.0, -96.0)
+    hours, runs = 4, 4
+    lengths: list[float] = []
+    degraded = 0
+    for seed in range(runs):
+        gps = GpsModel(spec, frame, np.random.default_rng(seed))
+        fixes = [gps.sample(AT_REST) for _ in range(round(hours * 3600 * spec.gps_rate_hz))]
+        bad = np.array([f.fix_type < 3 for f in fixes], dtype=int)
+        edges = np.diff(np.concatenate([[0], bad, [0]]))
+        runs_fixes = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+        lengths.extend((runs_fixes / spec.gps_rate_hz).tolist())
+        degraded += int(bad.sum())
+        for f in fixes:
+            assert (f.fix_type == 1) == (f.satellites < 3)  # no solution below 3 satellites
+            assert (f.fix_type == 2) == (f.satellites == 3)
+    expected_starts = spec.gps_outage_rate_per_h * hours * runs
+    assert len(lengths) == pytest.approx(expected_starts, rel=0.2)  # Poisson: ±9 % at 1 σ
+    assert np.mean(lengths) == pytest.approx(spec.gps_outage_mean_s, rel=0.2)
+    assert degraded / (runs * hours * 3600 * spec.gps_rate_hz) < 0.1  # intermittent
+
+
+def test_reported_quality_follows_the_true_error() -> None:
+    spec = SensorSpec(gps_satellites_sigma=3.0, gps_satellites_tau_s=60.0,
+                      gps_outage_rate_per_h=0.0)
+    frame = LocalFrame(30.0, -96.0)
+    rows = []
+    for seed in range(6):
+        gps = GpsModel(spec, frame, np.random.default_rng(seed))
+        for _ in range(2 * 3600 * 2):
+            fix = gps.sample(AT_REST)
+            error_m = math.hypot(*frame.to_ne_m(fix.lat_deg, fix.lon_deg))
+            rows.append((fix.satellites, fix.hdop, fix.eph_m, error_m))
+    sats, hdop, eph, err = (np.array(v) for v in zip(*rows, strict=True))
+    assert np.std(sats) > 2 and np.std(hdop) > 0.1  # the quality varies
+    assert np.corrcoef(hdop, err**2)[0, 1] > 0.2  # and the error with it
+    few, many = sats <= np.percentile(sats, 20), sats >= np.percentile(sats, 80)
+    assert np.sqrt(np.mean(err[few] ** 2)) > 1.5 * np.sqrt(np.mean(err[many] ** 2))
+    # eph is calibrated: the true horizontal rms error where the receiver says eph
+    for group in (few, many):
+        assert np.sqrt(np.mean(err[group] ** 2)) == pytest.approx(
+            np.sqrt(np.mean(eph[group] ** 2)), rel=0.25)
