@@ -14,6 +14,7 @@ from typing import Protocol
 @dataclass(frozen=True)
 class GpsFix:
     time_s: float
+    """When the boards delivered it."""
     lat_deg: float
     lon_deg: float
     alt_m: float
@@ -25,6 +26,10 @@ class GpsFix:
     course_rad: float
     """Course over ground, clockwise from true north."""
     eph_m: float
+    """The receiver's own horizontal accuracy estimate (1 σ, drms)."""
+    fix_time_s: float | None = None
+    """The instant the position describes: earlier than `time_s` by the receiver's
+    latency. None when the receiver does not say."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,19 @@ class ImuSample:
     accel_m_s2: tuple[float, float, float]
     """Specific force in the body frame (x forward, y starboard, z down)."""
     gyro_rad_s: tuple[float, float, float]
+    """Body rates (p, q, r): roll, pitch and yaw rate about x, y and z."""
+
+    @property
+    def roll_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[0]
+
+    @property
+    def pitch_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[1]
+
+    @property
+    def yaw_rate_rad_s(self) -> float:
+        return self.gyro_rad_s[2]
 
 
 @dataclass(frozen=True)
