@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from autopilot_bridge.dialect import mavlink
+from autopilot_bridge.param_service import notice_severity
 from mission.items import (
     GLOBAL_FRAMES,
     MissionItem,
@@ -22,7 +23,8 @@ from mission.items import (
     check_item,
     check_plan,
 )
-from mission.store import MissionStore
+from mission.store import MissionStore, MissionStoreError
+from params import StateWriteError
 
 DEFAULT_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
@@ -59,6 +61,12 @@ class MissionService:
         self._on_set_current = on_set_current
         self._home_item = home_item
         self.upload: _Upload | None = None
+        self.say_notices()
+
+    def say_notices(self) -> None:
+        """What went wrong with the mission file on start: at boot and on every download."""
+        for n in self.store.notices:
+            self._statustext(notice_severity(n), n.short)
 
     @property
     def busy(self) -> bool:
@@ -150,7 +158,8 @@ class MissionService:
 
     def _commit(self, mtype: MissionType, items: list[MissionItem],
                 partner: tuple[int, int]) -> None:
-        self.store.replace(mtype, items)
+        if not self._store(mtype, items, partner):
+            return
         self._send_ack(partner, MissionResult.ACCEPTED, mtype)
         self._on_replaced(mtype)
         self._statustext(mavlink.MAV_SEVERITY_INFO,
@@ -198,6 +207,8 @@ class MissionService:
         if mtype is None:
             self._send_ack(partner, MissionResult.UNSUPPORTED, msg.mission_type)  # type: ignore[attr-defined]
             return
+        if mtype is MissionType.MISSION:
+            self.say_notices()  # a GCS that connects later downloads the mission first
         self._send(mavlink.MAVLink_mission_count_message(
             partner[0], partner[1], len(self._items_for_download(mtype)), mtype))
 
@@ -232,9 +243,23 @@ class MissionService:
             self._send_ack(partner, MissionResult.UNSUPPORTED, raw_type)
             return
         for t in types:
-            self.store.replace(t, [])  # type: ignore[arg-type]
+            if not self._store(t, [], partner):  # type: ignore[arg-type]
+                return
             self._on_replaced(t)  # type: ignore[arg-type]
         self._send_ack(partner, MissionResult.ACCEPTED, raw_type)
+
+    def _store(self, mtype: MissionType, items: list[MissionItem],
+               partner: tuple[int, int]) -> bool:
+        """Replace the stored list; on a failed write, MAV_MISSION_ERROR and the old list stays."""
+        try:
+            self.store.replace(mtype, items)
+        except (StateWriteError, MissionStoreError) as e:
+            self._send_ack(partner, MissionResult.ERROR, mtype)
+            reason = e.reason if isinstance(e, StateWriteError) else "would not load back"
+            self._statustext(mavlink.MAV_SEVERITY_ERROR,
+                             f"{mtype.name.capitalize()} not saved: {reason}"[:50])
+            return False
+        return True
 
     def _set_current(self, msg: object, now_s: float) -> None:
         if not self._on_set_current(msg.seq):  # type: ignore[attr-defined]

@@ -7,13 +7,14 @@ value and says why in a STATUSTEXT.
 
 from __future__ import annotations
 
+import logging
 import math
 import struct
 from collections import deque
 from collections.abc import Callable
 
 from autopilot_bridge.dialect import mavlink
-from params import ParamError, ParamStore, ParamType
+from params import Notice, ParamError, ParamStore, ParamType, StateWriteError
 
 PARAM_VALUE_BYTES = 37  # a MAVLink 2 PARAM_VALUE frame with the id untrimmed
 FAST_LINK_MSGS_S = 4000.0
@@ -56,6 +57,12 @@ class ParamService:
         self._tokens = 0.0
         self._last_s: float | None = None
         self.rate_msgs_s = FAST_LINK_MSGS_S
+        self.say_notices()
+
+    def say_notices(self) -> None:
+        """What went wrong with the parameter file on start: at boot and on every listing."""
+        for n in self.store.notices:
+            self._statustext(notice_severity(n), n.short)
 
     def set_link_capacity(self, bytes_per_s: float | None) -> None:
         """Pace at half the slowest link's capacity, leaving room for telemetry."""
@@ -73,6 +80,7 @@ class ParamService:
         if not self.addressed(msg):
             return True
         if kind == "PARAM_REQUEST_LIST":
+            self.say_notices()  # a GCS that connects later lists parameters first
             self._queue = deque(range(len(self.store)))
             self._last_s = None
             self.update(now_s)
@@ -117,7 +125,7 @@ class ParamService:
         d = self.store.definition(name)
         value = decode_value(msg.param_value, msg.param_type, d.type,  # type: ignore[attr-defined]
                              self.bytewise)
-        refusal = None
+        refusal = unsaved = None
         before = self.store.get(name)
         try:
             if math.isnan(value) or math.isinf(value):
@@ -125,9 +133,13 @@ class ParamService:
             self.store.set(name, value)
         except ParamError as e:
             refusal = str(e)
+        except StateWriteError as e:  # not saved, so not changed: the echo says so
+            unsaved = f"{name} unchanged: {e.reason}"
         self._send_index(self.store.index_of(name))  # always echo: the old value if refused
         if refusal is not None:
             self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
+        elif unsaved is not None:
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, unsaved[:50])
         elif d.reboot_required and self.store.get(name) != before:
             self._statustext(mavlink.MAV_SEVERITY_NOTICE, f"{name}: takes effect after reboot")
 
@@ -136,6 +148,13 @@ class ParamService:
         wire = encode_value(self.store.get(d.name), d.type, self.bytewise)
         self._send(mavlink.MAVLink_param_value_message(
             d.name.encode(), wire, _MAV_TYPE[d.type], len(self.store), index))
+
+
+def notice_severity(n: Notice) -> int:
+    """The STATUSTEXT severity of a state-file notice (a `logging` level)."""
+    if n.level >= logging.ERROR:
+        return mavlink.MAV_SEVERITY_ERROR
+    return mavlink.MAV_SEVERITY_WARNING if n.level >= logging.WARNING else mavlink.MAV_SEVERITY_INFO
 
 
 def _param_name(raw: str | bytes) -> str:

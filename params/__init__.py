@@ -1,5 +1,7 @@
 """One registry of every parameter: declared beside its owner, gathered by one catalog."""
 
-from params.registry import ParamDef, ParamError, ParamStore, ParamType
+from params.atomic import Notice, StateWriteError
+from params.registry import ParamChange, ParamDef, ParamError, ParamStore, ParamType
 
-__all__ = ["ParamDef", "ParamError", "ParamStore", "ParamType"]
+__all__ = ["Notice", "ParamChange", "ParamDef", "ParamError", "ParamStore", "ParamType",
+           "StateWriteError"]

@@ -7,13 +7,22 @@ the parameter file and `corral params` all read the one resulting table.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
+from functools import partial
 from pathlib import Path
 
-from params.atomic import atomic_write_text
+from params.atomic import (
+    Notice,
+    StateWriteError,
+    load_state,
+    notice,
+    probe_writable,
+    write_state,
+)
 
 NAME_MAX_LEN = 16
 
@@ -103,11 +112,32 @@ def check_catalog(defs: Iterable[ParamDef]) -> list[ParamDef]:
     return sorted(seen.values(), key=lambda d: d.name)
 
 
+FILE_FORMAT = 2
+"""The parameter file's version, on its `FORMAT` line; `END <count>` closes the file."""
+
+HEADER = ("# Corral parameters: NAME VALUE, one a line, written by the vehicle.\n"
+          "# Edit only while it is off. Keep the FORMAT and END lines: END counts the\n"
+          "# parameter lines, so a file cut short is refused, not half-loaded.\n")
+
+
+@dataclass(frozen=True)
+class ParamChange:
+    """A validated change and the whole parameter file that records it (see `prepare`)."""
+
+    name: str
+    value: float
+    data: bytes
+    version: int
+    """The store's version it was prepared on: committing it on a newer one would lose data."""
+
+
 class ParamStore:
     """Current values of a fixed set of parameters, persisted to one file.
 
     The set and its order never change after construction, so the MAVLink index of
-    a parameter is stable for the life of the process.
+    a parameter is stable for the life of the process. A value changes in memory
+    only after the file recording it was written. What went wrong with the file on
+    start is in `notices`.
     """
 
     def __init__(self, defs: Iterable[ParamDef], path: Path | None = None) -> None:
@@ -115,9 +145,29 @@ class ParamStore:
         self._by_name = {d.name: d for d in self.defs}
         self._values: dict[str, float] = {d.name: d.default for d in self.defs}
         self._listeners: list[Callable[[str, float], None]] = []
+        self._version = 0
         self.path = path
-        if path is not None and path.exists():
-            self._values.update(read_param_file(path, self._by_name))
+        self.notices: list[Notice] = []
+        self.unknown: dict[str, float] = {}
+        """Names the file holds that this firmware does not declare: kept, written back."""
+        self._in_file: set[str] = set()
+        if path is not None:
+            loaded, self.notices = load_state(
+                path, partial(parse_param_file, defs=self._by_name), ParamError)
+            if loaded is not None:
+                self._values.update(loaded.values)
+                self.unknown = dict(loaded.unknown)
+                self._in_file = set(loaded.values)
+                self.notices += [notice(logging.WARNING, text, short)
+                                 for text, short in loaded.remarks]
+            unwritable = probe_writable(path)
+            if unwritable:
+                self.notices.append(unwritable)
+            elif loaded is not None and loaded.old_format:
+                try:
+                    write_state(path, param_file_bytes(self._values, self.defs, self.unknown))
+                except StateWriteError as e:
+                    self.notices.append(notice(logging.ERROR, str(e), f"{path.name}: not saved"))
 
     def __contains__(self, name: str) -> bool:
         return name in self._by_name
@@ -135,16 +185,61 @@ class ParamStore:
         return self._values[name]
 
     def set(self, name: str, value: float) -> float:
-        """Validate, store and persist; the old value stays if this raises."""
+        """Validate, persist, then store; the old value stays if this raises.
+
+        Raises `ParamError` for a refused value, `StateWriteError` when the file
+        could not be written (the value is then unchanged in memory too).
+        """
+        change = self.prepare(name, value)
+        if change is None:
+            return self._values[name]
+        if self.path is not None:
+            write_state(self.path, change.data)
+        self.commit(change)
+        return change.value
+
+    def prepare(self, name: str, value: float) -> ParamChange | None:
+        """The validated change and its file bytes, touching nothing; `None` if no change.
+
+        With `commit`, this lets a runtime write the file (`write_state`) in a worker.
+        """
         d = self._by_name.get(name)
         if d is None:
             raise ParamError(f"no parameter named {name!r}")
         stored = d.validate(value)
         if stored == self._values[name]:
-            return stored
-        self._values[name] = stored
+            return None
+        values = {**self._values, name: stored}
+        return ParamChange(name, stored, param_file_bytes(values, self.defs, self.unknown),
+                           self._version)
+
+    def commit(self, change: ParamChange) -> None:
+        """Store a prepared change once its file is written; tell the listeners."""
+        if change.version != self._version:
+            raise ParamError(f"{change.name}: change prepared on an older state; prepare again")
+        self._values[change.name] = change.value
+        self._version += 1
         if self.path is not None:
-            write_param_file(self.path, self._values, self.defs)
+            self._in_file = set(self._by_name)  # the file now holds every value
+        for listener in self._listeners:
+            listener(change.name, change.value)
+
+    def set_default(self, name: str, value: float) -> float:
+        """Use `value` for this session unless the parameter file holds one; nothing is written.
+
+        For a default that depends on how the vehicle was started (SITL numbers its
+        boats 1..N through SYSID_THISMAV) which a GCS may still change for good: the
+        GCS's PARAM_SET writes the file, and from then on the file's value wins.
+        Returns the value in effect.
+        """
+        d = self._by_name.get(name)
+        if d is None:
+            raise ParamError(f"no parameter named {name!r}")
+        stored = d.validate(value)
+        if name in self._in_file or stored == self._values[name]:
+            return self._values[name]
+        self._values[name] = stored
+        self._version += 1
         for listener in self._listeners:
             listener(name, stored)
         return stored
@@ -153,35 +248,110 @@ class ParamStore:
         self._listeners.append(listener)
 
 
-def read_param_file(path: Path, defs: dict[str, ParamDef]) -> dict[str, float]:
-    """Parse `NAME VALUE` lines; a bad line raises naming the file and line."""
-    values: dict[str, float] = {}
-    for lineno, raw in enumerate(path.read_text().splitlines(), start=1):
+@dataclass
+class ParamFile:
+    """What a parameter file holds."""
+
+    values: dict[str, float] = field(default_factory=dict)
+    unknown: dict[str, float] = field(default_factory=dict)
+    remarks: list[tuple[str, str]] = field(default_factory=list)
+    """(log text, short text) of what was accepted but is worth saying."""
+    old_format: bool = False
+    """No FORMAT line: written before files had one (or by hand)."""
+
+
+def parse_param_file(path: Path, data: bytes, defs: dict[str, ParamDef]) -> ParamFile:
+    """Parse `NAME VALUE` lines between `FORMAT 2` and `END <count>`.
+
+    Raises `ParamError` naming the file and line for anything else: a byte that is
+    not UTF-8, a line that is not a name and a number, a value the declaration
+    refuses, a name given twice, no END line (a file cut short). A file with no
+    FORMAT line is read as an older one, whose end cannot be checked. A name this
+    firmware does not declare is kept and reported, not refused.
+    """
+    out = ParamFile()
+    lines = data.split(b"\n")
+    if lines and lines[-1] == b"":
+        lines.pop()
+    seen_at: dict[str, int] = {}
+    formatted = False
+    end_line = 0
+    for lineno, raw_bytes in enumerate(lines, start=1):
+        where = f"{path}:{lineno}"
+        try:
+            raw = raw_bytes.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise ParamError(f"{where}: byte 0x{raw_bytes[e.start]:02x} at column "
+                             f"{e.start + 1} is not UTF-8 text") from None
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
+        if end_line:
+            raise ParamError(f"{where}: text after the END line (line {end_line})")
         parts = line.replace(",", " ").split()
-        where = f"{path}:{lineno}"
         if len(parts) != 2:
-            raise ParamError(f"{where}: expected 'NAME VALUE', got {raw!r}")
+            raise ParamError(f"{where}: expected 'NAME VALUE', got {raw[:60]!r}")
         name, text = parts
-        if name not in defs:
-            raise ParamError(f"{where}: unknown parameter {name!r}")
+        if name == "FORMAT":
+            if seen_at or formatted:
+                raise ParamError(f"{where}: FORMAT must be the first line after the comments")
+            if text != str(FILE_FORMAT):
+                raise ParamError(f"{where}: unknown file format {text[:20]!r}, "
+                                 f"expected {FILE_FORMAT}")
+            formatted = True
+            continue
+        if name == "END":
+            if text != str(len(seen_at)):
+                raise ParamError(f"{where}: END says {text[:20]!r} parameters, "
+                                 f"the file holds {len(seen_at)}")
+            end_line = lineno
+            continue
+        if not _is_param_name(name):
+            raise ParamError(f"{where}: {name[:30]!r} is not a parameter name")
+        if name in seen_at:
+            raise ParamError(f"{where}: {name} given twice (first on line {seen_at[name]})")
+        seen_at[name] = lineno
         try:
             value = float(text)
         except ValueError:
-            raise ParamError(f"{where}: {text!r} is not a number") from None
+            raise ParamError(f"{where}: {text[:30]!r} is not a number") from None
+        if name not in defs:
+            if not math.isfinite(value):
+                raise ParamError(f"{where}: {name}: {text[:30]!r} is not a finite number")
+            out.unknown[name] = value
+            out.remarks.append((f"{where}: unknown parameter {name} (not declared by this "
+                                "firmware): kept in the file, not used",
+                                f"Unknown param {name} kept"))
+            continue
         try:
-            values[name] = defs[name].validate(value)
+            out.values[name] = defs[name].validate(value)
         except ParamError as e:
             raise ParamError(f"{where}: {e}") from None
-    return values
+    if formatted and not end_line:
+        raise ParamError(f"{path}:{len(lines) + 1}: no END line: the file was cut short")
+    if not formatted:
+        if not seen_at:
+            raise ParamError(f"{path}:{len(lines) + 1}: empty parameter file")
+        out.old_format = True
+        out.remarks.append((f"{path}: no FORMAT line: read as an older file, whose end cannot "
+                            "be checked; rewriting it in the new form (the old one is the .bak)",
+                            f"{path.name}: old format, rewritten"))
+    return out
 
 
-def write_param_file(path: Path, values: dict[str, float], defs: list[ParamDef]) -> None:
-    """Write every value atomically: temp file in the same folder, fsync, rename."""
-    lines = ["# Corral parameters: NAME VALUE (written by the vehicle; edit while it is off)"]
+def _is_param_name(name: str) -> bool:
+    return (0 < len(name) <= NAME_MAX_LEN and name.isascii()
+            and name.replace("_", "").isalnum() and name.upper() == name)
+
+
+def param_file_bytes(values: dict[str, float], defs: list[ParamDef],
+                     unknown: dict[str, float] | None = None) -> bytes:
+    """Every value, then the undeclared names kept from the old file, then `END <count>`."""
+    lines = [HEADER + f"FORMAT {FILE_FORMAT}"]
     for d in defs:
         v = values[d.name]
         lines.append(f"{d.name} {int(v) if d.type is ParamType.INT32 else repr(float(v))}")
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    for name, v in (unknown or {}).items():
+        lines.append(f"{name} {float(v)!r}")
+    lines.append(f"END {len(defs) + len(unknown or {})}")
+    return ("\n".join(lines) + "\n").encode()

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -64,17 +65,27 @@ def test_integer_parameter_refuses_fractions() -> None:
     assert store.set("SYSID_THISMAV", 7.0) == 7
 
 
-def test_bad_parameter_file_names_the_line(tmp_path: Path) -> None:
+def test_bad_parameter_file_names_the_line_and_boots_on_defaults(tmp_path: Path) -> None:
     path = tmp_path / "p.parm"
-    path.write_text("# comment\nWP_RADIUS 3.0\nWP_RADIUS banana\n")
-    with pytest.raises(ParamError, match=r"p\.parm:3: 'banana' is not a number"):
-        ParamStore([real()], path)
-    path.write_text("NOT_A_PARAM 1\n")
-    with pytest.raises(ParamError, match=r":1: unknown parameter"):
-        ParamStore([real()], path)
-    path.write_text("WP_RADIUS 500\n")
-    with pytest.raises(ParamError, match=r":1: WP_RADIUS: 500 outside"):
-        ParamStore([real()], path)
+    for n, (text, says) in enumerate([
+            ("# comment\nWP_RADIUS banana\n", r"p\.parm:2: 'banana' is not a number"),
+            ("# comment\nWP_RADIUS 3.0\nWP_RADIUS 4.0\n", r"p\.parm:3: WP_RADIUS given twice"),
+            ("WP_RADIUS 500\n", r"p\.parm:1: WP_RADIUS: 500 outside"),
+    ], start=1):
+        path.write_text(text)
+        store = ParamStore([real()], path)
+        assert store.get("WP_RADIUS") == 2.0
+        assert any(re.search(says, notice.text) for notice in store.notices), store.notices
+        assert (tmp_path / f"p.parm.bad-{n}").read_text() == text
+
+
+def test_an_unknown_name_in_the_file_is_not_fatal(tmp_path: Path) -> None:
+    path = tmp_path / "p.parm"
+    path.write_text("NOT_A_PARAM 1\nWP_RADIUS 3.0\n")
+    store = ParamStore([real()], path)
+    assert store.get("WP_RADIUS") == 3.0
+    assert any(":1: unknown parameter 'NOT_A_PARAM'" in n.text or
+               ":1: unknown parameter NOT_A_PARAM" in n.text for n in store.notices)
 
 
 def test_reference_lists_every_parameter() -> None:
