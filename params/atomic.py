@@ -172,6 +172,7 @@ def load_state(path: Path, parse: Callable[[Path, bytes], T],
                               "left by an interrupted write",
                               f"{path.name}: removed {len(removed)} stale temp file(s)"))
     backup = backup_path(path)
+    bad = False
     for candidate in (path, backup):
         try:
             data = candidate.read_bytes()
@@ -180,6 +181,7 @@ def load_state(path: Path, parse: Callable[[Path, bytes], T],
         except OSError as e:
             notices.append(notice(logging.ERROR, f"cannot read {candidate}: {e.strerror or e}",
                                   f"{candidate.name}: unreadable"))
+            bad = True
             continue
         try:
             value = parse(candidate, data)
@@ -190,18 +192,20 @@ def load_state(path: Path, parse: Callable[[Path, bytes], T],
                 aside = f"(cannot rename it aside: {q.strerror or q})"
             notices.append(notice(logging.ERROR, f"{e}; file kept aside as {aside}",
                                   f"{candidate.name} bad: {_where(e)}"))
+            bad = True
             continue
         if candidate is backup:
-            why = "is bad" if notices else "is missing"
-            notices.append(notice(logging.WARNING if not notices else logging.ERROR,
-                                  f"{path} {why}: loaded the backup {backup.name}",
+            # Missing: a crash between the two renames of `write_state`, or a hand.
+            notices.append(notice(logging.ERROR if bad else logging.WARNING,
+                                  f"{path} {'is bad' if bad else 'is missing'}: "
+                                  f"loaded the backup {backup.name}",
                                   f"{path.name}: loaded backup"))
             try:
                 write_state(path, data, keep_backup=False)
             except StateWriteError as e:
                 notices.append(notice(logging.ERROR, str(e), f"{path.name}: cannot restore"))
         return value, notices
-    if notices:
+    if bad:
         notices.append(notice(logging.ERROR, f"{path}: no good copy left: using defaults",
                               f"{path.name}: using defaults"))
     return None, notices
