@@ -7,13 +7,16 @@ backup is loaded instead; temporary files a crash left behind are removed. Every
 such event becomes a `Notice`: logged at once, and handed to the MAVLink services
 so the operator sees it as a STATUSTEXT.
 
-Writes are synchronous: a state file is a few kilobytes, and one write (temp file,
-fsync, two renames, fsync of the folder) takes about a millisecond on this
-machine's disk (see `tests/unit/test_state_files.py`). They happen only when a GCS
-changes a parameter or uploads a mission, in the I/O part of the loop, never inside
-an autopilot step. Stores split a change into `prepare` (pure: the new bytes) and
-`commit` (memory), so a runtime on slow storage can run `write_state` in a worker
-between the two.
+Writes are synchronous, and that is a decision: a GCS waits for the PARAM_VALUE echo
+or the MISSION_ACK anyway, and both must tell the truth about the disk, so the reply
+cannot go out before the write is done. A write (temp file, fsync, two renames,
+fsync of the folder) of the 0.6 kB parameter file took 12 ms median, 16 ms p95,
+24 ms max over 200 sets on this machine's ext4; a 150-item mission (36 kB) 16 ms
+median, 26 ms max. That happens only when a GCS changes something, in the I/O part
+of the loop, never inside an autopilot step: at worst one 100 Hz sensor tick is
+late, the 20 Hz inner loop is not. Stores split a change into `prepare` (pure: the
+new bytes) and `commit` (memory, on the loop thread), so a runtime on slow storage
+(an SD card) can run `write_state` in a worker between the two and reply on commit.
 """
 
 from __future__ import annotations
