@@ -62,12 +62,12 @@ def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
                state_dir: Path | None, system_id: int | None = None) -> Boat:
     """Parameters and missions from `state_dir` (None: in memory), autopilot, vehicle.
 
-    `system_id` forces the MAVLink id (SITL's contract: boats 1..N); None keeps the stored
-    SYSID_THISMAV, which is what a boat on the water must do.
+    `system_id` is the MAVLink id when the parameter file has none (SITL's contract: boats
+    1..N); a SYSID_THISMAV the GCS stored wins, which is what a boat on the water must do.
     """
     params = ParamStore(all_params(), state_dir / "params.parm" if state_dir else None)
     if system_id is not None:
-        params.set("SYSID_THISMAV", system_id)
+        params.set_default("SYSID_THISMAV", system_id)
     missions = MissionStore(state_dir / "missions.json" if state_dir else None)
     ap = Autopilot(params, boards, clock, missions,
                    home_is_item_zero=params.get("MAV_AUTOPILOT") == 3)
