@@ -32,6 +32,7 @@ class MavlinkVehicle:
         self.ap = autopilot
         self.router = router
         self.clock = link_clock
+        self.frames_sent = 0  # before the services: they may speak as they are built
         self.identity = Identity.from_params(autopilot.params)
         sysid = self.identity.system_id
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
@@ -48,7 +49,6 @@ class MavlinkVehicle:
                                        not self.identity.is_ardupilot, self.send,
                                        self.statustext, self.streams.set_interval_us,
                                        self._request_message)
-        self.frames_sent = 0
         router.subscribe(self.handle)
 
     @property

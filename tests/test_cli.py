@@ -85,16 +85,18 @@ def test_sim_runs_the_river_with_four_boats_and_records_frames_and_truth(tmp_pat
     assert image.shape == (480, 640, 3)
 
 
-def test_sim_names_the_bad_line_of_a_parameter_file(tmp_path: Path) -> None:
+def test_sim_names_the_bad_line_of_a_parameter_file_and_keeps_it_aside(tmp_path: Path) -> None:
+    """A corrupt state file must not ground the boat: defaults, loudly, the file kept."""
     from tests.sitl.sim_process import free_udp_port
 
     state = tmp_path / "state"
     (state / "boat-1").mkdir(parents=True)
     (state / "boat-1" / "params.parm").write_text("WP_RADIUS 2.5\nWP_SPEED fast\n")
     result = corral("sim", "--state-dir", str(state), "--gcs",
-                    f"udpout:127.0.0.1:{free_udp_port()}", "--duration", "1")
-    assert result.returncode == 2
+                    f"udpout:127.0.0.1:{free_udp_port()}", "--duration", "1", "--speedup", "0")
+    assert result.returncode == 0, result.stderr
     assert "params.parm:2: 'fast' is not a number" in result.stderr
+    assert (state / "boat-1" / "params.parm.bad-1").read_text() == "WP_RADIUS 2.5\nWP_SPEED fast\n"
 
 
 @pytest.mark.parametrize(("args", "says"), [
