@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+import statistics
 import weakref
 from dataclasses import dataclass, field
 
@@ -26,7 +27,26 @@ from sim.environment import GaussMarkov
 from sim.world import SimBoat, World
 
 ORANGE_BGR = np.array([0, 110, 255], dtype=np.float32)
-_HULL_CACHE: weakref.WeakKeyDictionary[World, tuple[int, dict[int, np.ndarray]]] = (
+NEAR_M = 0.01
+"""The near clipping plane: geometry nearer than this is cut away, the rest still drawn."""
+MARKER_MIN_FACE_M = 0.45
+"""Sides and the transom carry a marker; the short bow faces do not."""
+MARKER_FILL = 0.85
+"""The most of a face's width or height the marker covers."""
+MARKER_ASPECT = 1.5
+"""The printed marker's width over its height."""
+MARKER_HEIGHT_PX = 96
+"""The printed marker's artwork height."""
+MARKER_BLOBS = (6, 9)
+"""Rows and columns of the marker's coarse blobs (the fine ones are twice as many)."""
+_SHIFT = 4
+"""Fractional bits of the fixed-point pixel coordinates given to OpenCV's fill."""
+_AA_SPREAD_PX = 0.78
+"""How far OpenCV's anti-aliased fill spreads past a polygon's edge (measured: 0.75–0.8
+px, for pixel centres at whole coordinates); faces are shrunk by it before the fill."""
+_FRAME_EPS = 1e-6
+"""Frames of slack in `due()`, for a clock summed from float steps."""
+_HULL_CACHE: weakref.WeakKeyDictionary[World, tuple[int, dict[int, _HullGeometry]]] = (
     weakref.WeakKeyDictionary())
 
 
@@ -42,6 +62,17 @@ class CameraSpec:
     exposure_s: float = 0.02
     noise_sigma: float = 3.0
     sun_azimuth_deg: float = 200.0
+
+    def __post_init__(self) -> None:
+        if self.width_px < 1 or self.height_px < 1:
+            raise ValueError(f"camera image must be at least 1×1 px, got "
+                             f"{self.width_px}×{self.height_px}")
+        if not 0.0 < self.hfov_deg < 180.0:
+            raise ValueError(f"camera field of view must be in (0, 180) deg, got {self.hfov_deg}")
+        if not self.rate_hz > 0.0:
+            raise ValueError(f"camera frame rate must be positive, got {self.rate_hz} Hz")
+        if self.noise_sigma < 0.0:
+            raise ValueError(f"sensor noise sigma must be non-negative, got {self.noise_sigma}")
 
     @property
     def fx_px(self) -> float:
@@ -70,22 +101,50 @@ class CameraFrame:
     targets: list[TargetTruth] = field(default_factory=list)
 
 
-@functools.lru_cache(maxsize=256)
-def marker_image(boat_index: int, size_px: int = 96) -> np.ndarray:
-    """A boat's marker: seeded high-contrast blobs at two scales in a black frame.
+@dataclass(frozen=True)
+class _HullGeometry:
+    """One hull's surfaces in (east, north, up), for one step."""
 
-    Blobs at several scales give SIFT many distinctive keypoints at any range; a
-    regular grid of cells would repeat itself and defeat the matcher's ratio test.
+    sides_enu: np.ndarray
+    """Side i's corners, from outside: waterline at vertices i and i+1 of the outline
+    (anticlockwise seen from above), then the deck edge above them."""
+    deck_enu: np.ndarray
+    """The deck's outline."""
+    normal_en: np.ndarray
+    """Each side's outward horizontal unit normal."""
+    marker_enu: dict[int, np.ndarray]
+    """Side → the marker's corners: top-left, top-right, bottom-right, bottom-left from outside."""
+
+
+@dataclass
+class _Face:
+    uv: np.ndarray
+    """The visible part's outline in pixels."""
+    shade: float
+    marker_cam: np.ndarray | None
+    """The marker's corners in the camera frame, if the face carries one."""
+
+
+@functools.lru_cache(maxsize=256)
+def marker_image(boat_index: int, height_px: int = MARKER_HEIGHT_PX) -> np.ndarray:
+    """A boat's printed marker: seeded high-contrast blobs at two scales in a black frame.
+
+    This is the flat artwork painted on the hull, `MARKER_ASPECT` wide by one high, and
+    the reference a detector matches. Blobs at several scales give SIFT many distinctive
+    keypoints at any range; a regular grid of cells would repeat itself and defeat the
+    matcher's ratio test.
     """
     rng = np.random.default_rng(1000 + boat_index)
-    coarse = cv2.resize(rng.random((5, 5)).astype(np.float32), (size_px, size_px),
+    size = (round(MARKER_ASPECT * height_px), height_px)
+    rows, cols = MARKER_BLOBS
+    coarse = cv2.resize(rng.random((rows, cols)).astype(np.float32), size,
                         interpolation=cv2.INTER_CUBIC)
-    fine = cv2.resize(rng.random((10, 10)).astype(np.float32), (size_px, size_px),
+    fine = cv2.resize(rng.random((2 * rows, 2 * cols)).astype(np.float32), size,
                       interpolation=cv2.INTER_CUBIC)
     tex = 0.6 * coarse + 0.4 * fine
     tex = (tex - tex.min()) / (tex.max() - tex.min())
     img = (np.clip((tex - 0.5) * 2.2 + 0.5, 0, 1) * 255).astype(np.uint8)
-    border = max(2, size_px // 16)
+    border = max(2, height_px // 16)
     img[:border, :] = img[-border:, :] = img[:, :border] = img[:, -border:] = 0
     return cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
 
@@ -100,13 +159,23 @@ class Camera:
         w, h = spec.width_px, spec.height_px
         self.fx = self.fy = spec.fx_px
         self.cx, self.cy = w / 2, h / 2
-        self._noise_bank = [
-            cv2.merge([np.clip(self.rng.normal(128, spec.noise_sigma, (h, w)), 0, 255)
-                       .astype(np.uint8)] * 3) for _ in range(4)]
+        self._focal_px = np.array([self.fx, self.fy])
+        self._principal_px = np.array([self.cx, self.cy])
+        self._noise_lut = _noise_table(spec.noise_sigma)
+        self._next_frame = math.floor(world.time_s * spec.rate_hz + _FRAME_EPS) + 1
         self._build_panorama()
 
     def due(self) -> bool:
-        return self.world.fires(self.spec.rate_hz)
+        """True once for each frame time k / rate_hz that the sim clock has reached.
+
+        A frame falls on the first step at or after k / rate_hz, so over any span the
+        frame count is rate_hz times the span to within one, whatever the step.
+        """
+        frames = self.world.time_s * self.spec.rate_hz + _FRAME_EPS
+        if frames < self._next_frame:
+            return False
+        self._next_frame = math.floor(frames) + 1
+        return True
 
     # ------------------------------------------------------------ geometry
     def _pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -201,28 +270,19 @@ class Camera:
         blob = 110 * np.exp(-((gx / (0.12 * w)) ** 2 + (gy / (0.06 * h)) ** 2))
         self._glare = cv2.merge([blob.astype(np.uint8)] * 3)
 
-    def _hull_points(self, boat: SimBoat) -> np.ndarray:
-        """The hull's outline at the waterline and at the freeboard, in (east, north, up).
+    def _hull_geometry(self, boat: SimBoat) -> _HullGeometry:
+        """The hull's sides, deck and markers in (east, north, up) for the current step.
 
-        Shared by every camera in the world for the current step.
+        Shared by every camera in the world: computed once per boat per step.
         """
         step, cache = _HULL_CACHE.get(self.world, (-1, {}))
         if step != self.world.step_count:
             cache = {}
             _HULL_CACHE[self.world] = (self.world.step_count, cache)
-        pts = cache.get(boat.index)
-        if pts is None:
-            body = boat.hull.body
-            c, s = math.cos(body.angle), math.sin(body.angle)
-            outline = np.asarray(boat.hull.outline)  # body frame: x forward, y to port
-            en = outline @ np.array([[c, s], [-s, c]]) + np.array(tuple(body.position))
-            n = len(outline)
-            pts = np.empty((2 * n, 3))
-            pts[:n, :2] = pts[n:, :2] = en
-            pts[:n, 2] = 0.0
-            pts[n:, 2] = boat.hull.spec.freeboard_m
-            cache[boat.index] = pts
-        return pts
+        geometry = cache.get(boat.index)
+        if geometry is None:
+            geometry = cache[boat.index] = _hull_geometry(boat)
+        return geometry
 
     def _draw_boats(self, img: np.ndarray, pos: np.ndarray, rot: np.ndarray) -> list[TargetTruth]:
         h, w = img.shape[:2]
@@ -231,21 +291,23 @@ class Camera:
         order = sorted(others, key=lambda b: -float(np.hypot(*(np.array(
             b.hull.body.position) - pos[:2]))))
         for boat in order:  # far to near: nearer hulls paint over farther ones
-            pts = self._hull_points(boat)
-            uv, z = self._project(pts, pos, rot)
-            if np.any(z < 0.2):
-                continue  # behind or beside the camera
-            centre = np.array([[*boat.hull.body.position, boat.hull.spec.freeboard_m / 2]])
-            cuv, _cz = self._project(centre, pos, rot)
+            geometry = self._hull_geometry(boat)
+            faces = self._visible_faces(geometry, pos, rot)
+            if not faces:
+                continue  # wholly behind the near plane
             offset = float(self.rng.normal(0, self.image_noise_px)) if self.image_noise_px else 0.0
-            uv = uv + np.array([offset, 0.0])
-            x0, y0 = np.floor(uv.min(axis=0)).astype(int)
-            x1, y1 = np.ceil(uv.max(axis=0)).astype(int)
+            for face in faces:
+                face.uv[:, 0] += offset
+            corners = np.concatenate([face.uv for face in faces])
+            x0, y0 = np.floor(corners.min(axis=0)).astype(int)
+            x1, y1 = np.ceil(corners.max(axis=0)).astype(int)
             bbox = (max(0, x0), max(0, y0), min(w, x1), min(h, y1))
             if bbox[0] >= bbox[2] or bbox[1] >= bbox[3]:
-                continue
-            self._paint_hull(img, boat, uv)
-            rel = pts.mean(axis=0)[:2] - pos[:2]
+                continue  # beside the camera or out of the field of view
+            self._paint_hull(img, boat.index, faces, offset)
+            centre = np.array([[*boat.hull.body.position, boat.hull.spec.freeboard_m / 2]])
+            cuv, _cz = self._project(centre, pos, rot)
+            rel = np.asarray(boat.hull.body.position) - pos[:2]
             bearing = math.remainder(math.atan2(rel[0], rel[1]) - self.boat.hull.heading_rad,
                                      2 * math.pi)
             truths.append(TargetTruth(boat.index, tuple(int(v) for v in bbox),  # type: ignore[arg-type]
@@ -260,58 +322,87 @@ class Camera:
                                       t.bearing_rad, t.injected_error_px, nearer))
         return sorted(result, key=lambda t: t.boat_index)
 
-    def _paint_hull(self, img: np.ndarray, boat: SimBoat, uv: np.ndarray) -> None:
-        n = len(boat.hull.outline)
-        bottom, top = uv[:n], uv[n:]
-        faces = []
-        for i in range(n):
-            j = (i + 1) % n
-            quad = np.array([bottom[i], bottom[j], top[j], top[i]])
-            # Screen-space winding tells which sides face the camera.
-            area = _signed_area(quad)
-            faces.append((area, i, quad))
-        for area, i, quad in faces:
-            if area <= 0:
-                continue
-            shade = 0.9 + 0.1 * math.cos(i * 1.3)  # a little shading keeps the faces apart
-            cv2.fillConvexPoly(img, np.round(quad).astype(np.int32),
-                               (ORANGE_BGR * shade).tolist(), lineType=cv2.LINE_AA)
-            (a0, a1), (c0, c1) = boat.hull.outline[i], boat.hull.outline[(i + 1) % n]
-            self._paint_marker(img, boat.index, quad, math.hypot(c0 - a0, c1 - a1),
-                               boat.hull.spec.freeboard_m)
-        cv2.fillConvexPoly(img, np.round(top).astype(np.int32), (ORANGE_BGR * 0.8).tolist(),
-                           lineType=cv2.LINE_AA)
+    def _visible_faces(self, geometry: _HullGeometry, pos: np.ndarray,
+                       rot: np.ndarray) -> list[_Face]:
+        """The faces that look at the camera, cut at the near plane and projected.
 
-    def _paint_marker(self, img: np.ndarray, index: int, quad: np.ndarray, width_m: float,
-                      height_m: float) -> None:
-        """Warp the boat's square marker onto the middle of a visible side."""
-        b0, b1, t1, t0 = quad
-        if width_m < 0.45 or float(np.linalg.norm(b1 - b0)) < 12:
-            return  # the sides and the transom carry a marker; the short bow faces do not
-        side_m = 0.85 * min(width_m, height_m)  # square on the hull, so SIFT sees no stretch
-        s0, s1 = 0.5 - side_m / (2 * width_m), 0.5 + side_m / (2 * width_m)
-        t0_, t1_ = 0.5 - side_m / (2 * height_m), 0.5 + side_m / (2 * height_m)
-        inset = []
-        for s, t in ((s0, t0_), (s1, t0_), (s1, t1_), (s0, t1_)):
-            bottom = b0 + (b1 - b0) * s
-            top = t0 + (t1 - t0) * s
-            inset.append(bottom + (top - bottom) * t)
-        dst = np.array(inset, np.float32)
-        x0, y0 = np.floor(dst.min(axis=0)).astype(int)
-        x1, y1 = np.ceil(dst.max(axis=0)).astype(int) + 1
+        A face is seen from outside when the camera lies on the side its outward normal
+        points to: n · (c − p) > 0 for any point p on it. The hull is convex, so the faces
+        that pass never overlap one another and need no sorting.
+        """
+        sides = geometry.sides_enu
+        facing = np.einsum("ij,ij->i", geometry.normal_en, pos[:2] - sides[:, 0, :2]) > 0.0
+        polys = [(i, poly) for i, poly in zip(np.flatnonzero(facing).tolist(),
+                                              (sides[facing] - pos) @ rot.T, strict=True)]
+        if pos[2] > geometry.deck_enu[0, 2]:  # the deck, seen only from above it
+            polys.append((-1, (geometry.deck_enu - pos) @ rot.T))
+        faces = []
+        for i, poly in polys:
+            front = _clip_near(poly)
+            if len(front) < 3:
+                continue
+            marker = geometry.marker_enu.get(i)
+            shade = 0.8 if i < 0 else 0.9 + 0.1 * math.cos(i * 1.3)  # keeps the faces apart
+            faces.append(_Face(self._to_pixels(front), shade,
+                               None if marker is None else (marker - pos) @ rot.T))
+        return faces
+
+    def _to_pixels(self, pc: np.ndarray) -> np.ndarray:
+        """Pinhole projection u = cx + fx·x/z, v = cy + fy·y/z of points in front of the camera."""
+        return self._principal_px + self._focal_px * (pc[:, :2] / pc[:, 2:3])
+
+    def _paint_hull(self, img: np.ndarray, index: int, faces: list[_Face],
+                    offset_px: float) -> None:
         h, w = img.shape[:2]
-        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
-        if x1 - x0 < 4 or y1 - y0 < 4:
+        for face in faces:
+            if not _meets_image(face.uv, w, h):
+                continue
+            cv2.fillConvexPoly(img, _fixed_point(_inset(face.uv, _AA_SPREAD_PX)),
+                               (ORANGE_BGR * face.shade).tolist(), lineType=cv2.LINE_AA,
+                               shift=_SHIFT)
+            if face.marker_cam is not None:
+                self._paint_marker(img, index, face.marker_cam, offset_px)
+
+    def _paint_marker(self, img: np.ndarray, index: int, corners_cam: np.ndarray,
+                      offset_px: float) -> None:
+        """Paint the printed marker, seen in perspective, where it sits on a face.
+
+        The plane through the marker's corners maps to the image by the homography
+        H = K [e_x  e_y  p_0] (Hartley & Zisserman, eq. 8.1 with the plane's own basis),
+        exact wherever the plane is in front of the camera, so a marker cut by the near
+        plane is painted only inside its clipped outline.
+        """
+        front = _clip_near(corners_cam)
+        if len(front) < 3:
             return
-        marker = marker_image(index)
-        m = marker.shape[0]
-        src = np.array([[0, m], [m, m], [m, 0], [0, 0]], np.float32)
-        warp = cv2.getPerspectiveTransform(src, dst - np.array([x0, y0], np.float32))
-        roi = (x1 - x0, y1 - y0)
-        patch = cv2.warpPerspective(marker, warp, roi).astype(np.float32)
-        mask = cv2.warpPerspective(np.full((m, m), 1.0, np.float32), warp, roi)[..., None]
+        uv = self._to_pixels(front) + np.array([offset_px, 0.0])
+        h, w = img.shape[:2]
+        x0, y0 = np.floor(uv.min(axis=0)).astype(int)
+        x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + 1
+        size_px = max(x1 - x0, y1 - y0)
+        x0, y0, x1, y1 = max(0, x0), max(0, y0), min(w, x1), min(h, y1)
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return
+        levels = _marker_pyramid(index)
+        level = levels[min(len(levels) - 1, max(0, int(math.log2(max(
+            1.0, max(levels[0].shape[:2]) / max(size_px, 1))))))]
+        rows, cols = level.shape[:2]
+        tl, tr, _br, bl = corners_cam
+        e_x, e_y = (tr - tl) / cols, (bl - tl) / rows  # one artwork pixel along and down
+        plane = np.stack([e_x, e_y, tl + 0.5 * (e_x + e_y)], axis=1)  # pixel centres at +0.5
+        k = np.array([[self.fx, 0.0, self.cx + offset_px - x0],
+                      [0.0, self.fy, self.cy - y0], [0.0, 0.0, 1.0]])
         view = img[y0:y1, x0:x1]
-        view[:] = (view * (1 - mask) + patch * mask).astype(np.uint8)
+        if (corners_cam[:, 2] >= NEAR_M).all():  # all in front: the artwork's edge is the mask
+            cv2.warpPerspective(level, k @ plane, (x1 - x0, y1 - y0), dst=view,
+                                flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_TRANSPARENT)
+            return
+        patch = view.copy()
+        cv2.warpPerspective(level, k @ plane, (x1 - x0, y1 - y0), dst=patch,
+                            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_TRANSPARENT)
+        inside = np.zeros(view.shape[:2], np.uint8)
+        cv2.fillConvexPoly(inside, _fixed_point(uv - np.array([x0, y0])), 255, shift=_SHIFT)
+        cv2.copyTo(patch, inside, view)
 
     def _camera_effects(self, img: np.ndarray) -> np.ndarray:
         sp = self.spec
@@ -319,18 +410,119 @@ class Camera:
         if blur_px >= 1.5:
             img = cv2.blur(img, (round(blur_px), 1))
         gain = max(0.4, 1.0 + self._gain.step(1.0 / sp.rate_hz))
-        noise = self._noise_bank[int(self.rng.integers(len(self._noise_bank)))]
+        if self._noise_lut is None:
+            return cv2.convertScaleAbs(img, alpha=gain)
+        # Fresh sensor noise each frame: a uniform byte per pixel through the Gaussian's
+        # quantile table costs a tenth of drawing normals and never repeats a frame.
+        h, w = img.shape[:2]
+        words = self.rng.integers(0, 2**64, -(-h * w // 8), dtype=np.uint64)  # 8 bytes a draw
+        levels = words.view(np.uint8)[:h * w].reshape(h, w)
+        noise = cv2.merge([cv2.LUT(levels, self._noise_lut)] * 3)
         # img · gain + (noise + 128) − 128, saturating: exposure and sensor noise in one pass
         return cv2.addWeighted(img, gain, noise, 1.0, -128.0)
 
 
-def _signed_area(poly: np.ndarray) -> float:
-    """Shoelace formula; positive when the vertices run clockwise on screen (y down)."""
-    pts = poly.tolist()
-    area = 0.0
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True):
-        area += x0 * y1 - x1 * y0
-    return 0.5 * area
+def _hull_geometry(boat: SimBoat) -> _HullGeometry:
+    body = boat.hull.body
+    c, s = math.cos(body.angle), math.sin(body.angle)
+    outline = np.asarray(boat.hull.outline)  # body frame: x forward, y to port, anticlockwise
+    en = outline @ np.array([[c, s], [-s, c]]) + np.array(tuple(body.position))
+    freeboard_m = boat.hull.spec.freeboard_m
+    bottom = np.column_stack([en, np.zeros(len(en))])
+    top = np.column_stack([en, np.full(len(en), freeboard_m)])
+    sides = np.stack([bottom, np.roll(bottom, -1, axis=0), np.roll(top, -1, axis=0), top], axis=1)
+    edge = np.roll(en, -1, axis=0) - en
+    length_m = np.hypot(edge[:, 0], edge[:, 1])
+    along = edge / length_m[:, None]
+    normal = np.column_stack([along[:, 1], -along[:, 0]])  # outward for an anticlockwise ring
+    up = np.array([0.0, 0.0, 1.0])
+    markers = {}
+    for i in np.nonzero(length_m >= MARKER_MIN_FACE_M)[0]:
+        # Centred on the face, undistorted; seen from outside, its left edge is at vertex i.
+        half_h = 0.5 * MARKER_FILL * min(float(length_m[i]) / MARKER_ASPECT, freeboard_m)
+        across = MARKER_ASPECT * half_h * np.array([*along[i], 0.0])
+        rise = half_h * up
+        centre = np.array([*(en[i] + 0.5 * edge[i]), 0.5 * freeboard_m])
+        markers[int(i)] = np.stack([centre - across + rise, centre + across + rise,
+                                    centre + across - rise, centre - across - rise])
+    return _HullGeometry(sides, top, normal, markers)
+
+
+def _noise_table(sigma: float) -> np.ndarray | None:
+    """128 + σ·Φ⁻¹((k + ½)/256) for k = 0…255: equiprobable levels of a Gaussian, rounded.
+
+    Indexed by a uniform byte, it gives noise of standard deviation σ (0.98 σ: the
+    256 levels stop at ±2.9 σ) at the cost of one table look-up per pixel.
+    """
+    if sigma <= 0:
+        return None
+    unit = statistics.NormalDist()
+    levels = [128 + sigma * unit.inv_cdf((k + 0.5) / 256) for k in range(256)]
+    return np.clip(np.round(levels), 0, 255).astype(np.uint8)
+
+
+def _clip_near(poly_cam: np.ndarray) -> np.ndarray:
+    """The part of a convex polygon at or beyond the near plane z = NEAR_M.
+
+    Sutherland–Hodgman against the one plane: keep the vertices in front, and add the
+    crossing point on each edge that passes through the plane.
+    """
+    inside = poly_cam[:, 2] >= NEAR_M
+    if inside.all():
+        return poly_cam
+    kept = []
+    for k in range(len(poly_cam)):
+        p, q = poly_cam[k], poly_cam[(k + 1) % len(poly_cam)]
+        if inside[k]:
+            kept.append(p)
+        if inside[k] != inside[(k + 1) % len(poly_cam)]:
+            kept.append(p + (NEAR_M - p[2]) / (q[2] - p[2]) * (q - p))
+    return np.array(kept).reshape(-1, 3)
+
+
+def _inset(uv: np.ndarray, d_px: float) -> np.ndarray:
+    """A convex polygon with every edge moved `d_px` inwards (a mitred offset).
+
+    Vertex k moves by d (n₋ + n₊)/(1 + n₋·n₊), with n₋, n₊ the inward unit normals of
+    its two edges. A polygon too small to shrink is returned as it is.
+    """
+    edge = np.roll(uv, -1, axis=0) - uv
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    if len(uv) < 3 or length.min() < 1e-6:
+        return uv
+    turn = float(np.sum(uv[:, 0] * np.roll(uv[:, 1], -1) - np.roll(uv[:, 0], -1) * uv[:, 1]))
+    normal = np.column_stack([-edge[:, 1], edge[:, 0]]) / length[:, None] * np.sign(turn)
+    before = np.roll(normal, 1, axis=0)
+    cos = np.maximum(np.sum(before * normal, axis=1), -0.8)  # no spikes at sharp corners
+    shrunk = uv + d_px * (before + normal) / (1.0 + cos)[:, None]
+    new_edge = np.roll(shrunk, -1, axis=0) - shrunk
+    if np.any(np.sum(new_edge * edge, axis=1) <= 0.0):
+        return uv  # an edge would turn over: narrower than the inset
+    return shrunk
+
+
+def _fixed_point(uv: np.ndarray) -> np.ndarray:
+    """Pixel coordinates in OpenCV's fixed point, so edges fall where the pinhole puts them."""
+    limit = 2.0 ** (30 - _SHIFT)  # far beyond any image; keeps int32 from overflowing
+    return np.round(np.clip(uv, -limit, limit) * (1 << _SHIFT)).astype(np.int32)
+
+
+def _meets_image(uv: np.ndarray, w: int, h: int) -> bool:
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    return bool(hi[0] >= 0 and hi[1] >= 0 and lo[0] < w and lo[1] < h)
+
+
+@functools.lru_cache(maxsize=64)
+def _marker_pyramid(boat_index: int) -> tuple[np.ndarray, ...]:
+    """The printed marker at halving resolutions: what the optics average over a pixel.
+
+    A marker minified more than twofold in one bilinear warp would alias; the warp
+    starts instead from the level just larger than the marker's image.
+    """
+    levels = [marker_image(boat_index)]
+    while min(levels[-1].shape[:2]) >= 12:
+        levels.append(cv2.pyrDown(levels[-1]))
+    return tuple(levels)
 
 
 def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:

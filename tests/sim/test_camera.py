@@ -1,4 +1,9 @@
-"""The camera against the pinhole model, and its marker against SIFT."""
+"""The camera against a pinhole model worked by hand, and against the printed marker.
+
+Independent truth here is the hull's data sheet (1.0 × 0.5 m, 0.35 m freeboard), the
+camera's mount (0.5 m forward, 0.3 m up, level), the ranges we place the target at, and
+the flat marker artwork a real boat would carry (`marker_image`), never a render.
+"""
 
 from __future__ import annotations
 
@@ -6,12 +11,27 @@ import math
 
 import cv2
 import numpy as np
+import pytest
 
-from sim.camera import Camera, CameraSpec
+from companion import camera as camera_params
+from companion.camera import CameraConfig
+from params import ParamStore
+from sim.camera import Camera, CameraSpec, marker_image
 from sim.environment import EnvironmentSpec
 from sim.world import World, WorldSpec
 
 LEVEL = CameraSpec(tilt_down_deg=0.0, noise_sigma=0.0)
+LENGTH_M, BEAM_M, FREEBOARD_M = 1.0, 0.5, 0.35
+SIDE_MIDDLE_AFT_M = 0.1  # the straight side runs from the transom to 0.3 m forward of centre
+MOUNT_FORWARD_M, MOUNT_HEIGHT_M = 0.5, 0.3
+FOCAL_PX = 320 / math.tan(math.radians(35))  # 640 px across a 70° field of view
+CX_PX, CY_PX = 320.0, 240.0
+VIEWS = {  # target heading (we look north), how far its near end is from its centre, and
+    # where the middle of the face towards us is, to our right of the hull's centre
+    "bow-on": (math.pi, LENGTH_M / 2, 0.0),
+    "stern-on": (0.0, LENGTH_M / 2, 0.0),
+    "broadside": (math.pi / 2, BEAM_M / 2, -SIDE_MIDDLE_AFT_M),  # bow to our right
+}
 
 
 def scene(target_ne: tuple[float, float], target_heading: float = math.pi / 2,
@@ -23,23 +43,89 @@ def scene(target_ne: tuple[float, float], target_heading: float = math.pi / 2,
     return world, Camera(world, me, spec, image_noise_px)
 
 
+def view(name: str, near_m: float, east_m: float = 0.0, spec: CameraSpec = LEVEL,
+         seed: int = 1) -> tuple[Camera, Camera]:
+    """The target dead ahead with its near face `near_m` from the lens, and the same
+    scene with the target out of sight behind us: the background it is painted on."""
+    heading, half_m, _ = VIEWS[name]
+    _, cam = scene((MOUNT_FORWARD_M + near_m + half_m, east_m), heading, spec, seed=seed)
+    _, empty = scene((-50.0, 0.0), heading, spec, seed=seed)
+    return cam, empty
+
+
 def orange_mask(image: np.ndarray) -> np.ndarray:
     hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
     return cv2.inRange(hsv, (5, 150, 120), (25, 255, 255))
 
 
-def test_target_pixel_height_falls_with_range_as_the_pinhole_model_says() -> None:
-    freeboard = 0.35
-    for range_m in (4.0, 8.0, 16.0):
-        _, cam = scene((range_m, 0.0))  # broadside, dead ahead
-        frame = cam.render()
-        rows = np.nonzero(orange_mask(frame.image).any(axis=1))[0]
-        height_px = rows.max() - rows.min() + 1
-        near_face = range_m - 0.25 - LEVEL.mount_forward_m  # the side facing us
-        expected = cam.fy * freeboard / near_face
-        assert math.isclose(height_px, expected, rel_tol=0.12, abs_tol=1.5), range_m
-        (t,) = frame.targets
-        assert math.isclose(t.range_m, range_m - LEVEL.mount_forward_m, rel_tol=0.02)
+def silhouette(cam: Camera, empty: Camera) -> np.ndarray:
+    """Where the frame leaves the background: pixels the target covers about half of or more."""
+    diff = np.abs(cam.render().image.astype(int) - empty.render().image.astype(int))
+    return diff.max(axis=2) > 40
+
+
+@pytest.mark.parametrize("name", VIEWS)
+@pytest.mark.parametrize("near_m", [1.0, 2.0, 4.0, 8.0])
+def test_hull_spans_the_rows_the_pinhole_model_gives(name: str, near_m: float) -> None:
+    """Top edge at v = cy − f (H − h)/Z, near waterline at v = cy + f h/Z: f·H/Z rows."""
+    cam, empty = view(name, near_m)
+    rows = np.nonzero(silhouette(cam, empty).any(axis=1))[0]
+    top_px = CY_PX - FOCAL_PX * (FREEBOARD_M - MOUNT_HEIGHT_M) / near_m
+    waterline_px = CY_PX + FOCAL_PX * MOUNT_HEIGHT_M / near_m
+    assert abs((rows.max() + 1 - rows.min()) - FOCAL_PX * FREEBOARD_M / near_m) <= 2.0
+    assert abs(rows.min() - top_px) <= 1.5
+    assert abs(rows.max() + 1 - waterline_px) <= 1.5  # the band down to the near waterline
+
+
+@pytest.mark.parametrize("name", ["stern-on", "broadside"])
+@pytest.mark.parametrize("near_m", [1.0, 2.0, 4.0])
+def test_sift_finds_the_printed_marker_the_right_way_round(name: str, near_m: float) -> None:
+    """The paper's detector: SIFT matches of the flat artwork, and a homography.
+
+    The homography must put the artwork's centre where the pinhole puts the centre of
+    the face towards us, and keep its corners in the same turn: a mirrored marker, or
+    the far side's, fails.
+    """
+    cam, _ = view(name, near_m, spec=CameraSpec(tilt_down_deg=0.0), seed=3)
+    printed = cv2.cvtColor(marker_image(1), cv2.COLOR_BGR2GRAY)
+    frame = cv2.cvtColor(cam.render().image, cv2.COLOR_BGR2GRAY)
+    sift = cv2.SIFT_create()
+    kp_ref, d_ref = sift.detectAndCompute(printed, None)
+    kp, d = sift.detectAndCompute(frame, None)
+    good = [m for m, n in cv2.BFMatcher().knnMatch(d_ref, d, k=2)
+            if m.distance < 0.75 * n.distance]
+    src = np.float32([kp_ref[m.queryIdx].pt for m in good])
+    dst = np.float32([kp[m.trainIdx].pt for m in good])
+    homography, inliers = cv2.findHomography(src, dst, cv2.RANSAC, 3.0)
+    assert homography is not None and int(inliers.sum()) >= 10
+    h, w = printed.shape
+    corners = np.float32([[[0, 0]], [[w, 0]], [[w, h]], [[0, h]]])
+    seen = cv2.perspectiveTransform(corners, homography)[:, 0]
+    centre = cv2.perspectiveTransform(np.float32([[[w / 2, h / 2]]]), homography)[0, 0]
+    face_centre = (CX_PX + FOCAL_PX * VIEWS[name][2] / near_m,
+                   CY_PX + FOCAL_PX * (MOUNT_HEIGHT_M - FREEBOARD_M / 2) / near_m)
+    assert math.dist(centre, face_centre) <= 2.0 + 4.0 / near_m
+    assert signed_area(seen) > 0 and signed_area(corners[:, 0]) > 0
+
+
+def signed_area(poly: np.ndarray) -> float:
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def test_the_target_is_still_drawn_five_centimetres_away() -> None:
+    """Docking: the lens 5 cm from the hull. Broadside, opposite a plain stretch of the
+    side 0.4 m aft of the hull's centre, past the marker, the whole view is orange."""
+    cam, _ = view("broadside", 0.05, east_m=0.4)
+    frame = cam.render()
+    assert np.count_nonzero(orange_mask(frame.image)) >= 0.99 * frame.image.shape[0] * 640
+    assert [t.bbox_px for t in frame.targets] == [(0, 0, 640, 480)]
+
+
+@pytest.mark.parametrize("name", VIEWS)
+def test_every_view_fills_the_frame_at_five_centimetres(name: str) -> None:
+    cam, empty = view(name, 0.05)
+    assert silhouette(cam, empty).mean() >= 0.9
 
 
 def test_target_centroid_lies_at_the_true_bearing() -> None:
@@ -69,32 +155,49 @@ def test_injected_image_error_has_the_configured_sigma() -> None:
     assert math.isclose(float(np.std(offsets)), 20.0, rel_tol=0.15)
 
 
-def test_sift_finds_the_target_from_a_reference_view_at_other_ranges() -> None:
-    """The paper's detector matches a reference image of the other boat into each frame."""
-    sift = cv2.SIFT_create()
-    _, cam = scene((3.0, 0.0), spec=CameraSpec(noise_sigma=3.0), seed=1)
-    ref_frame = cam.render()
-    x0, y0, x1, y1 = ref_frame.targets[0].bbox_px
-    ref = cv2.cvtColor(ref_frame.image[y0:y1, x0:x1], cv2.COLOR_BGR2GRAY)
-    kp_ref, d_ref = sift.detectAndCompute(ref, None)
-    for range_m, east_m in ((4.0, 0.5), (5.0, -0.5), (2.5, 0.2)):
-        _, cam = scene((range_m, east_m), spec=CameraSpec(noise_sigma=3.0), seed=2)
-        frame = cam.render()
-        kp, d = sift.detectAndCompute(cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY), None)
-        good = [m for m, n in cv2.BFMatcher().knnMatch(d_ref, d, k=2)
-                if m.distance < 0.75 * n.distance]
-        assert len(good) >= 12, range_m
-        src = np.float32([kp_ref[m.queryIdx].pt for m in good])
-        dst = np.float32([kp[m.trainIdx].pt for m in good])
-        homography, inliers = cv2.findHomography(src, dst, cv2.RANSAC, 4.0)
-        assert int(inliers.sum()) >= 8
-        centre = cv2.perspectiveTransform(
-            np.float32([[[(x1 - x0) / 2, (y1 - y0) / 2]]]), homography)[0, 0]
-        tx0, ty0, tx1, ty1 = frame.targets[0].bbox_px
-        assert tx0 <= centre[0] <= tx1 and ty0 <= centre[1] <= ty1
-
-
 def test_frames_are_deterministic_for_a_seed() -> None:
     _, cam_a = scene((5.0, 1.0), spec=CameraSpec(), seed=9)
     _, cam_b = scene((5.0, 1.0), spec=CameraSpec(), seed=9)
-    assert np.array_equal(cam_a.render().image, cam_b.render().image)
+    for _ in range(3):
+        assert np.array_equal(cam_a.render().image, cam_b.render().image)
+
+
+def test_sensor_noise_is_fresh_in_every_frame() -> None:
+    """Twelve frames of a still sky: the noise (what a 3 px blur removes) is new each
+    time, uncorrelated frame to frame, with the configured sigma."""
+    _, cam = scene((-50.0, 0.0), spec=CameraSpec(tilt_down_deg=0.0, noise_sigma=3.0))
+    residuals = []
+    for _ in range(12):
+        sky = cam.render().image[:150, :, 1].astype(np.float32)  # green: never saturated
+        residuals.append((sky - cv2.GaussianBlur(sky, (0, 0), 3.0)).ravel())
+    for i, a in enumerate(residuals):
+        assert 2.4 <= float(np.std(a)) <= 3.3
+        for b in residuals[i + 1:]:
+            assert abs(float(np.corrcoef(a, b)[0, 1])) < 0.05
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 30.0, 7.0, 12.5])
+def test_frames_come_at_the_rate_cam_rate_asks_for(rate_hz: float) -> None:
+    """Frame k on the first step at or after k / CAM_RATE on the sim clock: exactly
+    10·CAM_RATE frames in 10 s, each at most one step late."""
+    params = ParamStore(camera_params.PARAMS)
+    params.set("CAM_RATE", rate_hz)
+    world = World(WorldSpec(environment=EnvironmentSpec()), seed=1)
+    cam = Camera(world, world.add_boat(0.0, 0.0, 0.0),
+                 CameraSpec(rate_hz=CameraConfig.from_params(params).rate_hz))
+    times = []
+    for _ in range(1000):
+        world.step()
+        if cam.due():
+            times.append(world.time_s)
+    assert len(times) == math.floor(10.0 * rate_hz)
+    dt_s = world.spec.dt_s
+    for k, t in enumerate(times, start=1):
+        assert k / rate_hz - 1e-9 <= t < k / rate_hz + dt_s - 1e-9
+
+
+@pytest.mark.parametrize("bad", [dict(rate_hz=0.0), dict(rate_hz=-5.0), dict(hfov_deg=180.0),
+                                 dict(width_px=0), dict(noise_sigma=-1.0)])
+def test_a_bad_camera_spec_is_refused(bad: dict[str, float]) -> None:
+    with pytest.raises(ValueError):
+        CameraSpec(**bad)  # type: ignore[arg-type]
