@@ -3,10 +3,12 @@
 Pinhole model (OpenCV convention: x right, y down, z forward), mounted at the bow,
 moved by the boat's heading, roll and pitch. Each frame is a real BGR image: sky
 above the horizon, textured water with sun glare below it, and every other boat as
-a salient orange hull carrying a high-contrast marker that SIFT can match, drawn far
-to near so nearer hulls occlude farther ones. Then motion blur from the yaw rate,
-a slowly drifting exposure, and sensor noise. Ground truth (bounding box, range,
-bearing, centroid) comes with every frame.
+a salient orange hull, drawn far to near so nearer hulls occlude farther ones. Of
+each hull only the faces that look at the camera are painted, cut at a near plane
+rather than dropped when close; its sides and transom carry the boat's printed
+marker (`marker_image`, the artwork a detector matches) in true perspective. Then
+motion blur from the yaw rate, a slowly drifting exposure, and fresh sensor noise.
+Ground truth (bounding box, range, bearing, centroid) comes with every frame.
 
 Rendering lives here, outside the world: the physics never imports it, and a world
 renders only when a camera's frame is due.
@@ -163,6 +165,7 @@ class Camera:
         self._principal_px = np.array([self.cx, self.cy])
         self._noise_lut = _noise_table(spec.noise_sigma)
         self._next_frame = math.floor(world.time_s * spec.rate_hz + _FRAME_EPS) + 1
+        self._last_frame_s: float | None = None
         self._build_panorama()
 
     def due(self) -> bool:
@@ -409,7 +412,10 @@ class Camera:
         blur_px = abs(self.boat.hull.yaw_rate_rad_s) * sp.exposure_s * self.fx
         if blur_px >= 1.5:
             img = cv2.blur(img, (round(blur_px), 1))
-        gain = max(0.4, 1.0 + self._gain.step(1.0 / sp.rate_hz))
+        now_s = self.world.time_s
+        since_s = 1.0 / sp.rate_hz if self._last_frame_s is None else now_s - self._last_frame_s
+        self._last_frame_s = now_s
+        gain = max(0.4, 1.0 + self._gain.step(since_s))
         if self._noise_lut is None:
             return cv2.convertScaleAbs(img, alpha=gain)
         # Fresh sensor noise each frame: a uniform byte per pixel through the Gaussian's
@@ -484,21 +490,32 @@ def _inset(uv: np.ndarray, d_px: float) -> np.ndarray:
     """A convex polygon with every edge moved `d_px` inwards (a mitred offset).
 
     Vertex k moves by d (n₋ + n₊)/(1 + n₋·n₊), with n₋, n₊ the inward unit normals of
-    its two edges. A polygon too small to shrink is returned as it is.
+    its two edges. A polygon too small to shrink is returned as it is. Plain Python:
+    for a handful of vertices it is ten times quicker than numpy.
     """
-    edge = np.roll(uv, -1, axis=0) - uv
-    length = np.hypot(edge[:, 0], edge[:, 1])
-    if len(uv) < 3 or length.min() < 1e-6:
+    pts = uv.tolist()
+    n = len(pts)
+    edges = list(zip(pts, pts[1:] + pts[:1], strict=True))
+    turn = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in edges)
+    if n < 3 or turn == 0.0:
         return uv
-    turn = float(np.sum(uv[:, 0] * np.roll(uv[:, 1], -1) - np.roll(uv[:, 0], -1) * uv[:, 1]))
-    normal = np.column_stack([-edge[:, 1], edge[:, 0]]) / length[:, None] * np.sign(turn)
-    before = np.roll(normal, 1, axis=0)
-    cos = np.maximum(np.sum(before * normal, axis=1), -0.8)  # no spikes at sharp corners
-    shrunk = uv + d_px * (before + normal) / (1.0 + cos)[:, None]
-    new_edge = np.roll(shrunk, -1, axis=0) - shrunk
-    if np.any(np.sum(new_edge * edge, axis=1) <= 0.0):
-        return uv  # an edge would turn over: narrower than the inset
-    return shrunk
+    sign = math.copysign(1.0, turn)
+    normals = []
+    for (x0, y0), (x1, y1) in edges:
+        length = math.hypot(x1 - x0, y1 - y0)
+        if length < 1e-6:
+            return uv
+        normals.append((-(y1 - y0) / length * sign, (x1 - x0) / length * sign))
+    shrunk = []
+    for k in range(n):
+        (ax, ay), (bx, by) = normals[k - 1], normals[k]
+        scale = d_px / (1.0 + max(ax * bx + ay * by, -0.8))  # no spikes at sharp corners
+        shrunk.append((pts[k][0] + scale * (ax + bx), pts[k][1] + scale * (ay + by)))
+    for k, ((x0, y0), (x1, y1)) in enumerate(edges):
+        (u0, v0), (u1, v1) = shrunk[k], shrunk[(k + 1) % n]
+        if (u1 - u0) * (x1 - x0) + (v1 - v0) * (y1 - y0) <= 0.0:
+            return uv  # an edge would turn over: narrower than the inset
+    return np.array(shrunk)
 
 
 def _fixed_point(uv: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ VIEWS = {  # target heading (we look north), how far its near end is from its ce
     "bow-on": (math.pi, LENGTH_M / 2, 0.0),
     "stern-on": (0.0, LENGTH_M / 2, 0.0),
     "broadside": (math.pi / 2, BEAM_M / 2, -SIDE_MIDDLE_AFT_M),  # bow to our right
+    "broadside, port": (3 * math.pi / 2, BEAM_M / 2, SIDE_MIDDLE_AFT_M),  # bow to our left
 }
 
 
@@ -77,7 +78,7 @@ def test_hull_spans_the_rows_the_pinhole_model_gives(name: str, near_m: float) -
     assert abs(rows.max() + 1 - waterline_px) <= 1.5  # the band down to the near waterline
 
 
-@pytest.mark.parametrize("name", ["stern-on", "broadside"])
+@pytest.mark.parametrize("name", ["stern-on", "broadside", "broadside, port"])
 @pytest.mark.parametrize("near_m", [1.0, 2.0, 4.0])
 def test_sift_finds_the_printed_marker_the_right_way_round(name: str, near_m: float) -> None:
     """The paper's detector: SIFT matches of the flat artwork, and a homography.
