@@ -330,8 +330,8 @@ class Camera:
         """The faces that look at the camera, cut at the near plane and projected.
 
         A face is seen from outside when the camera lies on the side its outward normal
-        points to: n · (c − p) > 0 for any point p on it. The hull is convex, so the faces
-        that pass never overlap one another and need no sorting.
+        points to: n · (c − p) > 0 for any point p on it. On a convex hull the faces that
+        pass never overlap; they are still painted far to near, in case one is not.
         """
         sides = geometry.sides_enu
         facing = np.einsum("ij,ij->i", geometry.normal_en, pos[:2] - sides[:, 0, :2]) > 0.0
@@ -340,7 +340,7 @@ class Camera:
         if pos[2] > geometry.deck_enu[0, 2]:  # the deck, seen only from above it
             polys.append((-1, (geometry.deck_enu - pos) @ rot.T))
         faces = []
-        for i, poly in polys:
+        for i, poly in sorted(polys, key=lambda face: -float(face[1][:, 2].mean())):
             front = _clip_near(poly)
             if len(front) < 3:
                 continue
@@ -370,9 +370,10 @@ class Camera:
                       offset_px: float) -> None:
         """Paint the printed marker, seen in perspective, where it sits on a face.
 
-        The plane through the marker's corners maps to the image by the homography
-        H = K [e_x  e_y  p_0] (Hartley & Zisserman, eq. 8.1 with the plane's own basis),
-        exact wherever the plane is in front of the camera, so a marker cut by the near
+        The marker's plane maps to the image by the homography H = K [e_x  e_y  p_0]
+        (as in Zhang's calibration, H = K [r₁ r₂ t]), with e_x, e_y one artwork pixel
+        along and down the marker and p_0 its first pixel, all in the camera frame. It
+        is exact wherever the plane is in front of the camera; a marker cut by the near
         plane is painted only inside its clipped outline.
         """
         front = _clip_near(corners_cam)
@@ -419,7 +420,7 @@ class Camera:
         if self._noise_lut is None:
             return cv2.convertScaleAbs(img, alpha=gain)
         # Fresh sensor noise each frame: a uniform byte per pixel through the Gaussian's
-        # quantile table costs a tenth of drawing normals and never repeats a frame.
+        # quantile table, a small fraction of the cost of drawing normals.
         h, w = img.shape[:2]
         words = self.rng.integers(0, 2**64, -(-h * w // 8), dtype=np.uint64)  # 8 bytes a draw
         levels = words.view(np.uint8)[:h * w].reshape(h, w)
@@ -429,10 +430,14 @@ class Camera:
 
 
 def _hull_geometry(boat: SimBoat) -> _HullGeometry:
+    """A hull as the prism its outline sweeps from the waterline up to the freeboard."""
     body = boat.hull.body
     c, s = math.cos(body.angle), math.sin(body.angle)
-    outline = np.asarray(boat.hull.outline)  # body frame: x forward, y to port, anticlockwise
+    outline = np.asarray(boat.hull.outline)  # body frame: x forward, y to port
     en = outline @ np.array([[c, s], [-s, c]]) + np.array(tuple(body.position))
+    x, y = en[:, 0], en[:, 1]
+    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:
+        en = en[::-1]  # anticlockwise seen from above, whichever way the outline runs
     freeboard_m = boat.hull.spec.freeboard_m
     bottom = np.column_stack([en, np.zeros(len(en))])
     top = np.column_stack([en, np.full(len(en), freeboard_m)])
@@ -457,8 +462,9 @@ def _hull_geometry(boat: SimBoat) -> _HullGeometry:
 def _noise_table(sigma: float) -> np.ndarray | None:
     """128 + σ·Φ⁻¹((k + ½)/256) for k = 0…255: equiprobable levels of a Gaussian, rounded.
 
-    Indexed by a uniform byte, it gives noise of standard deviation σ (0.98 σ: the
-    256 levels stop at ±2.9 σ) at the cost of one table look-up per pixel.
+    Indexed by a uniform byte, it gives noise of standard deviation σ (within 5 % for
+    σ ≥ 1: the rounding adds back what the cut at ±2.9 σ takes away) at the cost of one
+    table look-up per pixel.
     """
     if sigma <= 0:
         return None
