@@ -164,6 +164,8 @@ class Camera:
         self._focal_px = np.array([self.fx, self.fy])
         self._principal_px = np.array([self.cx, self.cy])
         self._noise_lut = _noise_table(spec.noise_sigma)
+        self._noise_gray = np.empty((h, w), np.uint8)
+        self._noise_bgr = np.empty((h, w, 3), np.uint8)
         self._next_frame = math.floor(world.time_s * spec.rate_hz + _FRAME_EPS) + 1
         self._last_frame_s: float | None = None
         self._build_panorama()
@@ -358,9 +360,10 @@ class Camera:
                     offset_px: float) -> None:
         h, w = img.shape[:2]
         for face in faces:
-            if not _meets_image(face.uv, w, h):
+            pts = face.uv.tolist()
+            if not _meets_image(pts, w, h):
                 continue
-            cv2.fillConvexPoly(img, _fixed_point(_inset(face.uv, _AA_SPREAD_PX)),
+            cv2.fillConvexPoly(img, _fixed_point(_inset(pts, _AA_SPREAD_PX)),
                                (ORANGE_BGR * face.shade).tolist(), lineType=cv2.LINE_AA,
                                shift=_SHIFT)
             if face.marker_cam is not None:
@@ -405,7 +408,8 @@ class Camera:
         cv2.warpPerspective(level, k @ plane, (x1 - x0, y1 - y0), dst=patch,
                             flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_TRANSPARENT)
         inside = np.zeros(view.shape[:2], np.uint8)
-        cv2.fillConvexPoly(inside, _fixed_point(uv - np.array([x0, y0])), 255, shift=_SHIFT)
+        cv2.fillConvexPoly(inside, _fixed_point((uv - np.array([x0, y0])).tolist()), 255,
+                           shift=_SHIFT)
         cv2.copyTo(patch, inside, view)
 
     def _camera_effects(self, img: np.ndarray) -> np.ndarray:
@@ -424,7 +428,9 @@ class Camera:
         h, w = img.shape[:2]
         words = self.rng.integers(0, 2**64, -(-h * w // 8), dtype=np.uint64)  # 8 bytes a draw
         levels = words.view(np.uint8)[:h * w].reshape(h, w)
-        noise = cv2.merge([cv2.LUT(levels, self._noise_lut)] * 3)
+        # Into buffers kept from frame to frame: fresh pages cost more than the noise.
+        cv2.LUT(levels, self._noise_lut, dst=self._noise_gray)
+        noise = cv2.cvtColor(self._noise_gray, cv2.COLOR_GRAY2BGR, dst=self._noise_bgr)
         # img · gain + (noise + 128) − 128, saturating: exposure and sensor noise in one pass
         return cv2.addWeighted(img, gain, noise, 1.0, -128.0)
 
@@ -492,47 +498,50 @@ def _clip_near(poly_cam: np.ndarray) -> np.ndarray:
     return np.array(kept).reshape(-1, 3)
 
 
-def _inset(uv: np.ndarray, d_px: float) -> np.ndarray:
+Polygon = list[list[float]]
+"""A small polygon's vertices as plain lists: quicker than numpy at four or five points."""
+
+
+def _inset(pts: Polygon, d_px: float) -> Polygon:
     """A convex polygon with every edge moved `d_px` inwards (a mitred offset).
 
     Vertex k moves by d (n₋ + n₊)/(1 + n₋·n₊), with n₋, n₊ the inward unit normals of
-    its two edges. A polygon too small to shrink is returned as it is. Plain Python:
-    for a handful of vertices it is ten times quicker than numpy.
+    its two edges. A polygon too small to shrink is returned as it is.
     """
-    pts = uv.tolist()
     n = len(pts)
     edges = list(zip(pts, pts[1:] + pts[:1], strict=True))
     turn = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in edges)
     if n < 3 or turn == 0.0:
-        return uv
+        return pts
     sign = math.copysign(1.0, turn)
     normals = []
     for (x0, y0), (x1, y1) in edges:
         length = math.hypot(x1 - x0, y1 - y0)
         if length < 1e-6:
-            return uv
+            return pts
         normals.append((-(y1 - y0) / length * sign, (x1 - x0) / length * sign))
     shrunk = []
     for k in range(n):
         (ax, ay), (bx, by) = normals[k - 1], normals[k]
         scale = d_px / (1.0 + max(ax * bx + ay * by, -0.8))  # no spikes at sharp corners
-        shrunk.append((pts[k][0] + scale * (ax + bx), pts[k][1] + scale * (ay + by)))
+        shrunk.append([pts[k][0] + scale * (ax + bx), pts[k][1] + scale * (ay + by)])
     for k, ((x0, y0), (x1, y1)) in enumerate(edges):
         (u0, v0), (u1, v1) = shrunk[k], shrunk[(k + 1) % n]
         if (u1 - u0) * (x1 - x0) + (v1 - v0) * (y1 - y0) <= 0.0:
-            return uv  # an edge would turn over: narrower than the inset
-    return np.array(shrunk)
+            return pts  # an edge would turn over: narrower than the inset
+    return shrunk
 
 
-def _fixed_point(uv: np.ndarray) -> np.ndarray:
+def _fixed_point(pts: Polygon) -> np.ndarray:
     """Pixel coordinates in OpenCV's fixed point, so edges fall where the pinhole puts them."""
-    limit = 2.0 ** (30 - _SHIFT)  # far beyond any image; keeps int32 from overflowing
-    return np.round(np.clip(uv, -limit, limit) * (1 << _SHIFT)).astype(np.int32)
+    one, limit = 1 << _SHIFT, 1 << 30  # the limit, far beyond any image, keeps int32 whole
+    return np.array([[max(-limit, min(limit, round(x * one))),
+                      max(-limit, min(limit, round(y * one)))] for x, y in pts], np.int32)
 
 
-def _meets_image(uv: np.ndarray, w: int, h: int) -> bool:
-    lo, hi = uv.min(axis=0), uv.max(axis=0)
-    return bool(hi[0] >= 0 and hi[1] >= 0 and lo[0] < w and lo[1] < h)
+def _meets_image(pts: Polygon, w: int, h: int) -> bool:
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    return max(xs) >= 0 and max(ys) >= 0 and min(xs) < w and min(ys) < h
 
 
 @functools.lru_cache(maxsize=64)
