@@ -60,7 +60,7 @@ def orange_mask(image: np.ndarray) -> np.ndarray:
 
 
 def silhouette(cam: Camera, empty: Camera) -> np.ndarray:
-    """Where the frame leaves the background: pixels the target covers about half of or more."""
+    """Where the frame leaves the background: pixels the target covers a third of or more."""
     diff = np.abs(cam.render().image.astype(int) - empty.render().image.astype(int))
     return diff.max(axis=2) > 40
 
