@@ -1,37 +1,43 @@
-"""The vehicle's brain: modes, arming, home, the mission executor and the control cascade.
+"""The vehicle: arming, modes, home, and the wiring of the control cascade.
 
-`Autopilot.step` is called at the sensor rate with the current time. It reads the
-boards, runs outer loop B (GPS guidance) and the inner heading/speed loop at the
-rates in `loop_rates`, and commands the thrusters. Commands from any GCS arrive as
-method calls that return an `Outcome` (accepted, or refused with a reason), and
-what happened is published as `events` for the MAVLink bridge to send.
+The cascade is the paper's Fig. 7, one module per block: `navigation` (the signed
+body-frame state), one outer loop chosen by `mode_manager` for the mode (way-point
+guidance, station keeping, the pilot's sticks), the inner loop (`heading_speed`)
+and the `mixer`. `loop_tasks()` binds the loop-rate table to the methods that run
+them, for a runtime to schedule; `step()` runs whichever are due on the autopilot's
+own clock. Commands from any GCS arrive as method calls that return an `Outcome`
+(accepted, or refused with a reason), and what happened is published as `events`
+for the MAVLink bridge to send.
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
 from companion import mixer
 from companion.boards import Boards
 from companion.clock import Clock
-from companion.geo import LocalFrame, distance_bearing
-from companion.guidance import waypoint_setpoint
+from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
-from companion.loop_rates import GUIDANCE, INNER_LOOP, Schedule
+from companion.limits import SPEED_MAX_M_S
+from companion.loop_rates import GUIDANCE, INNER_LOOP, SENSOR_READ, LoopRate, Schedule
+from companion.manual import Sticks
 from companion.mission_executor import (
     CurrentChanged,
     HomeRequested,
     ItemReached,
     MissionExecutor,
     MissionFinished,
-    NavTarget,
     SpeedChanged,
 )
+from companion.mode_manager import ModeManager
 from companion.modes import Mode
-from companion.navigation import NavState
+from companion.navigation import Navigation
+from companion.setpoints import STOP, HeadingSpeed, Setpoint
+from companion.target_loops import Arrived, OuterLoopEvent
 from mission.items import MissionItem, MissionType
 from mission.store import MissionStore
 from params import ParamDef, ParamStore, ParamType
@@ -49,9 +55,6 @@ PARAMS = (
 )
 
 FORCE_MAGIC = 21196  # MAVLink's "force" value for arm/disarm param2
-BRAKE_ABOVE_M_S = 0.08  # keeping station: reverse thrust to stop while faster than this
-LOITER_SPEED_M_S = 0.5  # keeping station: the most she may hurry back to the point
-AIM_AT_FRACTION = 0.6  # keeping station: beyond this share of LOIT_RADIUS, face the point
 
 
 class Severity(Enum):
@@ -115,86 +118,56 @@ class Autopilot:
         self.clock = clock
         self.missions = missions
         self.home_is_item_zero = home_is_item_zero
-        self.nav = NavState()
-        self.mode = Mode.HOLD
+        self.nav = Navigation()
         self.armed = False
         self.home: tuple[float, float] | None = None
         self.events: deque[AutopilotEvent] = deque()
         self.thrust: tuple[float, float] = (0.0, 0.0)
+        self.setpoint: Setpoint = STOP
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
-        self._schedule = Schedule()
+        self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,
+                                 lambda: self.home, self._on_loop_event)
         self._inner = HeadingSpeedController()
-        self._target: NavTarget | None = None
-        self._setpoint_heading_rad = 0.0
-        self._setpoint_speed_m_s = 0.0
-        self._loiter_returning = False
-        self._braking = False
-        self._aiming = False
-        self._manual: tuple[float, float, float] | None = None  # surge, yaw, time_s
         self._motor_test: MotorTest | None = None
+        self._tasks = self.loop_tasks()
+        self._schedule = Schedule(tuple(rate for rate, _ in self._tasks))
         params.on_change(self._on_param_change)
 
-    # ----------------------------------------------------------------- loop
+    @property
+    def mode(self) -> Mode:
+        return self.modes.mode
+
+    # ----------------------------------------------------------------- loops
+    def loop_tasks(self) -> tuple[tuple[LoopRate, Callable[[], None]], ...]:
+        """The loop-rate table bound to the methods that run it, in the order of a tick."""
+        return ((SENSOR_READ, self.read_sensors), (GUIDANCE, self.outer_loop),
+                (INNER_LOOP, self.inner_loop))
+
     def step(self) -> None:
+        """Run every loop that is due on the autopilot's clock."""
         now = self.clock.now_s()
+        for rate, task in self._tasks:
+            if self._schedule.due(rate.name, now):
+                task()
+
+    def read_sensors(self) -> None:
         self.nav.update(self.boards.read())
         if self.home is None and self.nav.has_position():
             self.home = self.nav.position()
             self.events.append(HomeChanged(*self.home))
             self.say(Severity.INFO, "Home set to first GPS fix")
-        if self._schedule.due(GUIDANCE.name, now):
-            self._guidance(now)
-        if self._schedule.due(INNER_LOOP.name, now):
-            self._inner_loop(now)
 
-    def _guidance(self, now: float) -> None:
-        if not self.armed or not self.mode.is_autonomous or not self.nav.has_position():
-            return
-        lat, lon = self.nav.position()
-        if self.mode is Mode.AUTO and not self.executor.finished:
-            target, mission_events = self.executor.step(
-                now, lat, lon, self.home or (lat, lon), self.params.get("WP_RADIUS"))
-            for ev in mission_events:
-                self._on_mission_event(ev)
-            if target is not None:
-                self._target = target
-        elif self._target is not None and not self._target.loiter:
-            dist, _ = distance_bearing(lat, lon, self._target.lat_deg, self._target.lon_deg)
-            if dist <= self._target.radius_m:
-                t = self._target
-                self._target = NavTarget(t.lat_deg, t.lon_deg, self.params.get("LOIT_RADIUS"),
-                                         loiter=True)
-                self.say(Severity.INFO, f"{self.mode.name}: arrived, keeping station")
-        if self._target is None:
-            return
-        dist, bearing = distance_bearing(lat, lon, self._target.lat_deg, self._target.lon_deg)
-        if self._target.loiter:
-            radius = self.params.get("LOIT_RADIUS")
-            if dist > radius:
-                self._loiter_returning = True
-            elif dist < 0.3 * radius:
-                self._loiter_returning = False
-            if not self._loiter_returning:
-                self._setpoint_speed_m_s = 0.0
-                self._braking = self.nav.speed_m_s() > BRAKE_ABOVE_M_S
-                # Drifting off: turn to face the point now, so she can drive straight back.
-                self._aiming = dist > AIM_AT_FRACTION * radius
-                self._setpoint_heading_rad = bearing
-                return
-            self._aiming = False
-            # Back towards the point, slowing as it nears so she does not coast through.
-            sp = waypoint_setpoint(dist, bearing, min(LOITER_SPEED_M_S, self.cruise_speed_m_s),
-                                   3.0 * radius, min_speed_m_s=0.1)
-        else:
-            sp = waypoint_setpoint(dist, bearing, self.cruise_speed_m_s,
-                                   self.params.get("WP_SLOW_DIST"))
-        self._setpoint_heading_rad = sp.heading_rad
-        self._setpoint_speed_m_s = sp.speed_m_s
+    def outer_loop(self) -> None:
+        """The active mode's outer loop: a fresh setpoint for the inner loop."""
+        now = self.clock.now_s()
+        self.setpoint = self.modes.setpoint(self.nav.state(now), now)
 
-    def _inner_loop(self, now: float) -> None:
-        left = right = 0.0
+    def inner_loop(self) -> None:
+        """Setpoint to thrust: the heading/speed loop (or the sticks) through the mixer."""
+        now = self.clock.now_s()
         limit = self.params.get("MOT_THR_MAX") / 100.0
+        left = right = 0.0
         if self._motor_test is not None:
             if now >= self._motor_test.until_s:
                 self._motor_test = None
@@ -203,40 +176,22 @@ class Autopilot:
                 mt = self._motor_test
                 left = mt.demand if mt.motor in (0, 1) else 0.0
                 right = mt.demand if mt.motor in (0, 2) else 0.0
-        elif self.armed and self.mode is Mode.MANUAL:
-            if self._manual and now - self._manual[2] <= self.params.get("MANUAL_TIMEOUT"):
-                left, right = mixer.mix_differential(self._manual[0], self._manual[1], limit)
-        elif (self.armed and self.mode.is_autonomous and self._aiming and not self._braking
-              and self.nav.fresh(now)["compass"]):
-            demand = self._inner.update(self._setpoint_heading_rad, 0.0, self.nav.yaw_rad,
-                                        self.nav.yaw_rate_rad_s, self.nav.speed_m_s(),
-                                        self._gains(), INNER_LOOP.period_s)
-            left, right = mixer.mix_differential(0.0, demand.yaw, limit)
-        elif (self.armed and self.mode.is_autonomous and self._braking
-              and self._setpoint_speed_m_s == 0):
-            # Arrived with way on: back the thrusters until she has (nearly) stopped.
-            if self.nav.speed_m_s() > BRAKE_ABOVE_M_S:
-                brake = -min(1.0, self.params.get("ATC_SPD_FF") * 2 * self.nav.speed_m_s())
-                left, right = mixer.mix_differential(brake, 0.0, limit)
-            else:
-                self._braking = False
-        elif (self.armed and self.mode.is_autonomous and self._target is not None
-              and self._setpoint_speed_m_s > 0 and self.nav.fresh(now)["compass"]):
-            demand = self._inner.update(
-                self._setpoint_heading_rad, self._setpoint_speed_m_s, self.nav.yaw_rad,
-                self.nav.yaw_rate_rad_s, self.nav.speed_m_s(), self._gains(),
-                INNER_LOOP.period_s)
+        elif self.armed:
+            demand = self.setpoint
+            if isinstance(demand, HeadingSpeed):
+                state = self.nav.state(now)
+                if state is None or not self.nav.fresh(now)["compass"]:
+                    demand = STOP
+                else:
+                    demand = self._inner.update(demand, state, self._gains())
             left, right = mixer.mix_differential(demand.surge, demand.yaw, limit)
-        if left == right == 0.0:
-            self._inner.reset()  # stopped (drifting, braking, disarmed): start afresh
+        if not (self.armed and isinstance(self.setpoint, HeadingSpeed)):
+            self._inner.reset()  # not steering: start afresh next time
         self.thrust = (left, right)
         self.boards.command_thrusters(left, right)
 
     def _gains(self) -> HeadingSpeedGains:
-        p = self.params
-        return HeadingSpeedGains(p.get("ATC_HDG_P"), p.get("ATC_HDG_D"), p.get("ATC_SPD_FF"),
-                                 p.get("ATC_SPD_P"), math.radians(p.get("ATC_TURN_ANG")),
-                                 p.get("ATC_SPD_I"))
+        return HeadingSpeedGains.from_params(self.params)
 
     # ------------------------------------------------------------- commands
     def arming_failures(self) -> list[str]:
@@ -287,27 +242,15 @@ class Autopilot:
         if mode is Mode.RTL and self.home is None:
             return failed("RTL needs a home position")
         changed = mode is not self.mode
-        self.mode = mode
         self._enter(mode)
         if changed:
             self.say(Severity.INFO, f"Mode {mode.name}")
         return ACCEPTED
 
     def _enter(self, mode: Mode) -> None:
-        self._target = None
-        self._setpoint_speed_m_s = 0.0
-        self._loiter_returning = False
-        self._aiming = False
-        self._schedule = Schedule(start_s=self.clock.now_s())  # run guidance now
-        if not self.nav.has_position():
-            return
-        lat, lon = self.nav.position()
-        if mode is Mode.LOITER or mode is Mode.GUIDED:
-            self._target = NavTarget(lat, lon, self.params.get("LOIT_RADIUS"), loiter=True)
-        elif mode is Mode.RTL and self.home is not None:
-            self._target = NavTarget(*self.home, self.params.get("WP_RADIUS"), loiter=False)
-        elif mode is Mode.AUTO and self.executor.finished:
-            self._target = NavTarget(lat, lon, self.params.get("LOIT_RADIUS"), loiter=True)
+        """A fresh outer loop for `mode`, flown at once rather than at its next tick."""
+        self.modes.enter(mode, self.clock.now_s(), self.executor)
+        self.outer_loop()
 
     def start_mission(self, first: int | None = None) -> Outcome:
         if not self.executor.has_items:
@@ -339,13 +282,13 @@ class Autopilot:
             outcome = self.set_mode(Mode.GUIDED)
             if not outcome.accepted:
                 return outcome
-        self._target = NavTarget(lat_deg, lon_deg, self.params.get("WP_RADIUS"), loiter=False)
-        self._schedule = Schedule(start_s=self.clock.now_s())
+        self.modes.go_to(lat_deg, lon_deg)
+        self.outer_loop()
         return ACCEPTED
 
     def set_speed(self, speed_m_s: float) -> Outcome:
-        if not 0 < speed_m_s <= 3.0:
-            return denied(f"speed {speed_m_s:g} m/s outside 0..3")
+        if not 0 < speed_m_s <= SPEED_MAX_M_S:
+            return denied(f"speed {speed_m_s:g} m/s outside 0..{SPEED_MAX_M_S:g}")
         self.cruise_speed_m_s = speed_m_s
         return ACCEPTED
 
@@ -370,7 +313,12 @@ class Autopilot:
         return ACCEPTED
 
     def manual_control(self, surge: float, yaw: float) -> None:
-        self._manual = (max(-1.0, min(1.0, surge)), max(-1.0, min(1.0, yaw)), self.clock.now_s())
+        """Sticks from the pilot; MANUAL flies only those sent since it was entered."""
+        if self.modes.manual is None:
+            return
+        self.modes.manual.move(Sticks(max(-1.0, min(1.0, surge)), max(-1.0, min(1.0, yaw)),
+                                      self.clock.now_s()))
+        self.outer_loop()
 
     def mission_replaced(self, mission_type: MissionType) -> None:
         """The stored list changed: restart the executor on the new mission."""
@@ -390,8 +338,10 @@ class Autopilot:
         items: list[MissionItem] = self.missions.get(MissionType.MISSION)
         return MissionExecutor(items, first_seq=1 if self.home_is_item_zero else 0)
 
-    def _on_mission_event(self, ev: object) -> None:
-        if isinstance(ev, ItemReached | CurrentChanged):
+    def _on_loop_event(self, ev: OuterLoopEvent) -> None:
+        if isinstance(ev, Arrived):
+            self.say(Severity.INFO, f"{self.mode.name}: arrived, keeping station")
+        elif isinstance(ev, ItemReached | CurrentChanged):
             self.events.append(ev)
         elif isinstance(ev, SpeedChanged):
             self.cruise_speed_m_s = ev.speed_m_s

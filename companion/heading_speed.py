@@ -1,17 +1,31 @@
-"""Inner loop: heading and speed setpoints to normalised surge and yaw demands.
+"""Inner loop: a heading and signed surge setpoint to normalised surge and yaw demands.
 
-Heading is a PD loop on the wrapped heading error, damped by the gyro's yaw rate;
-speed is feed-forward from the cruise speed plus proportional and integral terms,
-the integral being what holds the speed against a headwind or a current. The
-disturbance compensator of the paper's Alg. 2 joins this loop in a later issue.
+Heading is a PD loop on the wrapped heading error, damped by the gyro's yaw rate.
+Surge is feed-forward plus PI on the signed surge error e_u = u_d - u:
+
+    I_k = I_(k-1) + K_i e_u,k Δt_k                (backward Euler, Δt_k measured)
+    τ_u = K_ff u_d + K_p e_u,k + I_k
+
+Δt_k is the time between the navigation states of two updates, never a nominal
+period. Anti-windup: the integral stays inside `INTEGRAL_LIMITS`, does not move while
+turning in place, and does not move further into a saturated or clipped output
+(it may always move out of one).
+
+Braking is the PI acting on u > u_d ≥ 0. Thrust astern is only ever applied to a
+boat moving ahead faster than `BRAKE_ABOVE_M_S` (or asked to go astern): while she
+moves astern towards a setpoint ahead, reverse thrust would only speed her astern.
+The disturbance compensator of the paper's Alg. 2 joins this loop in a later issue.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from companion.geo import wrap_pi
-from params import ParamDef, ParamType
+from companion.navigation import BodyState
+from companion.setpoints import HeadingSpeed, SurgeYaw
+from params import ParamDef, ParamStore, ParamType
 
 PARAMS = (
     ParamDef("ATC_HDG_P", ParamType.REAL32, 1.2, 0.0, 10.0, "",
@@ -28,6 +42,9 @@ PARAMS = (
              "Heading error above which the boat turns in place before driving on."),
 )
 
+BRAKE_ABOVE_M_S = 0.08  # reverse thrust to slow her only while she moves ahead faster
+TURNING_SURGE_SHARE = 0.2  # turning in place keeps this share of the surge demand
+
 
 @dataclass(frozen=True)
 class HeadingSpeedGains:
@@ -38,53 +55,49 @@ class HeadingSpeedGains:
     turn_in_place_rad: float
     speed_i: float = 0.0
 
-
-@dataclass(frozen=True)
-class SurgeYawDemand:
-    surge: float
-    """-1..1, positive ahead."""
-    yaw: float
-    """-1..1, positive turns clockwise (to starboard)."""
+    @staticmethod
+    def from_params(p: ParamStore) -> HeadingSpeedGains:
+        return HeadingSpeedGains(p.get("ATC_HDG_P"), p.get("ATC_HDG_D"), p.get("ATC_SPD_FF"),
+                                 p.get("ATC_SPD_P"), math.radians(p.get("ATC_TURN_ANG")),
+                                 p.get("ATC_SPD_I"))
 
 
 class HeadingSpeedController:
-    """Heading PD and speed PI+FF; the speed integral is the loop's only state."""
+    """Heading PD and surge PI+FF; the integral and the last update's time are its state."""
 
     INTEGRAL_LIMITS = (-0.3, 0.8)
 
     def __init__(self) -> None:
         self.speed_integral = 0.0
+        self._last_s: float | None = None
 
     def reset(self) -> None:
         self.speed_integral = 0.0
+        self._last_s = None
 
-    def update(self, heading_sp_rad: float, speed_sp_m_s: float, heading_rad: float,
-               yaw_rate_rad_s: float, speed_m_s: float, gains: HeadingSpeedGains,
-               dt_s: float) -> SurgeYawDemand:
-        error = wrap_pi(heading_sp_rad - heading_rad)
-        yaw = gains.heading_p * error - gains.heading_d * yaw_rate_rad_s
-        speed_error = speed_sp_m_s - speed_m_s
-        surge = (gains.speed_ff * speed_sp_m_s + gains.speed_p * speed_error
-                 + self.speed_integral)
+    def update(self, sp: HeadingSpeed, nav: BodyState, gains: HeadingSpeedGains) -> SurgeYaw:
+        dt = 0.0 if self._last_s is None else max(0.0, nav.time_s - self._last_s)
+        self._last_s = nav.time_s
+        error = wrap_pi(sp.heading_rad - nav.heading_rad)
+        yaw = gains.heading_p * error - gains.heading_d * nav.yaw_rate_rad_s
+        u_d, u = sp.surge_m_s, nav.surge_m_s
+        e_u = u_d - u
+        lo, hi = self.INTEGRAL_LIMITS
+        integral = min(hi, max(lo, self.speed_integral + gains.speed_i * e_u * dt))
+        surge = gains.speed_ff * u_d + gains.speed_p * e_u + integral
+        clipped = False
+        if u_d >= 0 and surge < 0 and u <= BRAKE_ABOVE_M_S:
+            surge, clipped = 0.0, True  # no astern thrust unless braking way ahead
         turning = abs(error) > gains.turn_in_place_rad
-        # Integrate only while driving on and not saturated (anti-windup).
-        if not turning and -1.0 < surge < 1.0:
-            lo, hi = self.INTEGRAL_LIMITS
-            self.speed_integral = min(hi, max(lo, self.speed_integral
-                                              + gains.speed_i * speed_error * dt_s))
+        held_low = clipped or surge <= -1.0
+        winding = (held_low and integral < self.speed_integral) or (
+            surge >= 1.0 and integral > self.speed_integral)
+        if not (turning or winding):
+            self.speed_integral = integral
         # Far off heading: turn (nearly) in place so the boat does not sweep wide arcs.
         if turning:
-            surge *= 0.2
-        return SurgeYawDemand(_clip(surge), _clip(yaw))
-
-
-def heading_speed_demand(
-    heading_sp_rad: float, speed_sp_m_s: float, heading_rad: float, yaw_rate_rad_s: float,
-    speed_m_s: float, gains: HeadingSpeedGains,
-) -> SurgeYawDemand:
-    """One step of the loop with no integral state (for tests and one-shot use)."""
-    return HeadingSpeedController().update(heading_sp_rad, speed_sp_m_s, heading_rad,
-                                           yaw_rate_rad_s, speed_m_s, gains, 0.0)
+            surge *= TURNING_SURGE_SHARE
+        return SurgeYaw(_clip(surge), _clip(yaw))
 
 
 def _clip(x: float, lo: float = -1.0, hi: float = 1.0) -> float:

@@ -23,7 +23,7 @@ SENSOR_READ = LoopRate("sensor_read", 100.0)
 INNER_LOOP = LoopRate("inner_loop", 20.0)
 GUIDANCE = LoopRate("guidance", 2.0)  # the paper's GPS rate: heading updates every 0.5 s
 
-LOOP_RATES = (SENSOR_READ, INNER_LOOP, GUIDANCE)
+LOOP_RATES = (SENSOR_READ, GUIDANCE, INNER_LOOP)  # in the order they run within a tick
 
 
 class Schedule:

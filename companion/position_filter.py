@@ -58,8 +58,20 @@ class PositionFilter:
     def ready(self) -> bool:
         return self._last_s is not None
 
+    @property
+    def time_s(self) -> float:
+        """When the fix the estimate stands at was measured."""
+        if self._last_s is None:
+            raise RuntimeError("no fix yet")
+        return self._last_s
+
+    def north_east_m(self) -> tuple[float, float]:
+        """Position in the local frame about the first fix, at `time_s`."""
+        return float(self.kf.x[0]), float(self.kf.x[1])
+
     def lat_lon(self) -> tuple[float, float]:
-        assert self.frame is not None
+        if self.frame is None:
+            raise RuntimeError("no fix yet")
         return self.frame.to_lat_lon(float(self.kf.x[0]), float(self.kf.x[1]))
 
     def velocity_ne_m_s(self) -> tuple[float, float]:
