@@ -119,7 +119,8 @@ def test_holds_a_straight_leg_across_a_river_current() -> None:
         if 15.0 < north < 55.0:  # past the turn onto the line, before the way-point
             off_track.append(abs(east))
     assert sea.true_distance_m(lat, lon) <= 3.0
-    # Heading for the way-point the whole way (pure pursuit) swings 3-4 m downstream.
+    # Heading for the way-point the whole way (pure pursuit, the old code) swings 7.3 m
+    # downstream on this leg; ILOS keeps within 0.3 m.
     assert max(off_track) < 0.6
 
 
