@@ -1,13 +1,16 @@
 """The MAVLink command microservice: COMMAND_LONG and COMMAND_INT to autopilot calls.
 
-Every command addressed to us gets exactly one COMMAND_ACK. Each handler names the
-parameters it reads; a NaN where a value is required, or an infinity anywhere it
-reads, is refused (DENIED) before anything is acted on. Unknown commands get
-UNSUPPORTED.
+Every command addressed to us, or broadcast (target system 0, as PX4 and ArduPilot
+accept), gets exactly one COMMAND_ACK. Each handler names the parameters it reads; a
+NaN where a value is required, or an infinity anywhere it reads, is refused (DENIED)
+before anything is acted on. Unknown commands get UNSUPPORTED. A handler that raises
+anyway (a bug) gets FAILED, a STATUSTEXT, a log entry and a count in
+`handler_errors`: the GCS always hears back, and the boat carries on.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,9 +18,13 @@ from dataclasses import dataclass
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.modes import FROM_STANDARD_MODE, mode_from_base, mode_from_do_set_mode
 from companion.autopilot import FORCE_MAGIC, Autopilot, Outcome
+from companion.limits import SPEED_MAX_M_S
 from companion.modes import Mode
+from mission.items import SPEED_MIN_M_S
 
 M = mavlink
+log = logging.getLogger(__name__)
+BROADCAST = 0
 
 
 @dataclass(frozen=True)
@@ -84,6 +91,9 @@ class CommandService:
         self._statustext = statustext
         self._set_interval = set_interval
         self._request_message = request_message
+        self.handler_errors = 0
+        """Commands whose handler raised: each still got one ACK (FAILED)."""
+        self._after_ack: list[Callable[[], None]] = []
         self._handlers: dict[int, Callable[[Command], Outcome]] = {
             M.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
             M.MAV_CMD_DO_SET_MODE: self._do_set_mode,
@@ -104,29 +114,44 @@ class CommandService:
     def handle(self, msg: object, now_s: float) -> bool:
         if msg.get_type() not in ("COMMAND_LONG", "COMMAND_INT"):  # type: ignore[attr-defined]
             return False
-        if (msg.target_system != self.system_id  # type: ignore[attr-defined]
-                or msg.target_component not in (0, self.component_id)):  # type: ignore[attr-defined]
+        if (msg.target_system not in (BROADCAST, self.system_id)  # type: ignore[attr-defined]
+                or msg.target_component not in (BROADCAST, self.component_id)):  # type: ignore[attr-defined]
             return True
         cmd = from_message(msg)
+        self._after_ack = []
+        result, severity, reason = self._execute(cmd)
+        self._ack(cmd, result)
+        if reason:
+            self._statustext(severity, reason[:50])
+        if result == M.MAV_RESULT_ACCEPTED:
+            for action in self._after_ack:  # e.g. the requested message: after its ACK
+                try:
+                    action()
+                except Exception:
+                    self._count_error(cmd)
+        return True
+
+    def _execute(self, cmd: Command) -> tuple[int, int, str]:
+        """The MAV_RESULT for the command, and a STATUSTEXT (severity, text) if any."""
         handler = self._handlers.get(cmd.command)
         if handler is None:
-            self._ack(cmd, M.MAV_RESULT_UNSUPPORTED)
-            return True
-        self._after_ack: list[Callable[[], None]] = []
+            return M.MAV_RESULT_UNSUPPORTED, 0, ""
         try:
             outcome = handler(cmd)
+            if outcome.accepted:
+                return M.MAV_RESULT_ACCEPTED, 0, ""
+            result = M.MAV_RESULT_FAILED if outcome.failed else M.MAV_RESULT_DENIED
+            return result, M.MAV_SEVERITY_WARNING, outcome.reason
         except CommandRefused as e:
-            self._ack(cmd, e.result)
-            self._statustext(M.MAV_SEVERITY_WARNING, f"Command {cmd.command}: {e.reason}"[:50])
-            return True
-        if outcome.accepted:
-            self._ack(cmd, M.MAV_RESULT_ACCEPTED)
-            for action in self._after_ack:  # e.g. the requested message: after its ACK
-                action()
-        else:
-            self._ack(cmd, M.MAV_RESULT_FAILED if outcome.failed else M.MAV_RESULT_DENIED)
-            self._statustext(M.MAV_SEVERITY_WARNING, outcome.reason[:50])
-        return True
+            return e.result, M.MAV_SEVERITY_WARNING, f"Command {cmd.command}: {e.reason}"
+        except Exception as e:
+            self._count_error(cmd)
+            return (M.MAV_RESULT_FAILED, M.MAV_SEVERITY_ERROR,
+                    f"Command {cmd.command} failed: {type(e).__name__}")
+
+    def _count_error(self, cmd: Command) -> None:
+        self.handler_errors += 1
+        log.exception("command %d %s raised", cmd.command, cmd.params)
 
     def _ack(self, cmd: Command, result: int) -> None:
         self._send(M.MAVLink_command_ack_message(cmd.command, result, 0, 0, *cmd.source))
@@ -191,13 +216,15 @@ class CommandService:
             if speed == -2.0:
                 self.ap.cruise_speed_m_s = self.ap.params.get("WP_SPEED")
             return Outcome(True)
-        in_range(cmd, 2, 0.05, 3.0)
+        in_range(cmd, 2, SPEED_MIN_M_S, SPEED_MAX_M_S)
         return self.ap.set_speed(speed)
 
     def _set_home(self, cmd: Command) -> Outcome:
         require(cmd, 1)
         if cmd.p(1) == 1:
             return self.ap.set_home()
+        if cmd.p(1) != 0:
+            raise CommandRefused(M.MAV_RESULT_DENIED, f"param1={cmd.p(1):g}: 0 or 1")
         require(cmd, 5, 6)
         return self.ap.set_home(in_range(cmd, 5, -90, 90), in_range(cmd, 6, -180, 180))
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from autopilot_bridge.command_service import CommandService
+from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import COMPONENT_ID, Identity
 from autopilot_bridge.mission_service import MissionService
@@ -25,6 +25,7 @@ from mission.items import NAV_WAYPOINT, MissionItem
 
 M = mavlink
 STATUSTEXT_MAX = 50
+AXIS_UNUSED = 32767  # MANUAL_CONTROL: INT16_MAX marks an axis the sender does not drive
 
 
 class MavlinkVehicle:
@@ -76,8 +77,9 @@ class MavlinkVehicle:
             if msg.tc1 == 0:  # type: ignore[attr-defined]
                 self.send(M.MAVLink_timesync_message(int(now * 1e9), msg.ts1))  # type: ignore[attr-defined]
         elif kind == "MANUAL_CONTROL":
+            # A joystick drives one boat, never "all".
             if msg.target == self.system_id:  # type: ignore[attr-defined]
-                self.ap.manual_control(msg.x / 1000.0, msg.r / 1000.0)  # type: ignore[attr-defined]
+                self.ap.manual_control(_axis(msg.x), _axis(msg.r))  # type: ignore[attr-defined]
 
     def update(self) -> None:
         now = self.clock.now_s()
@@ -102,7 +104,8 @@ class MavlinkVehicle:
 
     # ------------------------------------------------------------ helpers
     def _legacy_set_mode(self, msg: object) -> None:
-        if msg.target_system != self.system_id:  # type: ignore[attr-defined]
+        # Addressed to us or broadcast, as COMMAND_LONG is.
+        if msg.target_system not in (BROADCAST, self.system_id):  # type: ignore[attr-defined]
             return
         base, custom = msg.base_mode, msg.custom_mode  # type: ignore[attr-defined]
         if base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -125,7 +128,11 @@ class MavlinkVehicle:
         """What to send for REQUEST_MESSAGE, or None when we cannot provide it."""
         if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = cmd.p(2)  # type: ignore[attr-defined]
-            index = 0 if math.isnan(index) else int(index)
+            if math.isnan(index):
+                index = 0  # "all modes"
+            elif not math.isfinite(index) or index != int(index):
+                raise CommandRefused(M.MAV_RESULT_DENIED, f"param2={index:g}: a mode index")
+            index = int(index)
             modes = available_modes()
             if index == 0:
                 return lambda: self._send_all(modes)
@@ -157,3 +164,6 @@ class MavlinkVehicle:
                            round(lat * 1e7), round(lon * 1e7), 0.0)
 
 
+def _axis(value: int) -> float:
+    """A MANUAL_CONTROL axis in -1..1 (the autopilot clamps); an unused axis is 0."""
+    return 0.0 if value == AXIS_UNUSED else value / 1000.0

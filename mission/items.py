@@ -10,26 +10,32 @@ import math
 from dataclasses import asdict, dataclass, replace
 from enum import IntEnum
 
+from pymavlink.dialects.v20 import common as mavlink
+
+from companion.limits import SPEED_MAX_M_S
+
 
 class MissionType(IntEnum):
-    MISSION = 0
-    FENCE = 1
-    RALLY = 2
+    """The lists this vehicle keeps (MAV_MISSION_TYPE)."""
+
+    MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+    FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+    RALLY = mavlink.MAV_MISSION_TYPE_RALLY
 
 
-# MAV_CMD numbers (common.xml) this vehicle executes or stores.
-NAV_WAYPOINT = 16
-NAV_LOITER_UNLIM = 17
-NAV_LOITER_TIME = 19
-NAV_RETURN_TO_LAUNCH = 20
-DO_JUMP = 177
-DO_CHANGE_SPEED = 178
-DO_SET_HOME = 179
-FENCE_POLYGON_VERTEX_INCLUSION = 5001
-FENCE_POLYGON_VERTEX_EXCLUSION = 5002
-FENCE_CIRCLE_INCLUSION = 5003
-FENCE_CIRCLE_EXCLUSION = 5004
-RALLY_POINT = 5100
+# The MAV_CMD numbers this vehicle executes or stores, under short names for the executor.
+NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
+NAV_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
+NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+DO_JUMP = mavlink.MAV_CMD_DO_JUMP
+DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+DO_SET_HOME = mavlink.MAV_CMD_DO_SET_HOME
+FENCE_POLYGON_VERTEX_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+FENCE_POLYGON_VERTEX_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+FENCE_CIRCLE_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+FENCE_CIRCLE_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT
 
 NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH})
 ACCEPTED_COMMANDS: dict[MissionType, frozenset[int]] = {
@@ -43,29 +49,27 @@ ACCEPTED_COMMANDS: dict[MissionType, frozenset[int]] = {
 POSITIONED_COMMANDS = NAV_COMMANDS | ACCEPTED_COMMANDS[MissionType.FENCE] | {RALLY_POINT}
 
 # MAV_FRAME values for a position given as latitude/longitude (float or degE7 forms).
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-MISSION_FRAME = 2
+GLOBAL_FRAMES = frozenset({
+    mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+})
+MISSION_FRAME = mavlink.MAV_FRAME_MISSION
 
+# MAV_MISSION_RESULT from the wire library, under its names without the prefix
+# (`MissionResult.INVALID_PARAM1`); the numbers are pymavlink's, never copied here.
+MissionResult = IntEnum("MissionResult", {  # type: ignore[misc]
+    e.name.removeprefix("MAV_MISSION_"): value
+    for value, e in mavlink.enums["MAV_MISSION_RESULT"].items()
+    if not e.name.endswith("_ENUM_END")
+})
 
-class MissionResult(IntEnum):
-    """MAV_MISSION_RESULT values this vehicle reports."""
-
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    NO_SPACE = 4
-    INVALID = 5
-    INVALID_PARAM1 = 6
-    INVALID_PARAM2 = 7
-    INVALID_PARAM3 = 8
-    INVALID_PARAM4 = 9
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    DENIED = 14
-    OPERATION_CANCELLED = 15
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+_PARAM_RESULTS = (MissionResult.INVALID_PARAM1, MissionResult.INVALID_PARAM2,
+                  MissionResult.INVALID_PARAM3, MissionResult.INVALID_PARAM4,
+                  MissionResult.INVALID_PARAM7)
+SPEED_MIN_M_S = 0.05  # DO_CHANGE_SPEED below this is a typo, not a speed
+SPEED_NO_CHANGE = -1.0
 
 
 @dataclass(frozen=True)
@@ -120,13 +124,25 @@ def item(seq: int, frame: int, command: int, param1: float = 0.0, param2: float 
 
 
 def check_item(item: MissionItem, mission_type: MissionType) -> MissionResult:
-    """Whether this vehicle can accept the item in a mission of that type."""
+    """Whether this vehicle can accept the item in a mission of that type.
+
+    Refused here is everything the executor could not carry out: an infinity anywhere,
+    a NaN where a value is required (NaN is the spec's "unset" only for optional
+    params), a jump that is not a whole item number or repeat count, a position
+    outside the globe, and DO_SET_HOME / DO_CHANGE_SPEED values the matching commands
+    would refuse.
+    """
     if item.command not in ACCEPTED_COMMANDS[mission_type]:
         return MissionResult.UNSUPPORTED
-    for i, p in enumerate((item.param1, item.param2, item.param3, item.param4, item.z)):
-        if math.isinf(p):  # NaN is a legal "unset" in several commands; infinity never is
-            return MissionResult(MissionResult.INVALID_PARAM1 + i if i < 4 else 12)
-    if item.command in POSITIONED_COMMANDS:
+    for result, p in zip(_PARAM_RESULTS, _floats(item), strict=True):
+        if not _is_number(p) or math.isinf(p):
+            return result
+    for result, v in ((MissionResult.INVALID_PARAM5_X, item.x),
+                      (MissionResult.INVALID_PARAM6_Y, item.y)):
+        if not _is_int(v) or not INT32_MIN <= v <= INT32_MAX:
+            return result
+    cmd = item.command
+    if cmd in POSITIONED_COMMANDS or (cmd == DO_SET_HOME and item.param1 == 0):
         if item.frame not in GLOBAL_FRAMES:
             return MissionResult.UNSUPPORTED_FRAME
         if not -90e7 <= item.x <= 90e7:
@@ -135,18 +151,51 @@ def check_item(item: MissionItem, mission_type: MissionType) -> MissionResult:
             return MissionResult.INVALID_PARAM6_Y
     elif item.frame not in GLOBAL_FRAMES | {MISSION_FRAME}:
         return MissionResult.UNSUPPORTED_FRAME
-    if item.command == DO_CHANGE_SPEED and not (item.param2 == -1 or 0 < item.param2 <= 5.0):
+    if cmd == DO_JUMP:
+        if not _whole(item.param1) or item.param1 < 0:  # the item number to go to
+            return MissionResult.INVALID_PARAM1
+        if not _whole(item.param2) or item.param2 < -1:  # repeats; -1 is "for ever"
+            return MissionResult.INVALID_PARAM2
+    if cmd == DO_CHANGE_SPEED:
+        # As MAV_CMD_DO_CHANGE_SPEED the command; -2 ("back to default") is refused
+        # because the executor has no default to go back to.
+        speed = item.param2
+        if not (speed == SPEED_NO_CHANGE or SPEED_MIN_M_S <= speed <= SPEED_MAX_M_S):
+            return MissionResult.INVALID_PARAM2
+    if cmd == DO_SET_HOME and item.param1 not in (0, 1):  # 1 here, 0 at x/y
+        return MissionResult.INVALID_PARAM1
+    if cmd == NAV_WAYPOINT and item.param2 < 0:
         return MissionResult.INVALID_PARAM2
-    if item.command == NAV_WAYPOINT and item.param2 < 0:
-        return MissionResult.INVALID_PARAM2
-    if item.command == NAV_LOITER_TIME and not item.param1 >= 0:
+    if cmd == NAV_LOITER_TIME and not item.param1 >= 0:
         return MissionResult.INVALID_PARAM1
     return MissionResult.ACCEPTED
 
 
 def check_plan(items: list[MissionItem], mission_type: MissionType) -> MissionResult:
-    """Checks that need the whole list (jump targets)."""
-    for item in items:
-        if item.command == DO_JUMP and not 0 <= int(item.param1) < len(items):
+    """Checks that need the whole list: jump targets, and loops that cannot move the boat."""
+    for seq, item in enumerate(items):
+        if item.command != DO_JUMP:
+            continue
+        if not _whole(item.param1) or not 0 <= item.param1 < len(items):
             return MissionResult.INVALID_PARAM1
+        target = int(item.param1)
+        if target <= seq and not any(i.command in NAV_COMMANDS for i in items[target:seq]):
+            return MissionResult.INVALID_PARAM1  # a loop of DO items only: spins, never sails
     return MissionResult.ACCEPTED
+
+
+def _floats(item: MissionItem) -> tuple[float, float, float, float, float]:
+    return item.param1, item.param2, item.param3, item.param4, item.z
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _whole(v: float) -> bool:
+    """A finite whole number (what `int()` may take without losing or raising)."""
+    return _is_number(v) and math.isfinite(v) and v == int(v)
