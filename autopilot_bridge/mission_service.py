@@ -5,6 +5,17 @@ time (wall time, so a fast simulation never confuses a real GCS) and sends repli
 through a callback. Uploads go to a staging list that replaces the stored one only
 when every item has arrived and passed its checks, so a failed or cancelled upload
 leaves the previous mission in place.
+
+Built for a bad radio (mavlink.io, mission protocol, "Timeouts and Retries"): the
+vehicle re-requests on its own timer (1.5 s for the first item, 250 ms after, 5
+tries without progress); an item already accepted that arrives again is ignored;
+an item from beyond the one expected (an earlier one was lost) gets the expected
+one re-requested once, not once per stray; a repeat of the last item after the
+upload ended gets the same final MISSION_ACK again. When the service's own retry
+count says the link loses frames, each request and each downloaded item is sent
+twice: a duplicate costs one short frame, a loss costs a whole timeout, and both
+ends drop duplicates. The final ACK of an upload always goes twice: MAVSDK never
+resends the last item, so a lost final ACK fails a whole upload for one frame.
 """
 
 from __future__ import annotations
@@ -15,7 +26,11 @@ from dataclasses import dataclass, field
 
 from autopilot_bridge.dialect import mavlink
 from mission.items import (
+    DO_SET_HOME,
     GLOBAL_FRAMES,
+    INT32_MAX,
+    INT32_MIN,
+    POSITIONED_COMMANDS,
     MissionItem,
     MissionResult,
     MissionType,
@@ -29,6 +44,10 @@ ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
 MAX_ITEMS = 1000
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
+FINAL_ACK_WINDOW_S = DEFAULT_TIMEOUT_S * (MAX_RETRIES + 1)
+"""How long after an upload the last item arriving again gets the final ACK repeated."""
+LOSS_GAIN = 0.1  # weight of one request's fate in the running loss estimate
+LOSSY_ABOVE = 0.1  # estimated share of lost round trips above which answers go twice
 
 
 @dataclass
@@ -40,6 +59,18 @@ class _Upload:
     use_int: bool = True
     deadline_s: float = 0.0
     retries: int = 0
+    rerequested: int = -1
+    """The seq last re-requested because a later one came first: asked again only once."""
+
+
+@dataclass(frozen=True)
+class _Finished:
+    """An upload that has ended, kept to answer a repeat of its last item."""
+
+    partner: tuple[int, int]
+    mission_type: MissionType
+    last_seq: int
+    until_s: float
 
 
 class MissionService:
@@ -59,6 +90,25 @@ class MissionService:
         self._on_set_current = on_set_current
         self._home_item = home_item
         self.upload: _Upload | None = None
+        self._finished: _Finished | None = None
+        self._last_ack: tuple[tuple[int, int], int, int] | None = None  # partner, type, result
+        self._final_ack_due = False
+        self.loss_estimate = 0.0
+        """Running share of round trips (request to answer) that needed a retry."""
+        self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
+
+    @property
+    def lossy(self) -> bool:
+        return self.loss_estimate > LOSSY_ABOVE
+
+    def _sample_loss(self, lost: bool) -> None:
+        self.loss_estimate += LOSS_GAIN * (float(lost) - self.loss_estimate)
+
+    def _send_answer(self, msg: object) -> None:
+        """A reply the peer waits on: twice on a link measured lossy."""
+        self._send(msg)
+        if self.lossy:
+            self._send(msg)
 
     @property
     def busy(self) -> bool:
@@ -107,46 +157,83 @@ class MissionService:
             self.upload = None
             self._commit(mtype, [], partner)
             return
+        up = self.upload
+        if up is not None and (up.mission_type, up.count) == (mtype, count):
+            # The same COUNT again: the GCS missed our first request, or the link
+            # duplicated it. Ask again for what we need; never restart from 0.
+            self._request_next(now_s, ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S)
+            return
+        self._finished = None
         self.upload = _Upload(partner, mtype, count)
         self._request_next(now_s, DEFAULT_TIMEOUT_S)
 
     def _item(self, msg: object, now_s: float) -> None:
         up = self.upload
         partner = _partner(msg)
-        if up is None or up.partner != partner:
-            # Not expecting items from this sender (e.g. a late duplicate after completion).
-            if up is None:
-                self._send_ack(partner, MissionResult.DENIED, _mission_type(msg) or 0)
-            return
-        if _mission_type(msg) != up.mission_type:
-            return
+        mtype = _mission_type(msg)
         seq = msg.seq  # type: ignore[attr-defined]
-        legacy = msg.get_type() == "MISSION_ITEM"  # type: ignore[attr-defined]
-        if legacy:
-            up.use_int = False
-        if seq != len(up.items):  # out of order or a duplicate: drop it, ask again
-            self._request_next(now_s, ITEM_TIMEOUT_S, resend=True)
+        if up is None or up.partner != partner:
+            if up is None:
+                self._item_after_upload(partner, mtype, seq, now_s)
             return
-        item = _from_message(msg, legacy)
-        result = check_item(item, up.mission_type)
+        if mtype != up.mission_type:
+            return
+        if msg.get_type() == "MISSION_ITEM":  # type: ignore[attr-defined]
+            up.use_int = False
+        expected = len(up.items)
+        if seq < expected:
+            return  # already have it: a duplicate, or a late answer to a re-request
+        if seq > expected:
+            # One we asked for was lost and a later one overtook it: ask again, once.
+            if up.rerequested != expected:
+                up.rerequested = expected
+                self._request_next(now_s, ITEM_TIMEOUT_S)
+            return
+        if up.retries == 0:
+            self._sample_loss(False)  # answered first time (each timeout counted a loss)
+        item = _from_message(msg)
+        result = item if isinstance(item, MissionResult) else check_item(item, up.mission_type)
         if result is not MissionResult.ACCEPTED:
-            self.upload = None
-            self._send_ack(partner, result, up.mission_type)
+            self._end(up, result, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
                              f"Mission item {seq} refused: {result.name}"[:50])
             return
+        assert isinstance(item, MissionItem)
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
             self._request_next(now_s, ITEM_TIMEOUT_S)
             return
-        self.upload = None
         result = check_plan(up.items, up.mission_type)
         if result is not MissionResult.ACCEPTED:
-            self._send_ack(partner, result, up.mission_type)
+            self._end(up, result, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Mission refused: {result.name}")
             return
+        self._end(up, MissionResult.ACCEPTED, now_s)
         self._commit(up.mission_type, up.items, partner)
+
+    def _item_after_upload(self, partner: tuple[int, int], mtype: MissionType | None,
+                           seq: int, now_s: float) -> None:
+        """An item when no upload from this sender is under way."""
+        done = self._finished
+        if done is not None and now_s > done.until_s:
+            done = self._finished = None
+        if done is not None and (done.partner, done.mission_type) == (partner, mtype):
+            last = self._last_ack
+            if seq == done.last_seq and last is not None and last[:2] == (partner, mtype):
+                self._send_ack(partner, last[2], mtype)  # it missed our final ACK: again
+            return  # a late duplicate of an earlier item: nothing to say
+        self._send_ack(partner, MissionResult.DENIED, mtype or 0)
+
+    def _end(self, up: _Upload, result: MissionResult, now_s: float) -> None:
+        """Close the upload; on success the ACK follows the store write, in `_commit`."""
+        self.upload = None
+        last = len(up.items) if result is not MissionResult.ACCEPTED else up.count - 1
+        self._finished = _Finished(up.partner, up.mission_type, last,
+                                   now_s + FINAL_ACK_WINDOW_S)
+        self._final_ack_due = True
+        if result is not MissionResult.ACCEPTED:
+            self._send_ack(up.partner, result, up.mission_type)
 
     def _commit(self, mtype: MissionType, items: list[MissionItem],
                 partner: tuple[int, int]) -> None:
@@ -156,7 +243,7 @@ class MissionService:
         self._statustext(mavlink.MAV_SEVERITY_INFO,
                          f"{mtype.name.capitalize()} of {len(items)} items stored")
 
-    def _request_next(self, now_s: float, timeout_s: float, resend: bool = False) -> None:
+    def _request_next(self, now_s: float, timeout_s: float) -> None:
         up = self.upload
         assert up is not None
         seq = len(up.items)
@@ -167,7 +254,7 @@ class MissionService:
         else:
             req = mavlink.MAVLink_mission_request_message(
                 target_sys, target_comp, seq, up.mission_type)
-        self._send(req)
+        self._send_answer(req)
         up.deadline_s = now_s + timeout_s
 
     def update(self, now_s: float) -> None:
@@ -175,9 +262,9 @@ class MissionService:
         up = self.upload
         if up is None or now_s < up.deadline_s:
             return
+        self._sample_loss(True)
         if up.retries >= MAX_RETRIES:
-            self.upload = None
-            self._send_ack(up.partner, MissionResult.OPERATION_CANCELLED, up.mission_type)
+            self._end(up, MissionResult.OPERATION_CANCELLED, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
                              "Mission upload timed out: previous kept")
             return
@@ -186,8 +273,11 @@ class MissionService:
 
     def _ack(self, msg: object, now_s: float) -> None:
         up = self.upload
-        if up is not None and up.partner == _partner(msg):
-            # The GCS cancelled (or failed) its own upload: keep the previous list.
+        if (up is not None and up.partner == _partner(msg)
+                and _mission_type(msg) == up.mission_type
+                and msg.type != MissionResult.ACCEPTED):  # type: ignore[attr-defined]
+            # The GCS cancelled (or failed) its own upload: keep the previous list. An
+            # ACCEPTED is the late end of some download, and says nothing about this.
             self.upload = None
             self._statustext(mavlink.MAV_SEVERITY_WARNING, "Mission upload cancelled")
 
@@ -213,7 +303,11 @@ class MissionService:
             self._send_ack(partner, MissionResult.INVALID_SEQUENCE, mtype)
             return
         legacy = msg.get_type() == "MISSION_REQUEST"  # type: ignore[attr-defined]
-        self._send(_to_message(items[seq], partner, legacy))
+        # The same seq asked again means our answer (or its request) was lost.
+        if self._last_download is not None and self._last_download[:2] == (partner, mtype):
+            self._sample_loss(self._last_download[2] == seq)
+        self._last_download = (partner, mtype, seq)
+        self._send_answer(_to_message(items[seq], partner, legacy))
 
     def _items_for_download(self, mtype: MissionType) -> list[MissionItem]:
         items = self.store.get(mtype)
@@ -242,7 +336,14 @@ class MissionService:
                              f"No mission item {msg.seq}")  # type: ignore[attr-defined]
 
     def _send_ack(self, partner: tuple[int, int], result: MissionResult, mtype: int) -> None:
-        self._send(mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype))
+        self._last_ack = (partner, mtype, result)
+        ack = mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype)
+        if self._final_ack_due:  # the end of an upload: always twice (see the docstring)
+            self._final_ack_due = False
+            self._send(ack)
+            self._send(ack)
+        else:
+            self._send_answer(ack)
 
 
 def _partner(msg: object) -> tuple[int, int]:
@@ -256,24 +357,36 @@ def _mission_type(msg: object) -> MissionType | None:
         return None
 
 
-def _from_message(msg: object, legacy: bool) -> MissionItem:
+def _from_message(msg: object) -> MissionItem | MissionResult:
+    """The item a MISSION_ITEM(_INT) carries, or why it cannot be stored."""
     m = msg
-    frame = m.frame  # type: ignore[attr-defined]
-    if legacy:  # float positions: degrees in global frames, plain values otherwise
+    frame, command = m.frame, m.command  # type: ignore[attr-defined]
+    if m.get_type() == "MISSION_ITEM":  # type: ignore[attr-defined]
+        # Float positions: degrees in global frames, plain values otherwise, scaled into
+        # the int32 x/y that MISSION_ITEM_INT carries, so a download gives them back.
         scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
-        x = _to_int(m.x, scale)  # type: ignore[attr-defined]
-        y = _to_int(m.y, scale)  # type: ignore[attr-defined]
+        position_used = command in POSITIONED_COMMANDS or command == DO_SET_HOME
+        x = _to_int(m.x, scale, position_used)  # type: ignore[attr-defined]
+        y = _to_int(m.y, scale, position_used)  # type: ignore[attr-defined]
+        if x is None:
+            return MissionResult.INVALID_PARAM5_X
+        if y is None:
+            return MissionResult.INVALID_PARAM6_Y
     else:
         x, y = m.x, m.y  # type: ignore[attr-defined]
-    return MissionItem(m.seq, frame, m.command, m.current, m.autocontinue,  # type: ignore[attr-defined]
+    return MissionItem(m.seq, frame, command, m.current, m.autocontinue,  # type: ignore[attr-defined]
                        m.param1, m.param2, m.param3, m.param4,  # type: ignore[attr-defined]
                        x, y, m.z, getattr(m, "mission_type", 0))  # type: ignore[attr-defined]
 
 
-def _to_int(value: float, scale: float) -> int:
-    if math.isnan(value) or math.isinf(value):
-        return 0
-    return round(value * scale)
+def _to_int(value: float, scale: float, required: bool) -> int | None:
+    """`value` scaled to an int32, or None when it does not fit (or is NaN where used)."""
+    if math.isnan(value):
+        return None if required else 0  # an unused param 5/6 may be NaN ("unset")
+    if math.isinf(value):
+        return None
+    scaled = round(value * scale)
+    return scaled if INT32_MIN <= scaled <= INT32_MAX else None
 
 
 def _to_message(item: MissionItem, partner: tuple[int, int], legacy: bool) -> object:
