@@ -3,6 +3,14 @@
 Listing is paced by a token bucket so a full download does not flood a slow radio;
 sets are validated, persisted and always echoed; a refused set echoes the old
 value and says why in a STATUSTEXT.
+
+A PARAM_SET must name this system: a broadcast one (target system 0) is refused,
+as PX4 does, because one GCS click would otherwise change every boat on the
+network at once — and a broadcast SYSID_THISMAV would give them all the same id.
+Reads and listings may be broadcast. A set must carry the parameter's declared
+MAV_PARAM_TYPE under byte-wise encoding, where the type says how to read the four
+bytes; under C-cast encoding the float is the value whatever the type says, as
+ArduPilot reads it, so only the value is checked.
 """
 
 from __future__ import annotations
@@ -31,16 +39,40 @@ _UNSIGNED_INT_TYPES = frozenset({mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM
                                  mavlink.MAV_PARAM_TYPE_UINT32})
 
 
-def decode_value(wire: float, mav_type: int, ptype: ParamType, bytewise: bool) -> float:
-    """The value a PARAM_SET carries: byte-wise integers are their bits in the float."""
+def decode_value(wire: float | bytes, mav_type: int, ptype: ParamType, bytewise: bool) -> float:
+    """The value a PARAM_SET carries: byte-wise integers are their bits in the float.
+
+    `wire` is best the field's four bytes as received: a float32 whose bits are a
+    signalling NaN (e.g. the INT32 -5000000) changes bits on its way through a
+    Python float.
+    """
+    raw = wire if isinstance(wire, bytes) else struct.pack("<f", wire)
     if bytewise and mav_type in _SIGNED_INT_TYPES | _UNSIGNED_INT_TYPES:
         fmt = "<I" if mav_type in _UNSIGNED_INT_TYPES else "<i"
-        return float(struct.unpack(fmt, struct.pack("<f", wire))[0])
-    return float(wire)
+        return float(struct.unpack(fmt, raw)[0])
+    return float(struct.unpack("<f", raw)[0])
+
+
+def wire_value_bytes(msg: object) -> bytes | float:
+    """PARAM_SET.param_value's four bytes as they came off the wire, when known.
+
+    param_value is the first payload field (the largest type goes first); a
+    MAVLink 2 frame may have trimmed trailing zero bytes.
+    """
+    try:
+        buf = bytes(msg.get_msgbuf())  # type: ignore[attr-defined]
+    except (AttributeError, TypeError):
+        return msg.param_value  # type: ignore[attr-defined]
+    header = 10 if buf[:1] == b"\xfd" else 6
+    if len(buf) < header + 2:
+        return msg.param_value  # type: ignore[attr-defined]
+    payload_len = buf[1]
+    return buf[header:header + min(4, payload_len)].ljust(4, b"\x00")
 
 
 _MAV_TYPE = {ParamType.INT32: mavlink.MAV_PARAM_TYPE_INT32,
              ParamType.REAL32: mavlink.MAV_PARAM_TYPE_REAL32}
+_NUMERIC_TYPES = _SIGNED_INT_TYPES | _UNSIGNED_INT_TYPES | {mavlink.MAV_PARAM_TYPE_REAL32}
 
 
 class ParamService:
@@ -71,6 +103,9 @@ class ParamService:
         if kind not in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             return False
         if not self.addressed(msg):
+            return True
+        if kind == "PARAM_SET" and msg.target_system != self.system_id:  # type: ignore[attr-defined]
+            self._refuse_broadcast_set(msg)
             return True
         if kind == "PARAM_REQUEST_LIST":
             self._queue = deque(range(len(self.store)))
@@ -115,9 +150,13 @@ class ParamService:
             self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param set: no parameter {name}")
             return
         d = self.store.definition(name)
-        value = decode_value(msg.param_value, msg.param_type, d.type,  # type: ignore[attr-defined]
+        refusal = self._type_refusal(name, msg.param_type)  # type: ignore[attr-defined]
+        if refusal is not None:
+            self._send_index(self.store.index_of(name))
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
+            return
+        value = decode_value(wire_value_bytes(msg), msg.param_type, d.type,  # type: ignore[attr-defined]
                              self.bytewise)
-        refusal = None
         before = self.store.get(name)
         try:
             if math.isnan(value) or math.isinf(value):
@@ -131,6 +170,22 @@ class ParamService:
         elif d.reboot_required and self.store.get(name) != before:
             self._statustext(mavlink.MAV_SEVERITY_NOTICE, f"{name}: takes effect after reboot")
 
+    def _type_refusal(self, name: str, mav_type: int) -> str | None:
+        """Why a PARAM_SET's param_type cannot be read for this parameter, if it cannot."""
+        declared = _MAV_TYPE[self.store.definition(name).type]
+        if self.bytewise and mav_type != declared:
+            return f"{name}: {_type_name(mav_type)} not {_type_name(declared)}"
+        if mav_type not in _NUMERIC_TYPES:
+            return f"{name}: type {_type_name(mav_type)}"
+        return None
+
+    def _refuse_broadcast_set(self, msg: object) -> None:
+        name = _param_name(msg.param_id)  # type: ignore[attr-defined]
+        if name in self.store:
+            self._send_index(self.store.index_of(name))  # the unchanged value
+        self._statustext(mavlink.MAV_SEVERITY_WARNING,
+                         f"Param set to all ignored: target {self.system_id}"[:50])
+
     def _send_index(self, index: int) -> None:
         d = self.store.defs[index]
         wire = encode_value(self.store.get(d.name), d.type, self.bytewise)
@@ -142,3 +197,8 @@ def _param_name(raw: str | bytes) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", errors="replace")
     return raw.split("\x00", 1)[0]
+
+
+def _type_name(mav_type: int) -> str:
+    entry = mavlink.enums["MAV_PARAM_TYPE"].get(mav_type)
+    return entry.name.removeprefix("MAV_PARAM_TYPE_") if entry else str(mav_type)
