@@ -14,8 +14,9 @@ one re-requested once, not once per stray; a repeat of the last item after the
 upload ended gets the same final MISSION_ACK again. When the service's own retry
 count says the link loses frames, each request and each downloaded item is sent
 twice: a duplicate costs one short frame, a loss costs a whole timeout, and both
-ends drop duplicates. The final ACK of an upload always goes twice: MAVSDK never
-resends the last item, so a lost final ACK fails a whole upload for one frame.
+ends drop duplicates. On a clean link nothing goes twice: a naive client reads a
+stray second ACK as the answer to its next operation. The estimate learns only from
+losses that a retry recovered, so a GCS that merely stalls does not count.
 """
 
 from __future__ import annotations
@@ -92,7 +93,6 @@ class MissionService:
         self.upload: _Upload | None = None
         self._finished: _Finished | None = None
         self._last_ack: tuple[tuple[int, int], int, int] | None = None  # partner, type, result
-        self._final_ack_due = False
         self.loss_estimate = 0.0
         """Running share of round trips (request to answer) that needed a retry."""
         self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
@@ -189,8 +189,7 @@ class MissionService:
                 up.rerequested = expected
                 self._request_next(now_s, ITEM_TIMEOUT_S)
             return
-        if up.retries == 0:
-            self._sample_loss(False)  # answered first time (each timeout counted a loss)
+        self._sample_loss(up.retries > 0)  # a retry that worked: a frame was lost
         item = _from_message(msg)
         result = item if isinstance(item, MissionResult) else check_item(item, up.mission_type)
         if result is not MissionResult.ACCEPTED:
@@ -231,7 +230,6 @@ class MissionService:
         last = len(up.items) if result is not MissionResult.ACCEPTED else up.count - 1
         self._finished = _Finished(up.partner, up.mission_type, last,
                                    now_s + FINAL_ACK_WINDOW_S)
-        self._final_ack_due = True
         if result is not MissionResult.ACCEPTED:
             self._send_ack(up.partner, result, up.mission_type)
 
@@ -262,7 +260,6 @@ class MissionService:
         up = self.upload
         if up is None or now_s < up.deadline_s:
             return
-        self._sample_loss(True)
         if up.retries >= MAX_RETRIES:
             self._end(up, MissionResult.OPERATION_CANCELLED, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
@@ -337,13 +334,8 @@ class MissionService:
 
     def _send_ack(self, partner: tuple[int, int], result: MissionResult, mtype: int) -> None:
         self._last_ack = (partner, mtype, result)
-        ack = mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype)
-        if self._final_ack_due:  # the end of an upload: always twice (see the docstring)
-            self._final_ack_due = False
-            self._send(ack)
-            self._send(ack)
-        else:
-            self._send_answer(ack)
+        self._send_answer(
+            mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype))
 
 
 def _partner(msg: object) -> tuple[int, int]:

@@ -64,8 +64,7 @@ def test_request_is_retransmitted_on_the_specs_timeouts_then_cancelled() -> None
         t += ITEM_TIMEOUT_S
         before = len(h.sent)
         h.service.update(t)
-        # Each timeout asks again; once the retries mark the link lossy, twice.
-        assert {m.seq for m in h.sent[before:]} == {1} and 1 <= len(h.sent) - before <= 2
+        assert [m.seq for m in h.sent[before:]] == [1]  # a stalled GCS: once, each timeout
     h.service.update(t + ITEM_TIMEOUT_S)
     assert h.sent[-1].get_type() == "MISSION_ACK"
     assert h.sent[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
@@ -163,7 +162,7 @@ def test_legacy_item_downloads_as_the_same_position() -> None:
     h = Harness()
     sent = legacy_item(0, 30.619, -96.339)
     out = upload(h, [sent])
-    assert acks(out) == [M.MAV_MISSION_ACCEPTED, M.MAV_MISSION_ACCEPTED]
+    assert acks(out) == [M.MAV_MISSION_ACCEPTED]
     wire = M.MAVLink(None).parse_char(sent.pack(h.mav))  # float32, as it travelled
     got = h.deliver(M.MAVLink_mission_request_message(1, 1, 0, 0))[0]
     assert got.get_type() == "MISSION_ITEM"
@@ -196,7 +195,7 @@ def test_items_overtaking_a_lost_one_get_it_asked_for_once() -> None:
 def test_the_last_item_again_gets_the_final_ack_again_not_denied() -> None:
     h = Harness()
     out = upload(h, [h.item(0), h.item(1)], now_s=1.0)
-    assert acks(out) == [M.MAV_MISSION_ACCEPTED] * 2  # the final ACK always goes twice
+    assert acks(out) == [M.MAV_MISSION_ACCEPTED]
     assert acks(h.deliver(h.item(1), now_s=1.3)) == [M.MAV_MISSION_ACCEPTED]
     assert h.deliver(h.item(0), now_s=1.4) == []  # a late duplicate: nothing to say
     assert h.replaced == [MissionType.MISSION]  # stored once
@@ -233,11 +232,13 @@ def test_requests_go_twice_once_the_link_is_measured_lossy() -> None:
     h.deliver(M.MAVLink_mission_count_message(1, 1, 10, 0), now_s=0.0)
     assert requests(h.deliver(h.item(0))) == [1]  # clean so far: once
     t = 0.0
-    for _ in range(3):  # three requests in a row go unanswered
+    for seq in (1, 2):  # two items arrive only after a re-request: frames were lost
         t += ITEM_TIMEOUT_S
         h.service.update(t)
+        assert not h.service.lossy or seq == 2
+        h.deliver(h.item(seq), now_s=t)
     assert h.service.lossy
-    assert requests(h.deliver(h.item(1), now_s=t)) == [2, 2]
+    assert requests(h.deliver(h.item(3), now_s=t)) == [4, 4]
 
 
 class LossyChannel:
