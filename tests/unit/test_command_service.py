@@ -9,6 +9,7 @@ import pytest
 from autopilot_bridge.command_service import CommandService
 from autopilot_bridge.dialect import mavlink as M
 from companion.limits import SPEED_MAX_M_S
+from companion.modes import Mode
 from tests.unit.vehicle_harness import VehicleHarness, of_type
 
 
@@ -100,7 +101,13 @@ def test_a_message_sender_that_raises_after_the_ack_does_not_escape() -> None:
 
 
 def test_manual_control_axis_marked_unused_does_not_mean_full_ahead() -> None:
-    with VehicleHarness() as h:
-        h.deliver(M.MAVLink_manual_control_message(1, 32767, 0, 500, 32767, 0))
-        surge, yaw, _ = h.autopilot._manual  # type: ignore[misc]
-        assert (surge, yaw) == (0.0, 0.0)
+    """INT16_MAX marks an axis unused (MAVLink spec): it must not read as full ahead."""
+    for x, r, moves in ((32767, 32767, False), (500, 0, True)):
+        with VehicleHarness() as h:
+            ap = h.autopilot
+            assert ap.set_mode(Mode.MANUAL).accepted and ap.arm(force=True).accepted
+            for _ in range(20):
+                h.deliver(M.MAVLink_manual_control_message(1, x, 0, 500, r, 0))
+                h.world.step()
+                ap.step()
+            assert (ap.thrust != (0.0, 0.0)) is moves, (x, r, ap.thrust)
