@@ -15,7 +15,9 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
+from enum import IntEnum
+
+from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mixer
 from companion.boards import Boards
@@ -57,14 +59,13 @@ PARAMS = (
 FORCE_MAGIC = 21196  # MAVLink's "force" value for arm/disarm param2
 
 
-class Severity(Enum):
-    """MAV_SEVERITY values used in STATUSTEXT."""
-
-    CRITICAL = 2
-    ERROR = 3
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
+# MAV_SEVERITY from the wire library, under its names without the prefix; the numbers
+# are pymavlink's, never copied here.
+Severity = IntEnum("Severity", {  # type: ignore[misc]
+    e.name.removeprefix("MAV_SEVERITY_"): value
+    for value, e in mavlink.enums["MAV_SEVERITY"].items()
+    if not e.name.endswith("_ENUM_END")
+})
 
 
 @dataclass(frozen=True)
