@@ -2,7 +2,12 @@
 
 Event-driven: `poll(timeout_s)` returns as soon as data arrives, so a reply leaves
 within the same call rather than at the next control tick. Frames that fail to
-parse (bad CRC, garbage) are dropped and counted per link.
+parse (bad CRC, garbage, a parser that throws) are dropped and counted per link;
+nothing a peer sends escapes `poll`. Each peer has its own parser, dropped when the
+link forgets the peer, so the parsers are bounded as the links' peers are.
+
+Handlers are told which link a message came from (its index in `links`), so replies
+and stream-rate requests can stay on the link they belong to.
 """
 
 from __future__ import annotations
@@ -10,13 +15,15 @@ from __future__ import annotations
 import logging
 import selectors
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.link import Link
 from autopilot_bridge.tlog import TelemetryLog
+from companion.clock import Clock
 
-Handler = Callable[[object], None]
+Handler = Callable[[object, int], None]
+NoticeHandler = Callable[[str], None]
 log = logging.getLogger(__name__)
 
 
@@ -27,23 +34,35 @@ class LinkStats:
     dropped: int = 0
     handler_errors: int = 0
 
+    def __add__(self, other: LinkStats) -> LinkStats:
+        return LinkStats(*(getattr(self, f.name) + getattr(other, f.name) for f in fields(self)))
+
 
 @dataclass
 class _LinkState:
     link: Link
+    index: int
     parsers: dict[object, mavlink.MAVLink] = field(default_factory=dict)
     stats: LinkStats = field(default_factory=LinkStats)
 
 
+def new_parser() -> mavlink.MAVLink:
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True  # garbage becomes BAD_DATA, not an exception
+    return parser
+
+
 class Router:
-    def __init__(self, links: list[Link], tlog: TelemetryLog | None = None) -> None:
+    def __init__(self, links: list[Link], clock: Clock, tlog: TelemetryLog | None = None) -> None:
+        """`clock` is the link clock: peer expiry and reconnects run on it."""
         self._selector = selectors.DefaultSelector()
-        self._links = [_LinkState(link) for link in links]
-        self._registered: dict[object, _LinkState] = {}
+        self._links = [_LinkState(link, i) for i, link in enumerate(links)]
+        self._registered: dict[object, tuple[_LinkState, int]] = {}
         self._handlers: list[Handler] = []
+        self._notice_handlers: list[NoticeHandler] = []
+        self.clock = clock
         self.tlog = tlog
-        for state in self._links:
-            self._register(state)
+        self._sync_selector()
 
     @property
     def links(self) -> list[Link]:
@@ -52,19 +71,37 @@ class Router:
     def stats(self) -> dict[str, LinkStats]:
         return {str(s.link.spec): s.stats for s in self._links}
 
+    def totals(self) -> LinkStats:
+        """Every link's counters summed: what SYS_STATUS reports."""
+        return sum((s.stats for s in self._links), LinkStats())
+
+    def peers(self, link: int) -> int:
+        """Peers with a parser on `link` (bounded by the link's own cap)."""
+        return len(self._links[link].parsers)
+
     @property
     def dropped(self) -> int:
-        return sum(s.stats.dropped for s in self._links)
+        return self.totals().dropped
 
-    def bytes_per_s(self) -> float | None:
+    def bytes_per_s(self, link: int | None = None) -> float | None:
+        """Capacity of `link`, or of the slowest link when None (None: not a bottleneck)."""
+        if link is not None:
+            return self._links[link].link.bytes_per_s
         caps = [s.link.bytes_per_s for s in self._links if s.link.bytes_per_s]
         return min(caps) if caps else None
 
     def subscribe(self, handler: Handler) -> None:
+        """`handler(msg, link_index)` for every message parsed on any link."""
         self._handlers.append(handler)
 
-    def send(self, frame: bytes) -> None:
-        for state in self._links:
+    def subscribe_notices(self, handler: NoticeHandler) -> None:
+        """`handler(text)` when a link goes down, comes back or refuses peers."""
+        self._notice_handlers.append(handler)
+
+    def send(self, frame: bytes, link: int | None = None) -> None:
+        """Send one frame on `link`, or on every link when None."""
+        targets = self._links if link is None else [self._links[link]]
+        for state in targets:
             state.link.send(frame)
             state.stats.sent += 1
         if self.tlog:
@@ -73,27 +110,35 @@ class Router:
     def poll(self, timeout_s: float) -> int:
         """Wait up to `timeout_s` for data; dispatch it; return messages handled."""
         handled = 0
-        for key, _ in self._selector.select(max(0.0, timeout_s)):
-            state = self._registered.get(key.fileobj)
+        for key, events in self._selector.select(max(0.0, timeout_s)):
+            state, _ = self._registered.get(key.fileobj, (None, 0))
             if state is None:
                 continue
-            for data, peer in state.link.receive(key.fileobj):
-                handled += self._parse(state, data, peer)
-            if getattr(state.link, "changed", False):
-                state.link.changed = False  # type: ignore[attr-defined]
-                self._register(state)
+            now_s = self.clock.now_s()
+            if events & selectors.EVENT_WRITE:
+                state.link.writable(key.fileobj, now_s)
+            if events & selectors.EVENT_READ:
+                for data, peer in state.link.receive(key.fileobj, now_s):
+                    handled += self._parse(state, data, peer)
+        now_s = self.clock.now_s()
+        for state in self._links:
+            state.link.service(now_s)
+            self._forget(state)
+            self._report(state)
+        self._sync_selector()
         return handled
 
     def _parse(self, state: _LinkState, data: bytes, peer: object) -> int:
         parser = state.parsers.get(peer)
         if parser is None:
-            parser = mavlink.MAVLink(None)
-            parser.robust_parsing = True
-            state.parsers[peer] = parser
+            parser = state.parsers[peer] = new_parser()
         try:
             msgs = parser.parse_buffer(data) or []
-        except mavlink.MAVError:
+        except Exception:
+            # pymavlink raises for some malformed frames even when robust: the bytes so far
+            # are lost, and a fresh parser resynchronises on the next magic byte.
             state.stats.dropped += 1
+            state.parsers[peer] = new_parser()
             return 0
         count = 0
         for msg in msgs:
@@ -105,7 +150,7 @@ class Router:
                 self.tlog.write(msg.get_msgbuf())
             for handler in self._handlers:
                 try:
-                    handler(msg)
+                    handler(msg, state.index)
                 except Exception:
                     # A message that trips a bug must not take the boat down: drop it, count
                     # it, and leave the traceback in the log for the bug report.
@@ -114,14 +159,46 @@ class Router:
             count += 1
         return count
 
-    def _register(self, state: _LinkState) -> None:
-        for fileobj, owner in list(self._registered.items()):
-            if owner is state:
-                self._selector.unregister(fileobj)
-                del self._registered[fileobj]
-        for fileobj in state.link.fileobjs():
-            self._selector.register(fileobj, selectors.EVENT_READ)  # type: ignore[arg-type]
-            self._registered[fileobj] = state
+    def _forget(self, state: _LinkState) -> None:
+        for peer in state.link.forgotten:
+            state.parsers.pop(peer, None)
+        state.link.forgotten.clear()
+
+    def _report(self, state: _LinkState) -> None:
+        for text in state.link.notices:
+            log.warning("%s", text)
+            for handler in self._notice_handlers:
+                handler(text)
+        state.link.notices.clear()
+
+    def _sync_selector(self) -> None:
+        """Register what each link wants waited on now (it changes on connects and drops)."""
+        wanted: dict[object, tuple[_LinkState, int]] = {}
+        for state in self._links:
+            for fileobj in state.link.fileobjs():
+                wanted[fileobj] = (state, selectors.EVENT_READ)
+            for fileobj in state.link.writing():
+                _, events = wanted.get(fileobj, (state, 0))
+                wanted[fileobj] = (state, events | selectors.EVENT_WRITE)
+        for fileobj, (_, events) in list(self._registered.items()):
+            if fileobj not in wanted:
+                self._unregister(fileobj)
+            elif wanted[fileobj][1] != events:
+                self._selector.modify(fileobj, wanted[fileobj][1])  # type: ignore[arg-type]
+        for fileobj, entry in wanted.items():
+            if fileobj not in self._registered:
+                try:
+                    self._selector.register(fileobj, entry[1])  # type: ignore[arg-type]
+                except (ValueError, OSError):  # closed under us: the link notices next time
+                    continue
+        self._registered = {f: e for f, e in wanted.items() if _is_registered(self._selector, f)}
+
+    def _unregister(self, fileobj: object) -> None:
+        try:
+            self._selector.unregister(fileobj)  # type: ignore[arg-type]
+        except (KeyError, ValueError, OSError):
+            pass
+        self._registered.pop(fileobj, None)
 
     def close(self) -> None:
         for state in self._links:
@@ -129,3 +206,11 @@ class Router:
         self._selector.close()
         if self.tlog:
             self.tlog.close()
+
+
+def _is_registered(selector: selectors.BaseSelector, fileobj: object) -> bool:
+    try:
+        selector.get_key(fileobj)  # type: ignore[arg-type]
+    except (KeyError, ValueError):
+        return False
+    return True

@@ -1,18 +1,21 @@
 """Telemetry: what each message says about the boat, and when it is sent.
 
 Rates run on the link's (wall) clock so a GCS sees the same message rates whatever
-the simulation speed-up; stamps inside the messages (time_boot_ms) are vehicle time.
-`SET_MESSAGE_INTERVAL` changes a rate, `REQUEST_MESSAGE` sends one now.
+the simulation speed-up; stamps inside the messages (time_boot_ms, TIMESYNC's tc1)
+are vehicle time. `SET_MESSAGE_INTERVAL` changes a rate on the link it came from,
+within that link's budget; `REQUEST_MESSAGE` sends one now.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import Identity
 from autopilot_bridge.modes import STANDARD_MODE, base_mode_flags
+from autopilot_bridge.router import LinkStats
 from companion.autopilot import Autopilot
 from companion.clock import unix_time_us
 from companion.modes import Mode
@@ -44,9 +47,12 @@ SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 class TelemetryBuilder:
     """Builds each telemetry message from the autopilot's current state."""
 
-    def __init__(self, autopilot: Autopilot, identity: Identity) -> None:
+    def __init__(self, autopilot: Autopilot, identity: Identity,
+                 link_counters: Callable[[], LinkStats]) -> None:
+        """`link_counters` gives the router's totals, which SYS_STATUS reports."""
         self.ap = autopilot
         self.identity = identity
+        self.link_counters = link_counters
         self._builders: dict[int, Callable[[], object | None]] = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self.heartbeat,
             M.MAVLINK_MSG_ID_SYS_STATUS: self.sys_status,
@@ -105,9 +111,10 @@ class TelemetryBuilder:
         voltage_mv = int(battery.voltage_v * 1000) if battery else 0xFFFF
         current_ca = int(battery.current_a * 100) if battery else -1
         remaining = int(battery.remaining_pct) if battery else -1
+        drop_rate_cpct, errors_comm, handler_errors = comm_errors(self.link_counters())
         return M.MAVLink_sys_status_message(
-            SENSORS, SENSORS, health, 0, voltage_mv, current_ca, remaining, 0, 0, 0, 0, 0, 0,
-            0, 0, 0)
+            SENSORS, SENSORS, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
+            errors_comm, handler_errors, 0, 0, 0, 0, 0, 0)
 
     def global_position_int(self) -> object | None:
         nav = self.ap.nav
@@ -203,34 +210,143 @@ class TelemetryBuilder:
         mode = self.ap.mode
         return M.MAVLink_current_mode_message(STANDARD_MODE[mode], int(mode), int(mode))
 
+    def timesync_reply(self, request: object) -> object | None:
+        """The answer to a TIMESYNC request (tc1 = 0), or None for a response or another's.
+
+        tc1 is ours in ns on the time-line of time_boot_ms (the vehicle's clock, simulated
+        in SITL), as ArduPilot answers with its boot time; ts1 is mirrored unchanged.
+        """
+        if request.tc1 != 0:  # type: ignore[attr-defined]
+            return None  # a response to someone's request: not ours to answer
+        now_ns = int(self.ap.clock.now_s() * 1e9)
+        return M.MAVLink_timesync_message(now_ns, request.ts1)  # type: ignore[attr-defined]
+
+
+UINT16_MAX = 0xFFFF
+
+
+def comm_errors(stats: LinkStats) -> tuple[int, int, int]:
+    """SYS_STATUS's drop_rate_comm (c%), errors_comm and errors_count1, from the counters.
+
+    The spec's errors_comm counts "dropped packets on all links (packets that were
+    corrupted on reception)": our parser drops. drop_rate_comm is the same as a share of
+    everything parsed, in centi-percent. errors_count1..4 are autopilot-specific: count1
+    holds messages that raised in a handler. Counts saturate at the field's 65535.
+    """
+    parsed = stats.received + stats.dropped
+    rate_cpct = round(10000 * stats.dropped / parsed) if parsed else 0
+    return rate_cpct, min(stats.dropped, UINT16_MAX), min(stats.handler_errors, UINT16_MAX)
+
+
+TELEMETRY_SHARE = 0.5  # of a link's capacity for streams; replies and transfers get the rest
+MIN_INTERVAL_S = 0.02  # 50 Hz: the fastest any message streams on any link
+HEARTBEAT_MAX_INTERVAL_S = 1.0  # the spec's heartbeat is 1 Hz; a GCS may not slow or stop it
+FRAME_OVERHEAD_BYTES = 12  # MAVLink 2: 10 header bytes and a 2-byte checksum, unsigned
+
+
+def frame_bytes(msg_id: int) -> int:
+    """The most bytes one frame of `msg_id` takes on the wire (payload untrimmed)."""
+    return FRAME_OVERHEAD_BYTES + M.mavlink_map[msg_id].unpacker.size
+
+
+@dataclass(frozen=True)
+class RateChange:
+    """What a SET_MESSAGE_INTERVAL got: the interval granted, or why it was refused."""
+
+    msg_id: int
+    requested_us: float
+    granted_us: int  # -1: not streamed
+    refused: str = ""
+
+    @property
+    def capped(self) -> bool:
+        return not self.refused and self.requested_us > 0 and \
+            self.granted_us > round(self.requested_us)
+
+
+class LinkStreams:
+    """One link's stream table and byte budget (None: no budget, only the rate cap)."""
+
+    def __init__(self, budget_bytes_s: float | None) -> None:
+        self.budget_bytes_s = budget_bytes_s
+        self.intervals_s: dict[int, float] = dict(DEFAULT_INTERVALS_S)
+        self.next_s: dict[int, float] = {}
+        if budget_bytes_s is not None:
+            self._fit_defaults(budget_bytes_s)
+
+    def load_bytes_s(self, without: int | None = None) -> float:
+        return sum(frame_bytes(m) / t for m, t in self.intervals_s.items() if m != without)
+
+    def _fit_defaults(self, budget: float) -> None:
+        """A slow radio gets every default stream slowed by one factor (the heartbeat not)."""
+        hb = M.MAVLINK_MSG_ID_HEARTBEAT
+        fixed = frame_bytes(hb) / self.intervals_s[hb]
+        rest = self.load_bytes_s(without=hb)
+        if fixed + rest > budget:
+            factor = rest / max(budget - fixed, 1e-9)
+            for m in self.intervals_s:
+                if m != hb:
+                    self.intervals_s[m] *= factor
+
+    def shortest_interval_s(self, msg_id: int) -> float:
+        """The fastest `msg_id` may stream here, given the other streams on this link."""
+        if self.budget_bytes_s is None:
+            return MIN_INTERVAL_S
+        room = self.budget_bytes_s - self.load_bytes_s(without=msg_id)
+        if room <= 0:
+            return math.inf
+        return max(MIN_INTERVAL_S, frame_bytes(msg_id) / room)
+
 
 class Streams:
-    """Which messages go out at what interval; runs on the link clock."""
+    """Which messages go out at what interval on each link; runs on the link clock."""
 
-    def __init__(self, builder: TelemetryBuilder, send: Callable[[object], None]) -> None:
+    def __init__(self, builder: TelemetryBuilder, send: Callable[[object], None],
+                 send_on: Callable[[int, object], None],
+                 link_capacities_bytes_s: Sequence[float | None]) -> None:
+        """`send` reaches every link, `send_on(link, msg)` one; capacities in bytes/s."""
         self.builder = builder
         self._send = send
-        self.intervals_s: dict[int, float] = dict(DEFAULT_INTERVALS_S)
-        self._next_s: dict[int, float] = {}
+        self._send_on = send_on
+        self.links = [LinkStreams(None if cap is None else TELEMETRY_SHARE * cap)
+                      for cap in link_capacities_bytes_s]
 
-    def set_interval_us(self, msg_id: int, interval_us: float) -> bool:
+    def set_interval_us(self, link: int, msg_id: int, interval_us: float) -> RateChange | None:
+        """Apply a SET_MESSAGE_INTERVAL heard on `link`; None when we do not know the message.
+
+        -1 stops the stream, 0 restores the default, anything else asks for that interval,
+        which is granted up to the link's rate cap and byte budget (`RateChange.capped`).
+        HEARTBEAT cannot be stopped or slowed below 1 Hz: the GCS's link-loss detection and
+        every other component rely on it.
+        """
         if not self.builder.knows(msg_id):
-            return False
+            return None
+        table = self.links[link]
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT and (
+                interval_us == -1 or interval_us > HEARTBEAT_MAX_INTERVAL_S * 1e6):
+            return RateChange(msg_id, interval_us, self.interval_us(link, msg_id),
+                              "HEARTBEAT must stay at 1 Hz or faster")
         if interval_us == -1:
-            self.intervals_s.pop(msg_id, None)
-        elif interval_us == 0:
-            if msg_id in DEFAULT_INTERVALS_S:
-                self.intervals_s[msg_id] = DEFAULT_INTERVALS_S[msg_id]
-            else:
-                self.intervals_s.pop(msg_id, None)
-        else:
-            self.intervals_s[msg_id] = interval_us / 1e6
-        self._next_s.pop(msg_id, None)
-        return True
+            table.intervals_s.pop(msg_id, None)
+            table.next_s.pop(msg_id, None)
+            return RateChange(msg_id, interval_us, -1)
+        wanted_s = interval_us / 1e6
+        if interval_us == 0:
+            wanted_s = DEFAULT_INTERVALS_S.get(msg_id, math.nan)
+            if math.isnan(wanted_s):
+                table.intervals_s.pop(msg_id, None)
+                return RateChange(msg_id, interval_us, -1)
+        floor_s = table.shortest_interval_s(msg_id)
+        if math.isinf(floor_s):
+            return RateChange(msg_id, interval_us, self.interval_us(link, msg_id),
+                              "link budget is used up")
+        table.intervals_s[msg_id] = max(wanted_s, floor_s)
+        table.next_s.pop(msg_id, None)
+        return RateChange(msg_id, interval_us, self.interval_us(link, msg_id))
 
-    def interval_us(self, msg_id: int) -> int:
-        interval = self.intervals_s.get(msg_id)
-        return -1 if interval is None else int(interval * 1e6)
+    def interval_us(self, link: int, msg_id: int) -> int:
+        interval = self.links[link].intervals_s.get(msg_id)
+        return -1 if interval is None else round(interval * 1e6)
 
     def send_now(self, msg_id: int) -> bool:
         if not self.builder.knows(msg_id):
@@ -242,11 +358,16 @@ class Streams:
         return True
 
     def update(self, now_s: float) -> None:
-        for msg_id, interval in self.intervals_s.items():
-            due = self._next_s.get(msg_id, now_s)
-            if now_s >= due:
-                msg = self.builder.build(msg_id)
+        built: dict[int, object | None] = {}  # one build per message per turn, for all links
+        for link, table in enumerate(self.links):
+            for msg_id, interval in table.intervals_s.items():
+                due = table.next_s.get(msg_id, now_s)
+                if now_s < due:
+                    continue
+                if msg_id not in built:
+                    built[msg_id] = self.builder.build(msg_id)
+                msg = built[msg_id]
                 if msg is not None:
-                    self._send(msg)
+                    self._send_on(link, msg)
                 nxt = due + interval
-                self._next_s[msg_id] = nxt if nxt > now_s else now_s + interval
+                table.next_s[msg_id] = nxt if nxt > now_s else now_s + interval

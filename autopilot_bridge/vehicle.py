@@ -1,6 +1,7 @@
 """One boat as a MAVLink vehicle: the microservices wired to its autopilot.
 
-`handle` is called by the router for every message heard on any link; `update` is
+`handle` is called by the router for every message heard on any link, with the
+link's index (stream rates and TIMESYNC answers stay on that link); `update` is
 called by the I/O loop as often as it turns, to send due telemetry, pace parameter
 listings, retransmit mission requests and publish the autopilot's events.
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from autopilot_bridge.command_service import CommandService
+from autopilot_bridge.command_service import CommandRefused, CommandService
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import COMPONENT_ID, Identity
 from autopilot_bridge.mission_service import MissionService
@@ -42,14 +43,17 @@ class MavlinkVehicle:
         self.missions = MissionService(autopilot.missions, sysid, COMPONENT_ID, self.send,
                                        self.statustext, autopilot.mission_replaced,
                                        self._set_current, self._home_item)
-        self.telemetry = TelemetryBuilder(autopilot, self.identity)
-        self.streams = Streams(self.telemetry, self.send)
+        self.telemetry = TelemetryBuilder(autopilot, self.identity, router.totals)
+        self.streams = Streams(self.telemetry, self.send, self.send_on,
+                               [router.bytes_per_s(i) for i in range(len(router.links))])
+        self._origin = 0  # the link the message being handled came from
         self.commands = CommandService(autopilot, sysid, COMPONENT_ID,
                                        not self.identity.is_ardupilot, self.send,
-                                       self.statustext, self.streams.set_interval_us,
+                                       self.statustext, self._set_interval,
                                        self._request_message)
         self.frames_sent = 0
         router.subscribe(self.handle)
+        router.subscribe_notices(lambda text: self.statustext(M.MAV_SEVERITY_WARNING, text))
 
     @property
     def system_id(self) -> int:
@@ -59,13 +63,18 @@ class MavlinkVehicle:
         self.router.send(msg.pack(self.mav))  # type: ignore[attr-defined]
         self.frames_sent += 1
 
+    def send_on(self, link: int, msg: object) -> None:
+        self.router.send(msg.pack(self.mav), link)  # type: ignore[attr-defined]
+        self.frames_sent += 1
+
     def statustext(self, severity: int, text: str) -> None:
         self.send(M.MAVLink_statustext_message(severity, text[:STATUSTEXT_MAX].encode(), 0, 0))
 
-    def handle(self, msg: object) -> None:
+    def handle(self, msg: object, link: int) -> None:
         if msg.get_srcSystem() == self.system_id:  # type: ignore[attr-defined]
             return  # our own frames reflected back, or a duplicate id on the network
         now = self.clock.now_s()
+        self._origin = link
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
                 or self.commands.handle(msg, now)):
             return
@@ -73,8 +82,9 @@ class MavlinkVehicle:
         if kind == "SET_MODE":
             self._legacy_set_mode(msg)
         elif kind == "TIMESYNC":
-            if msg.tc1 == 0:  # type: ignore[attr-defined]
-                self.send(M.MAVLink_timesync_message(int(now * 1e9), msg.ts1))  # type: ignore[attr-defined]
+            reply = self.telemetry.timesync_reply(msg)
+            if reply is not None:
+                self.send_on(link, reply)
         elif kind == "MANUAL_CONTROL":
             if msg.target == self.system_id:  # type: ignore[attr-defined]
                 self.ap.manual_control(msg.x / 1000.0, msg.r / 1000.0)  # type: ignore[attr-defined]
@@ -120,6 +130,23 @@ class MavlinkVehicle:
         self.send(M.MAVLink_command_ack_message(
             M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(),  # type: ignore[attr-defined]
             msg.get_srcComponent()))  # type: ignore[attr-defined]
+
+    def _set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """SET_MESSAGE_INTERVAL on the link it came from; a capped rate is said, not hidden."""
+        change = self.streams.set_interval_us(self._origin, msg_id, interval_us)
+        if change is None:
+            return False
+        if change.refused:
+            raise CommandRefused(M.MAV_RESULT_DENIED, f"msg {msg_id}: {change.refused}")
+        if change.capped:
+            # The granted interval as MESSAGE_INTERVAL (what GET_MESSAGE_INTERVAL answers),
+            # and in words for the operator; the command itself is ACCEPTED, as ArduPilot.
+            self.send_on(self._origin, M.MAVLink_message_interval_message(msg_id,
+                                                                          change.granted_us))
+            text = f"msg {msg_id}: rate capped to {1e6 / change.granted_us:.3g} Hz on link"
+            self.send_on(self._origin, M.MAVLink_statustext_message(
+                M.MAV_SEVERITY_INFO, text[:STATUSTEXT_MAX].encode(), 0, 0))
+        return True
 
     def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:
         """What to send for REQUEST_MESSAGE, or None when we cannot provide it."""

@@ -55,7 +55,7 @@ class Sitl:
         self.scenario = scenario
         self.world = World(WorldSpec(environment=scenario.environment), seed=seed)
         self.wall = WallClock()
-        self.router = Router(links, TelemetryLog(tlog_path) if tlog_path else None)
+        self.router = Router(links, self.wall, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[SitlBoat] = []
         defs = all_params()
         for i in range(boats):

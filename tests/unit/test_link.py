@@ -55,8 +55,8 @@ def test_tcpin_serves_several_clients() -> None:
     try:
         a = socket.create_connection(("127.0.0.1", port))
         b = socket.create_connection(("127.0.0.1", port))
-        link.receive(link.fileobjs()[0])
-        link.receive(link.fileobjs()[0])
+        link.receive(link.fileobjs()[0], 0.0)
+        link.receive(link.fileobjs()[0], 0.0)
         assert len(link.fileobjs()) == 3
         link.send(b"hello")
         assert a.recv(5) == b"hello" and b.recv(5) == b"hello"
