@@ -71,8 +71,9 @@ def parse_url(url: str) -> LinkSpec:
             if kind == "tcpout":
                 kind = "tcp"
             return LinkSpec(kind, host, port)
+    explicit = text.startswith("serial:")  # then any path will do (a udev symlink, a pty)
     device = text.removeprefix("serial:").removeprefix("//")
-    if device.startswith("/dev/") or device.upper().startswith("COM"):
+    if explicit or device.startswith("/dev/") or device.upper().startswith("COM"):
         dev, sep, baud_text = device.rpartition(":")
         if not sep:
             dev, baud_text = device, str(DEFAULT_BAUD)

@@ -119,7 +119,7 @@ class Router:
                 state.link.writable(key.fileobj, now_s)
             if events & selectors.EVENT_READ:
                 for data, peer in state.link.receive(key.fileobj, now_s):
-                    handled += self._parse(state, data, peer)
+                    handled += self.feed(state.index, peer, data)
         now_s = self.clock.now_s()
         for state in self._links:
             state.link.service(now_s)
@@ -128,7 +128,12 @@ class Router:
         self._sync_selector()
         return handled
 
-    def _parse(self, state: _LinkState, data: bytes, peer: object) -> int:
+    def feed(self, link: int, peer: object, data: bytes) -> int:
+        """Parse bytes heard from `peer` on `link` and dispatch them; return messages handled.
+
+        What `poll` does with every read; public so the parser can be fuzzed without sockets.
+        """
+        state = self._links[link]
         parser = state.parsers.get(peer)
         if parser is None:
             parser = state.parsers[peer] = new_parser()
@@ -194,10 +199,11 @@ class Router:
         self._registered = {f: e for f, e in wanted.items() if _is_registered(self._selector, f)}
 
     def _unregister(self, fileobj: object) -> None:
-        try:
-            self._selector.unregister(fileobj)  # type: ignore[arg-type]
-        except (KeyError, ValueError, OSError):
-            pass
+        # A link may have closed it already (a closed pyserial port cannot even say its
+        # fileno), so find it by identity and unregister its descriptor number.
+        for key in list(self._selector.get_map().values()):
+            if key.fileobj is fileobj:
+                self._selector.unregister(key.fd)
         self._registered.pop(fileobj, None)
 
     def close(self) -> None:
@@ -209,8 +215,4 @@ class Router:
 
 
 def _is_registered(selector: selectors.BaseSelector, fileobj: object) -> bool:
-    try:
-        selector.get_key(fileobj)  # type: ignore[arg-type]
-    except (KeyError, ValueError):
-        return False
-    return True
+    return any(key.fileobj is fileobj for key in selector.get_map().values())

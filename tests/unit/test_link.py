@@ -64,3 +64,227 @@ def test_tcpin_serves_several_clients() -> None:
         b.close()
     finally:
         link.close()
+
+
+# ---------------------------------------------------------------- peers, unplugs, reconnects
+import os  # noqa: E402
+import tty  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from autopilot_bridge import link as link_module  # noqa: E402
+from autopilot_bridge.dialect import mavlink as M  # noqa: E402
+from autopilot_bridge.link import (  # noqa: E402
+    MAX_PEERS,
+    PEER_IDLE_S,
+    REOPEN_S,
+    TX_BUFFER_BYTES,
+    SerialLink,
+    TcpClientLink,
+    TcpServerLink,
+    UdpInLink,
+)
+from autopilot_bridge.router import Router  # noqa: E402
+from companion.clock import SimClock  # noqa: E402
+
+GCS_MAV = M.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def heartbeat_frame() -> bytes:
+    return M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0,
+                                       3).pack(GCS_MAV)
+
+
+def drain(router: Router, rounds: int = 50) -> int:
+    handled = 0
+    for _ in range(rounds):
+        n = router.poll(0.0)
+        handled += n
+    return handled
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_flood_of_forged_udp_peers_keeps_the_gcs_and_bounds_the_work() -> None:
+    """15,000 source addresses on 127/8 each send one HEARTBEAT: the peers served, their
+    parsers and the sends per frame stay at MAX_PEERS, and the first GCS keeps its place."""
+    port = free_port(socket.SOCK_DGRAM)
+    clock = SimClock()
+    link = open_link(f"udpin:127.0.0.1:{port}")
+    assert isinstance(link, UdpInLink)
+    router = Router([link], clock)
+    heard: list[object] = []
+    router.subscribe(lambda msg, i: heard.append(msg))
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(1.0)
+    try:
+        gcs.sendto(heartbeat_frame(), ("127.0.0.1", port))
+        drain(router, 5)
+        flood = 15_000
+        frame = heartbeat_frame()
+        for i in range(flood):
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as fake:
+                fake.bind((f"127.1.{i // 250}.{i % 250 + 1}", 0))
+                fake.sendto(frame, ("127.0.0.1", port))
+            if i % 100 == 99:  # let the loop turn, as it would, before the socket buffer fills
+                router.poll(0.0)
+        drain(router)
+        assert len(link.peers) == MAX_PEERS
+        assert router.peers(0) <= MAX_PEERS  # one parser per served peer, no more
+        assert link.refused == flood - (MAX_PEERS - 1)
+        assert len(heard) == MAX_PEERS  # refused datagrams are never parsed
+        assert gcs.getsockname() in link.peers
+        router.send(frame)  # one frame: one datagram per served peer, the GCS among them
+        assert gcs.recv(100) == frame
+
+        # The GCS keeps talking; the forged peers fall silent and are forgotten on the link
+        # clock, parsers and all, and a newcomer is served again.
+        clock.advance(PEER_IDLE_S - 1.0)
+        gcs.sendto(heartbeat_frame(), ("127.0.0.1", port))
+        drain(router, 5)
+        clock.advance(1.5)
+        drain(router, 2)
+        assert list(link.peers) == [gcs.getsockname()]
+        assert router.peers(0) == 1
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as late:
+            late.bind(("127.0.0.1", 0))
+            late.sendto(frame, ("127.0.0.1", port))
+            drain(router, 5)
+            assert late.getsockname() in link.peers
+    finally:
+        gcs.close()
+        router.close()
+
+
+def _pty_behind(symlink: Path) -> tuple[int, int]:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    if symlink.is_symlink():
+        symlink.unlink()
+    symlink.symlink_to(os.ttyname(slave))
+    return master, slave
+
+
+def test_a_serial_device_unplugged_is_reported_and_reopened_when_it_returns(
+        tmp_path: Path) -> None:
+    """The device is a pty behind a symlink, as udev names a radio: closing the pty's
+    master is the unplug (reads fail with EIO), a new pty behind the same name the replug."""
+    device = tmp_path / "ttyRADIO"
+    master, slave = _pty_behind(device)
+    clock = SimClock()
+    link = open_link(f"serial:{device}:57600")
+    assert isinstance(link, SerialLink)
+    router = Router([link], clock)
+    heard: list[str] = []
+    notices: list[str] = []
+    router.subscribe(lambda msg, i: heard.append(msg.get_type()))
+    router.subscribe_notices(notices.append)
+    try:
+        os.write(master, heartbeat_frame())
+        drain(router, 30)
+        assert heard == ["HEARTBEAT"]
+
+        os.close(master)  # unplugged
+        os.close(slave)
+        drain(router, 5)  # must not raise
+        assert not link.up and link.fileobjs() == []
+        assert any("reopening" in n for n in notices)
+        router.send(heartbeat_frame())  # sending to an unplugged radio loses the frame only
+
+        master, slave = _pty_behind(device)  # plugged back in
+        clock.advance(REOPEN_S + 0.1)
+        drain(router, 2)
+        assert link.up and any("reopened" in n for n in notices)
+        os.write(master, heartbeat_frame())
+        drain(router, 30)
+        assert heard == ["HEARTBEAT", "HEARTBEAT"]
+        router.send(heartbeat_frame())
+        drain(router, 2)
+        assert os.read(master, 100) == heartbeat_frame()  # and it talks again
+    finally:
+        router.close()
+        os.close(master)
+        os.close(slave)
+
+
+def test_a_tcp_client_link_reconnects_without_blocking_after_the_gcs_closes_it() -> None:
+    port = free_port(socket.SOCK_STREAM)
+    server = socket.socket()
+    server.bind(("127.0.0.1", port))
+    server.listen(1)
+    server.settimeout(5.0)
+    clock = SimClock()
+    link = open_link(f"tcp:127.0.0.1:{port}")
+    assert isinstance(link, TcpClientLink)
+    router = Router([link], clock)
+    notices: list[str] = []
+    router.subscribe_notices(notices.append)
+    try:
+        drain(router, 3)
+        first, _ = server.accept()
+        first.close()  # the GCS closes the connection
+        drain(router, 5)
+        assert not link.up and link.stream is None
+        clock.advance(REOPEN_S + 0.1)
+        link.service(clock.now_s())
+        # The reconnect is under way but not waited for: the loop goes on.
+        assert link.stream is None and link.writing()
+        drain(router, 5)
+        second, _ = server.accept()
+        drain(router, 5)
+        assert link.up and link.connects == 2 and any("reconnected" in n for n in notices)
+        router.send(heartbeat_frame())
+        second.settimeout(2.0)
+        assert second.recv(100) == heartbeat_frame()
+        second.close()
+    finally:
+        router.close()
+        server.close()
+
+
+def test_a_stalled_tcp_client_gets_whole_frames_never_half_of_one() -> None:
+    """Write far more than the socket takes while the client does not read; then read it
+    all: every byte parses into the frames sent, in order, with whole frames dropped."""
+    port = free_port(socket.SOCK_STREAM)
+    link = open_link(f"tcpin:127.0.0.1:{port}")
+    assert isinstance(link, TcpServerLink)
+    client = socket.socket()
+    client.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    client.connect(("127.0.0.1", port))
+    try:
+        link.receive(link.server, 0.0)
+        (stream,) = link.clients.values()
+        stream.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+        mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
+        sent = 3000
+        for i in range(sent):
+            link.send(M.MAVLink_statustext_message(6, f"frame {i:05d}".encode() * 4, 0,
+                                                   0).pack(mav))
+        assert stream.tx.dropped_frames > 0 and len(stream.tx) <= TX_BUFFER_BYTES
+        client.setblocking(False)
+        data = bytearray()
+        for _ in range(10_000):
+            try:
+                chunk = client.recv(65536)
+            except BlockingIOError:
+                chunk = b""
+            data += chunk
+            link.writable(stream.sock, 0.0)
+            if not chunk and not stream.tx.pending:
+                break
+        parser = M.MAVLink(None)
+        parser.robust_parsing = True
+        msgs = parser.parse_buffer(bytes(data)) or []
+        assert all(m.get_type() == "STATUSTEXT" for m in msgs)  # no BAD_DATA: no torn frame
+        numbers = [int(m.text[6:11]) for m in msgs]
+        assert numbers == sorted(numbers) and numbers[0] == 0
+        assert len(numbers) + stream.tx.dropped_frames == sent
+    finally:
+        client.close()
+        link.close()
+
+
