@@ -1,10 +1,29 @@
 from __future__ import annotations
 
+import os
 import socket
+import tty
+from pathlib import Path
 
 import pytest
 
-from autopilot_bridge.link import LinkError, LinkSpec, open_link, parse_url
+from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.link import (
+    MAX_PEERS,
+    PEER_IDLE_S,
+    REOPEN_S,
+    TX_BUFFER_BYTES,
+    LinkError,
+    LinkSpec,
+    SerialLink,
+    TcpClientLink,
+    TcpServerLink,
+    UdpInLink,
+    open_link,
+    parse_url,
+)
+from autopilot_bridge.router import Router
+from companion.clock import SimClock
 
 
 def test_parses_pymavlink_style_connection_strings() -> None:
@@ -67,25 +86,6 @@ def test_tcpin_serves_several_clients() -> None:
 
 
 # ---------------------------------------------------------------- peers, unplugs, reconnects
-import os  # noqa: E402
-import tty  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from autopilot_bridge import link as link_module  # noqa: E402
-from autopilot_bridge.dialect import mavlink as M  # noqa: E402
-from autopilot_bridge.link import (  # noqa: E402
-    MAX_PEERS,
-    PEER_IDLE_S,
-    REOPEN_S,
-    TX_BUFFER_BYTES,
-    SerialLink,
-    TcpClientLink,
-    TcpServerLink,
-    UdpInLink,
-)
-from autopilot_bridge.router import Router  # noqa: E402
-from companion.clock import SimClock  # noqa: E402
-
 GCS_MAV = M.MAVLink(None, srcSystem=255, srcComponent=190)
 
 

@@ -1,0 +1,84 @@
+"""The router over real sockets: what reaches handlers, what is counted, what is forgotten."""
+
+from __future__ import annotations
+
+import socket
+
+from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.link import free_loopback_port, open_link
+from autopilot_bridge.router import Router
+from companion.clock import SimClock
+
+GCS_MAV = M.MAVLink(None, srcSystem=255, srcComponent=190)
+
+
+def heartbeat() -> bytes:
+    return M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, 8, 0, 0, 0, 3).pack(GCS_MAV)
+
+
+def listener() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(1.0)
+    return s
+
+
+def test_a_frame_sent_on_one_link_reaches_only_that_link() -> None:
+    a, b = listener(), listener()
+    router = Router([open_link(f"udpout:127.0.0.1:{s.getsockname()[1]}") for s in (a, b)],
+                    SimClock())
+    try:
+        router.send(b"to b only", link=1)
+        router.send(b"to all")
+        assert b.recv(100) == b"to b only"
+        assert a.recv(100) == b"to all" and b.recv(100) == b"to all"
+        assert [s.sent for s in router.stats().values()] == [1, 2]
+    finally:
+        router.close()
+        a.close()
+        b.close()
+
+
+def test_a_handler_that_raises_is_counted_and_the_next_message_still_handled() -> None:
+    port = free_loopback_port()
+    router = Router([open_link(f"udpin:127.0.0.1:{port}")], SimClock())
+    seen: list[tuple[str, int]] = []
+
+    def buggy(msg: object, link: int) -> None:
+        if msg.get_type() == "PING":  # type: ignore[attr-defined]
+            raise ZeroDivisionError
+
+    router.subscribe(buggy)
+    router.subscribe(lambda msg, link: seen.append((msg.get_type(), link)))
+    gcs = listener()
+    try:
+        gcs.sendto(M.MAVLink_ping_message(0, 0, 0, 0).pack(GCS_MAV) + heartbeat(),
+                   ("127.0.0.1", port))
+        for _ in range(20):
+            router.poll(0.01)
+        assert seen == [("PING", 0), ("HEARTBEAT", 0)]
+        assert router.totals().handler_errors == 1 and router.totals().received == 2
+    finally:
+        router.close()
+        gcs.close()
+
+
+def test_tcp_clients_that_leave_take_their_parsers_with_them() -> None:
+    """Forty clients come, each sends half a frame, and leave: the router keeps no parser
+    for any of them (today's leak was one parser per client ever seen)."""
+    port = free_loopback_port(socket.SOCK_STREAM)
+    router = Router([open_link(f"tcpin:127.0.0.1:{port}")], SimClock())
+    try:
+        for _ in range(40):
+            with socket.create_connection(("127.0.0.1", port)) as c:
+                for _ in range(5):
+                    router.poll(0.01)
+                c.sendall(heartbeat()[:7])
+                for _ in range(5):
+                    router.poll(0.01)
+            for _ in range(5):
+                router.poll(0.01)
+        assert router.peers(0) == 0
+        assert len(router.links[0].fileobjs()) == 1  # only the listening socket
+    finally:
+        router.close()
