@@ -124,10 +124,19 @@ def main(argv: list[str]) -> int:
     p.add_argument("--reps", type=int, default=20, help="repetitions per transfer row")
     p.add_argument("--sim-seconds", type=float, default=120.0,
                    help="simulated time for the real-time-factor row")
+    p.add_argument("--lossy", action="store_true",
+                   help="only the lossy-link rows (sim.bench_lossy), through the emulator")
+    p.add_argument("--tries", type=int, default=20, help="tries per lossy-link cell")
+    p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
     args = p.parse_args(argv)
     from mavsdk import log_subscribe
 
     log_subscribe(lambda *_: True)  # keep MAVSDK's own log lines out of the table
+    if args.lossy:
+        from sim import bench_lossy
+
+        bench_lossy.run(args.tries, (False,) if args.no_radio else (False, True))
+        return 0
 
     rtf = sim_real_time_factor(1, args.sim_seconds)
     camera_rtf = {n: sim_real_time_factor(n, args.sim_seconds / (4 if n > 4 else 1),
