@@ -93,3 +93,34 @@ def test_a_bad_connection_string_is_reported_clearly(tmp_path: Path) -> None:
         [*corral_command(), "sim", "--state-dir", str(tmp_path / "s"), "--gcs", "carrier-pigeon"],
         capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "not a connection string" in result.stderr
+
+
+def test_a_tcp_client_link_comes_back_after_the_gcs_closes_it(tmp_path: Path) -> None:
+    """`--gcs tcp:HOST:PORT` connects out to a listening GCS; when the GCS drops the
+    connection the boat connects again on its own and carries on."""
+    port = free_tcp_port()
+    server = socket.socket()
+    server.bind(("127.0.0.1", port))
+    server.listen(1)
+    server.settimeout(20.0)
+    proc = subprocess.Popen(
+        [*corral_command(), "sim", "--speedup", "1", "--state-dir", str(tmp_path / "s"),
+         "--gcs", f"tcp:127.0.0.1:{port}"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        for _ in range(2):  # the first connection, then the one after the GCS hung up
+            conn, _ = server.accept()
+            conn.settimeout(0.2)
+
+            def read_tcp(conn: socket.socket = conn) -> bytes:
+                try:
+                    return conn.recv(4096)
+                except TimeoutError:
+                    return b""
+
+            assert any(m.get_type() == "HEARTBEAT" for m in read_messages(read_tcp, 2.5))
+            conn.close()
+        assert proc.poll() is None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        server.close()
