@@ -135,7 +135,7 @@ def main(argv: list[str]) -> int:
         print(f"corral run: {e}", file=sys.stderr)
         return 2
     wall = WallClock()
-    router = Router(links)
+    router = Router(links, wall)
     try:
         boat = build_boat(opened.boards, opened.clock, router, wall, state_dir)
     except (ValueError, OSError) as e:  # ParamError and MissionStoreError name their line

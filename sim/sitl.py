@@ -36,7 +36,7 @@ class Sitl:
         self.scenario = scenario
         self.world = World(WorldSpec(environment=scenario.environment), seed=seed)
         self.wall = WallClock()
-        self.router = Router(links, TelemetryLog(tlog_path) if tlog_path else None)
+        self.router = Router(links, self.wall, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[Boat] = []
         for i in range(boats):
             # Boats start in a line abreast, heading north.

@@ -37,7 +37,7 @@ class BrokenBoards(SimBoards):
 
 def two_boats(after_s: float, port: int) -> tuple[World, Runner, BrokenBoards]:
     world = World(seed=1)
-    router = Router([open_link(f"udpout:127.0.0.1:{port}")])
+    router = Router([open_link(f"udpout:127.0.0.1:{port}")], WallClock())
     broken = BrokenBoards(world.add_boat(0.0, 0.0, 0.0), world, after_s)
     fine = SimBoards(world.add_boat(0.0, 6.0, 0.0))
     wall = WallClock()
@@ -74,7 +74,7 @@ def test_a_boat_whose_step_raises_holds_with_thrusters_off_and_the_other_flies_o
 
 def test_stop_ends_a_slow_real_time_run_from_another_thread() -> None:
     world = World(seed=1)
-    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")])
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
     boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
                       WallClock(), None, system_id=1)
     # One tick per 10^4 wall seconds: the loop must still notice stop() while waiting.
@@ -90,7 +90,7 @@ def test_stop_ends_a_slow_real_time_run_from_another_thread() -> None:
 @pytest.mark.parametrize("speedup", [float("nan"), float("inf"), -1.0])
 def test_the_runner_refuses_a_speedup_that_is_not_a_finite_non_negative_number(
         speedup: float) -> None:
-    router = Router([])
+    router = Router([], WallClock())
     with pytest.raises(ValueError, match="speedup"):
         Runner(router, [], SimClock(), speedup=speedup, plant=World(seed=0))
 
@@ -98,14 +98,14 @@ def test_the_runner_refuses_a_speedup_that_is_not_a_finite_non_negative_number(
 @pytest.mark.parametrize("duration", [0.0, -1.0, float("nan")])
 def test_the_runner_refuses_a_duration_that_is_not_positive(duration: float) -> None:
     world = World(seed=0)
-    runner = Runner(Router([]), [], world.clock, speedup=0.0, plant=world)
+    runner = Runner(Router([], WallClock()), [], world.clock, speedup=0.0, plant=world)
     with pytest.raises(ValueError, match="duration"):
         runner.run(duration)
 
 
 def test_without_a_simulated_plant_the_runner_is_real_time_only() -> None:
     with pytest.raises(ValueError, match="real time"):
-        Runner(Router([]), [], WallClock(), speedup=0.0)
+        Runner(Router([], WallClock()), [], WallClock(), speedup=0.0)
 
 
 def test_lockstep_results_arrive_after_their_latency_stamped_with_the_frame_time() -> None:

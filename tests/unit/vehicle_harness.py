@@ -34,8 +34,8 @@ class VehicleHarness:
         params.set("SYSID_THISMAV", system_id)
         self.autopilot = Autopilot(params, SimBoards(self.world.add_boat(0.0, 0.0, 0.0)),
                                    self.world.clock, MissionStore())
-        self.router = Router([open_link(f"udpout:127.0.0.1:{port}")])
         self.clock = SimClock()
+        self.router = Router([open_link(f"udpout:127.0.0.1:{port}")], self.clock)
         self.vehicle = MavlinkVehicle(self.autopilot, self.router, self.clock)
         self.gcs = M.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
         self._parser = M.MAVLink(None)
@@ -48,7 +48,7 @@ class VehicleHarness:
     def deliver(self, msg: object, dt_s: float = 0.0) -> list:
         """Hand one GCS message to the vehicle, run its update, return what it sent."""
         self.clock.advance(dt_s)
-        self.vehicle.handle(self.frame(msg))
+        self.vehicle.handle(self.frame(msg), 0)
         self.vehicle.update()
         return self.received()
 
