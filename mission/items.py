@@ -7,7 +7,7 @@ what the GCS sent bit for bit.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -107,7 +107,8 @@ class MissionItem:
         return (self.seq, self.frame, self.command, *floats, self.x, self.y)
 
     def to_dict(self) -> dict[str, float]:
-        return asdict(self)
+        # Flat fields: a plain read, not `asdict`'s deep copy (the mission file's hot path).
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
     @classmethod
     def from_dict(cls, d: dict[str, float]) -> MissionItem:

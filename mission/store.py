@@ -76,12 +76,13 @@ class MissionStore:
     def prepare(self, mission_type: MissionType, items: list[MissionItem]) -> MissionChange:
         """The checked change and its file bytes, touching nothing (for a writer in a worker)."""
         where = f"{self.path or 'mission list'}: {mission_type.name.lower()}"
-        for i, it in enumerate(items):
-            _check_loaded_item(it.to_dict(), i, mission_type, where)
+        rows = [it.to_dict() for it in items]
+        for i, row in enumerate(rows):
+            _check_loaded_item(row, i, mission_type, where)
         _check_whole_list(items, mission_type, where)
-        lists = {**self._lists, mission_type: list(items)}
         doc: dict[str, object] = {"format": FILE_FORMAT}
-        doc.update({t.name.lower(): [i.to_dict() for i in lists[t]] for t in MissionType})
+        doc.update({t.name.lower(): rows if t is mission_type
+                    else [i.to_dict() for i in self._lists[t]] for t in MissionType})
         data = (json.dumps(doc, indent=1) + "\n").encode()
         return MissionChange(mission_type, tuple(items), data, self._version)
 
