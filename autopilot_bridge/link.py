@@ -81,6 +81,8 @@ def parse_url(url: str) -> LinkSpec:
             baud = int(baud_text)
         except ValueError:
             raise LinkError(f"{url!r}: baud {baud_text!r} is not a number") from None
+        if baud <= 0:
+            raise LinkError(f"{url!r}: baud {baud} must be a positive number")
         return LinkSpec("serial", device=dev, baud=baud)
     raise LinkError(
         f"{url!r}: not a connection string (udpin:HOST:PORT, udpout:HOST:PORT, "
@@ -235,16 +237,33 @@ class UdpOutLink(_LinkBase):
         while True:
             try:
                 out.append((self.sock.recv(UDP_MAX), "peer"))
+                self._network_back()
             except (BlockingIOError, InterruptedError):
                 return out
             except ConnectionRefusedError:  # nobody listening yet: normal for udpout
                 continue
+            except OSError as e:  # ICMP unreachable: the GCS's network went away
+                self._network_lost(e)
+                return out
 
     def send(self, data: bytes) -> None:
         try:
             self.sock.send(data)
+            self._network_back()
         except (BlockingIOError, ConnectionRefusedError):
             pass
+        except OSError as e:  # EHOSTUNREACH, ENETUNREACH...: keep trying, say so once
+            self._network_lost(e)
+
+    def _network_lost(self, e: OSError) -> None:
+        if self.up:
+            self.up = False
+            self.notices.append(f"{self.spec}: {e.strerror or e}; still sending")
+
+    def _network_back(self) -> None:
+        if not self.up:
+            self.up = True
+            self.notices.append(f"{self.spec}: reachable again")
 
     def close(self) -> None:
         self.sock.close()
@@ -397,9 +416,14 @@ class TcpClientLink(_LinkBase):
         self._connecting: socket.socket | None = None
         self._retry_at_s: float | None = None  # set on the link clock once we are down
         self.connects = 0
+        try:
+            socket.getaddrinfo(spec.host, spec.port, socket.AF_INET, socket.SOCK_STREAM)
+        except OSError as e:  # an unknown host is the user's error, said in one line
+            raise LinkError(f"{spec}: {e.strerror or e}") from None
         self._start_connect()
+        if self._connecting is None:
+            raise LinkError(f"{spec}: cannot connect to {spec.host}:{spec.port}")
         # At start only, wait briefly so a wrong port is a clear error, not silence.
-        assert self._connecting is not None
         _, ready, _ = select.select([], [self._connecting], [], CONNECT_WAIT_S)
         if ready and not self._finish_connect():
             raise LinkError(f"{spec}: nothing is listening on {spec.host}:{spec.port}")
@@ -407,7 +431,10 @@ class TcpClientLink(_LinkBase):
     def _start_connect(self) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         sock.setblocking(False)
-        code = sock.connect_ex((self.spec.host, self.spec.port))
+        try:
+            code = sock.connect_ex((self.spec.host, self.spec.port))
+        except OSError as e:  # the name stopped resolving (DNS down): retry later
+            code = e.errno or errno.EHOSTUNREACH
         if code not in (0, errno.EINPROGRESS, errno.EWOULDBLOCK):
             sock.close()
             self._connecting = None
@@ -416,7 +443,8 @@ class TcpClientLink(_LinkBase):
 
     def _finish_connect(self) -> bool:
         sock = self._connecting
-        assert sock is not None
+        if sock is None:
+            return False
         self._connecting = None
         code = sock.getsockopt(socket.SOL_SOCKET, socket.SO_ERROR)
         if code != 0:

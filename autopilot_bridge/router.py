@@ -62,6 +62,7 @@ class Router:
         self._notice_handlers: list[NoticeHandler] = []
         self.clock = clock
         self.tlog = tlog
+        self._tlog_said = False
         self._sync_selector()
 
     @property
@@ -170,6 +171,9 @@ class Router:
         state.link.forgotten.clear()
 
     def _report(self, state: _LinkState) -> None:
+        if self.tlog is not None and self.tlog.failure and not self._tlog_said:
+            state.link.notices.append(self.tlog.failure)  # said once; frames fly on unlogged
+            self._tlog_said = True
         for text in state.link.notices:
             log.warning("%s", text)
             for handler in self._notice_handlers:

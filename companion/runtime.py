@@ -22,14 +22,16 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
+from autopilot_bridge.identity import Identity
 from autopilot_bridge.router import Router
 from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot, Severity
 from companion.boards import Boards
 from companion.clock import Clock, WallClock
 from companion.modes import Mode
+from companion.worker import LockstepWorker, Stamped, ThreadWorker, Worker
 from mission.store import MissionStore
 from params import ParamStore
 from params.catalog import all_params
@@ -39,6 +41,9 @@ log = logging.getLogger(__name__)
 TICK_S = 0.01  # the fastest loop in the rate table (sensor read, 100 Hz)
 BURST_BUDGET_S = 0.005  # at speedup 0, how long I/O may hold the world during a transfer
 FAR_BEHIND_S = 0.5  # a slow machine: start pacing afresh rather than burst to catch up
+# SITL's stand-in for the detector's time on a boat: the paper's FAST+SIFT+PROSAC took about
+# 1 s a frame on a Core 2 Duo; a current companion computer, a few hundred milliseconds.
+SLOW_WORK_LATENCY_S = 0.3
 
 
 class Plant(Protocol):
@@ -55,6 +60,9 @@ class Boat:
     vehicle: MavlinkVehicle
     state_dir: Path | None
     faults: int = 0
+    """Control steps that raised (the boat was put into HOLD)."""
+    link_faults: int = 0
+    """Vehicle updates (telemetry, retries) that raised; the boat flew on."""
     _faulted: bool = field(default=False, repr=False)
 
 
@@ -70,7 +78,7 @@ def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
         params.set_default("SYSID_THISMAV", system_id)
     missions = MissionStore(state_dir / "missions.json" if state_dir else None)
     ap = Autopilot(params, boards, clock, missions,
-                   home_is_item_zero=params.get("MAV_AUTOPILOT") == 3)
+                   home_is_item_zero=Identity.from_params(params).is_ardupilot)
     return Boat(ap, MavlinkVehicle(ap, router, link_clock), state_dir)
 
 
@@ -80,10 +88,13 @@ class Runner:
     def __init__(self, router: Router, boats: Sequence[Boat], clock: Clock,
                  speedup: float = 1.0, plant: Plant | None = None,
                  wall: WallClock | None = None, tick_s: float = TICK_S,
-                 on_tick: Callable[[], None] | None = None) -> None:
+                 on_tick: Callable[[], None] | None = None,
+                 worker: Worker | None = None) -> None:
         """`clock` is the control clock the boats run on; `plant` advances it (SITL).
 
-        Without a plant the control clock must be the wall clock and `speedup` 1.
+        Without a plant the control clock must be the wall clock and `speedup` 1. Slow work
+        goes to `worker`: by default a `ThreadWorker` on a boat and, in SITL, a
+        `LockstepWorker` that releases results `SLOW_WORK_LATENCY_S` of control time later.
         """
         if not math.isfinite(speedup) or speedup < 0:
             raise ValueError(f"speedup must be a finite number >= 0, not {speedup}")
@@ -99,6 +110,12 @@ class Runner:
         self.wall = wall or WallClock()
         self.tick_s = tick_s
         self.on_tick = on_tick
+        self.tick_faults = 0
+        self.worker: Worker = worker if worker is not None else (
+            LockstepWorker(clock, SLOW_WORK_LATENCY_S) if plant is not None
+            else ThreadWorker(clock))
+        self._on_result: dict[int, Callable[[Stamped], None]] = {}
+        self._submitted = self._delivered = 0  # results come back in submission order
         self._stop = False
 
     def stop(self) -> None:
@@ -113,15 +130,27 @@ class Runner:
         """One tick of control: the plant, then every boat."""
         if self.plant is not None:
             self.plant.step()
+        for result in self.worker.results():
+            self._deliver(result)
         for boat in self.boats:
             self._step_boat(boat)
         if self.on_tick is not None:
-            self.on_tick()
+            try:
+                self.on_tick()
+            except Exception:  # the simulator's sensors and recorder: never the boats' loop
+                self.tick_faults += 1
+                if self.tick_faults == 1:
+                    log.exception("per-tick hook failed (camera or recorder)")
 
     def serve(self, timeout_s: float) -> int:
         handled = self.router.poll(max(0.0, timeout_s))
         for boat in self.boats:
-            boat.vehicle.update()
+            try:
+                boat.vehicle.update()
+            except Exception:  # a telemetry bug must not take the loop: count, say once
+                boat.link_faults += 1
+                if boat.link_faults == 1:
+                    log.exception("boat %d: telemetry update failed", boat.vehicle.system_id)
         return handled
 
     def run(self, duration_s: float | None = None) -> None:
@@ -182,5 +211,25 @@ class Runner:
         except Exception:
             log.exception("boat %d: could not enter HOLD", boat.vehicle.system_id)
 
+    def submit(self, job: Callable[[], Any], stamp_s: float,
+               on_result: Callable[[Stamped], None]) -> bool:
+        """Run `job` (for the input captured at `stamp_s`) off the loop; `on_result` gets its
+        `Stamped` result on the loop, before the boats' next step. False: the worker is busy
+        (drop this frame, as the paper's detector does)."""
+        if not self.worker.submit(job, stamp_s):
+            return False
+        self._on_result[self._submitted] = on_result
+        self._submitted += 1
+        return True
+
+    def _deliver(self, result: Stamped) -> None:
+        on_result = self._on_result.pop(self._delivered)
+        self._delivered += 1
+        try:
+            on_result(result)
+        except Exception:
+            log.exception("slow-work result handler failed")
+
     def close(self) -> None:
+        self.worker.close()
         self.router.close()

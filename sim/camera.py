@@ -235,7 +235,9 @@ class Camera:
         tilt = math.atan2(uv[2, 1] - uv[0, 1], uv[2, 0] - uv[0, 0])
         v_h = int(np.clip(round(uv[1, 1]), -h // 2, h + h // 2))
         shift = int((psi / (2 * math.pi)) * w * 6 + pos[0] * 40 + pos[1] * 25) % w
-        top = self._horizon_row - v_h
+        # A horizon above or below the frame (steep tilt, a big pitch) shows only water or
+        # only sky: the panorama's edge rows carry on as the scene would.
+        top = min(max(self._horizon_row - v_h, 0), self._panorama.shape[0] - h)
         img = self._panorama[top:top + h, shift:shift + w].copy()
         if abs(tilt) > math.radians(0.2):  # below that the turn moves no pixel that matters
             turn = cv2.getRotationMatrix2D((self.cx, float(v_h)), -math.degrees(tilt), 1.0)

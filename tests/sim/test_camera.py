@@ -202,3 +202,26 @@ def test_frames_come_at_the_rate_cam_rate_asks_for(rate_hz: float) -> None:
 def test_a_bad_camera_spec_is_refused(bad: dict[str, float]) -> None:
     with pytest.raises(ValueError):
         CameraSpec(**bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("tilt_down_deg", "looks_at"), [(30.0, "water"), (-30.0, "sky")])
+@pytest.mark.parametrize("hfov_deg", [20.0, 60.0])
+def test_a_steep_tilt_that_puts_the_horizon_out_of_frame_shows_only_water_or_sky(
+        tilt_down_deg: float, looks_at: str, hfov_deg: float) -> None:
+    """CAM_TILT allows ±30°: with a narrow lens the horizon leaves the frame entirely.
+
+    The sky is smooth along every row; the water carries ripples: so a frame of only water
+    has texture along its top row, a frame of only sky along none of its rows.
+    """
+    world = World(seed=1)
+    me = world.add_boat(0.0, 0.0, 0.0)
+    world.step()
+    steep = Camera(world, me, CameraSpec(width_px=160, height_px=120, hfov_deg=hfov_deg,
+                                         tilt_down_deg=tilt_down_deg, noise_sigma=0.0))
+    image = steep.render().image.astype(float)
+    assert image.shape == (120, 160, 3)
+    texture = [float(image[row].std(axis=0).mean()) for row in (0, 60, 119)]
+    if looks_at == "water":
+        assert min(texture) > 1.0, texture
+    else:
+        assert max(texture) < 0.5, texture

@@ -20,8 +20,11 @@ from autopilot_bridge.dialect import mavlink as M
 from mission.items import MissionResult, MissionType, check_item
 from tests.unit.vehicle_harness import VehicleHarness, of_type
 
+LONG_RUN = "CORRAL_FUZZ_EXAMPLES" in os.environ
 EXAMPLES = int(os.environ.get("CORRAL_FUZZ_EXAMPLES", "30"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None,
+# The CI slice draws the same inputs every run (derandomized, no example database);
+# a long run (CORRAL_FUZZ_EXAMPLES=N) draws fresh ones.
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=not LONG_RUN, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 HANDLED = [M.MAVLink_command_long_message, M.MAVLink_command_int_message,

@@ -19,6 +19,7 @@ from autopilot_bridge.link import (
     TcpClientLink,
     TcpServerLink,
     UdpInLink,
+    free_loopback_port,
     open_link,
     parse_url,
 )
@@ -288,3 +289,56 @@ def test_a_stalled_tcp_client_gets_whole_frames_never_half_of_one() -> None:
         link.close()
 
 
+
+
+def test_a_udpout_gcs_whose_network_goes_away_is_reported_not_fatal() -> None:
+    """Linux reports ICMP host/network unreachable on a connected UDP socket as OSError."""
+    import errno
+
+    class Unreachable:
+        """The link's own socket, whose sends fail while `down` (the laptop left Wi-Fi)."""
+
+        def __init__(self, sock: socket.socket) -> None:
+            self.sock, self.down = sock, True
+
+        def send(self, data: bytes) -> int:
+            if self.down:
+                raise OSError(errno.EHOSTUNREACH, "No route to host")
+            return self.sock.send(data)
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self.sock, name)
+
+    link = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")
+    flaky = Unreachable(link.sock)
+    link.sock = flaky  # type: ignore[attr-defined]
+    router = Router([link], SimClock())
+    notices: list[str] = []
+    router.subscribe_notices(notices.append)
+    frame = M.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(M.MAVLink(None))
+    for _ in range(3):
+        router.send(frame)
+        router.poll(0.0)
+    assert not link.up and notices == [f"{link.spec}: No route to host; still sending"]
+    flaky.down = False
+    router.send(frame)
+    router.poll(0.0)
+    assert link.up and notices[-1] == f"{link.spec}: reachable again"
+    router.close()
+
+
+def test_a_tcp_host_that_does_not_resolve_is_a_link_error_at_start_and_retried_later(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    def no_such_host(*args: object, **kwargs: object) -> object:
+        raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
+
+    with monkeypatch.context() as m:
+        m.setattr(socket, "getaddrinfo", no_such_host)
+        with pytest.raises(LinkError, match="Name or service not known"):
+            open_link("tcp:gcs.boat.lan:5760")
+
+
+@pytest.mark.parametrize("url", ["/dev/ttyS0:0", "/dev/ttyS0:-5", "serial:/dev/ttyUSB0:x"])
+def test_a_serial_baud_that_is_not_a_positive_number_is_refused(url: str) -> None:
+    with pytest.raises(LinkError, match="baud"):
+        open_link(url)

@@ -129,7 +129,8 @@ def plans(draw: st.DrawFn) -> list:
     return [wp(0)] + [draw(any_item(seq)) for seq in range(1, n + 1)]
 
 
-@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          derandomize="CORRAL_FUZZ_EXAMPLES" not in os.environ, database=None)
 @given(plans())
 def test_whatever_the_checks_accept_the_executor_runs(plan: list) -> None:
     """The executor is the independent judge: it is what crashed on a NaN jump."""

@@ -82,3 +82,29 @@ def test_tcp_clients_that_leave_take_their_parsers_with_them() -> None:
         assert len(router.links[0].fileobjs()) == 1  # only the listening socket
     finally:
         router.close()
+
+
+def test_a_telemetry_log_on_a_full_disk_stops_logging_says_so_once_and_the_frames_fly_on(
+        tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from pathlib import Path
+
+    from autopilot_bridge.tlog import TelemetryLog
+
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(2.0)
+    tlog = TelemetryLog(Path("/dev/full"))  # every write: ENOSPC, as a full SD card gives
+    router = Router([open_link(f"udpout:127.0.0.1:{gcs.getsockname()[1]}")], SimClock(), tlog)
+    notices: list[str] = []
+    router.subscribe_notices(notices.append)
+    frame = M.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(M.MAVLink(None))
+    for _ in range(2000):  # past the 64 KiB write buffer
+        router.send(frame)
+    tlog.flush()
+    for _ in range(3):
+        router.poll(0.0)
+    assert tlog.failure is not None and "No space left on device" in tlog.failure
+    assert notices == [tlog.failure]
+    assert gcs.recv(512) == frame  # the link still carries every frame
+    router.close()
+    gcs.close()

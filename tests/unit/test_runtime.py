@@ -11,7 +11,7 @@ from autopilot_bridge.link import open_link
 from autopilot_bridge.router import Router
 from companion.clock import SimClock, WallClock
 from companion.modes import Mode
-from companion.runtime import Runner, build_boat
+from companion.runtime import SLOW_WORK_LATENCY_S, Runner, build_boat
 from companion.worker import LockstepWorker, ThreadWorker
 from sim.world import SimBoards, World
 from tests.sitl.sim_process import free_udp_port
@@ -72,18 +72,63 @@ def test_a_boat_whose_step_raises_holds_with_thrusters_off_and_the_other_flies_o
     runner.close()
 
 
-def test_stop_ends_a_slow_real_time_run_from_another_thread() -> None:
+def test_stop_ends_a_slow_real_time_run_while_it_waits() -> None:
     world = World(seed=1)
     router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
     boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
                       WallClock(), None, system_id=1)
-    # One tick per 10^4 wall seconds: the loop must still notice stop() while waiting.
-    runner = Runner(router, [boat], world.clock, speedup=1e-6, plant=world)
+    # One tick per 10^4 wall seconds: after its first tick the loop waits, and must still
+    # notice a stop() that arrives from another thread while it does.
+    ticked = threading.Event()
+    runner = Runner(router, [boat], world.clock, speedup=1e-6, plant=world,
+                    on_tick=ticked.set)
     thread = threading.Thread(target=runner.run, daemon=True)
     thread.start()
+    assert ticked.wait(30.0)
+    threading.Event().wait(0.3)  # well into the wait
+    assert thread.is_alive()
     runner.stop()
     thread.join(timeout=30.0)
     assert not thread.is_alive()
+    assert world.step_count == 1
+    runner.close()
+
+
+def test_slow_work_comes_back_on_the_loop_stamped_and_a_latency_later_in_sitl() -> None:
+    world = World(seed=1)
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
+                      WallClock(), None, system_id=1)
+    runner = Runner(router, [boat], world.clock, speedup=0.0, plant=world)
+    got: list = []
+    runner.run(1.0)
+    frame_time = world.time_s
+    assert runner.submit(lambda: "target at (312, 240) px", frame_time,
+                         lambda r: got.append((world.time_s, r)))
+    assert not runner.submit(lambda: "next frame", frame_time, got.append)  # detector busy
+    runner.run(1.0)
+    [(delivered_at, result)] = got
+    assert result.value == "target at (312, 240) px" and result.stamp_s == frame_time
+    # Released SLOW_WORK_LATENCY_S after the frame, on the first tick at or past it.
+    assert delivered_at == pytest.approx(frame_time + SLOW_WORK_LATENCY_S, abs=0.011)
+    runner.close()
+
+
+def test_a_failing_hook_or_telemetry_update_is_counted_and_the_loop_flies_on() -> None:
+    world = World(seed=1)
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
+                      WallClock(), None, system_id=1)
+
+    def broken_streams(now_s: float) -> None:
+        raise OverflowError("cannot convert float infinity to integer")
+
+    boat.vehicle.streams.update = broken_streams  # type: ignore[method-assign]
+    runner = Runner(router, [boat], world.clock, speedup=0.0, plant=world,
+                    on_tick=lambda: 1 / 0)
+    runner.run(2.0)
+    assert world.time_s == pytest.approx(2.0)
+    assert runner.tick_faults == 200 and boat.link_faults > 0 and boat.faults == 0
     runner.close()
 
 
