@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from autopilot_bridge.link import free_loopback_port, open_link
+from companion.arguments import finite_float, int_in
 from companion.clock import perf_s
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
@@ -121,12 +122,14 @@ def reference_command(port: int) -> list[str]:
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral bench", description=__doc__.splitlines()[0])
-    p.add_argument("--reps", type=int, default=20, help="repetitions per transfer row")
-    p.add_argument("--sim-seconds", type=float, default=120.0,
+    p.add_argument("--reps", type=int_in(1, 10_000), default=20,
+                   help="repetitions per transfer row")
+    p.add_argument("--sim-seconds", type=finite_float(0.0, low_inclusive=False), default=120.0,
                    help="simulated time for the real-time-factor row")
     p.add_argument("--lossy", action="store_true",
                    help="only the lossy-link rows (sim.bench_lossy), through the emulator")
-    p.add_argument("--tries", type=int, default=20, help="tries per lossy-link cell")
+    p.add_argument("--tries", type=int_in(1, 10_000), default=20,
+                   help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
     args = p.parse_args(argv)
     from mavsdk import log_subscribe
