@@ -11,9 +11,16 @@ period. Anti-windup: the integral stays inside `INTEGRAL_LIMITS`, does not move 
 turning in place, and does not move further into a saturated or clipped output
 (it may always move out of one).
 
-Braking is the PI acting on u > u_d ≥ 0. Thrust astern is only ever applied to a
-boat moving ahead faster than `BRAKE_ABOVE_M_S` (or asked to go astern): while she
-moves astern towards a setpoint ahead, reverse thrust would only speed her astern.
+Braking is the PI acting on u > u_d ≥ 0, and it is safe by design: thrust astern
+(unless she is asked to go astern) needs the surge to say she still moves ahead by
+more than `BRAKE_SIGMAS` of its uncertainty, u_lo = u - k σ_u > 0, and is never
+more than stops her within one inner-loop period T:
+
+    |τ_u| ≤ u_lo / (a_full T)                                      (brake limit)
+
+with a_full the deceleration of full astern thrust, so the surge predicted after the
+period, u_lo - a_full |τ_u| T, stays ≥ 0. While she moves astern towards a setpoint
+ahead, reverse thrust would only speed her astern.
 The disturbance compensator of the paper's Alg. 2 joins this loop in a later issue.
 """
 
@@ -23,6 +30,7 @@ import math
 from dataclasses import dataclass
 
 from companion.geo import wrap_pi
+from companion.loop_rates import INNER_LOOP
 from companion.navigation import BodyState
 from companion.setpoints import HeadingSpeed, SurgeYaw
 from params import ParamDef, ParamStore, ParamType
@@ -42,7 +50,12 @@ PARAMS = (
              "Heading error above which the boat turns in place before driving on."),
 )
 
-BRAKE_ABOVE_M_S = 0.08  # reverse thrust to slow her only while she moves ahead faster
+BRAKE_SIGMAS = 2.0  # k: how surely she must be moving ahead to be braked
+BRAKE_DECEL_FULL_M_S2 = 1.1
+"""a_full: deceleration at full astern demand, from the hull's data sheet: 2 × 8.4 N
+astern on 15 kg + 1.5 kg surge added mass is 1.02 m/s², and the hull's drag adds a
+little. Thrust grows as the square of the demand, so a_full |τ_u| over-states what
+a part demand does: the limit errs towards braking too little."""
 TURNING_SURGE_SHARE = 0.2  # turning in place keeps this share of the surge demand
 
 
@@ -86,8 +99,10 @@ class HeadingSpeedController:
         integral = min(hi, max(lo, self.speed_integral + gains.speed_i * e_u * dt))
         surge = gains.speed_ff * u_d + gains.speed_p * e_u + integral
         clipped = False
-        if u_d >= 0 and surge < 0 and u <= BRAKE_ABOVE_M_S:
-            surge, clipped = 0.0, True  # no astern thrust unless braking way ahead
+        if u_d >= 0 and surge < 0:
+            most = brake_limit(u, nav.surge_sigma_m_s)
+            if -surge > most:
+                surge, clipped = -most, True
         turning = abs(error) > gains.turn_in_place_rad
         held_low = clipped or surge <= -1.0
         winding = (held_low and integral < self.speed_integral) or (
@@ -98,6 +113,15 @@ class HeadingSpeedController:
         if turning:
             surge *= TURNING_SURGE_SHARE
         return SurgeYaw(_clip(surge), _clip(yaw))
+
+
+def brake_limit(surge_m_s: float, sigma_m_s: float,
+                period_s: float = INNER_LOOP.period_s) -> float:
+    """The most astern demand that cannot reverse her within one period (brake limit)."""
+    surely_ahead_m_s = surge_m_s - BRAKE_SIGMAS * sigma_m_s
+    if not surely_ahead_m_s > 0:  # also when σ is unknown (inf) or nan
+        return 0.0
+    return min(1.0, surely_ahead_m_s / (BRAKE_DECEL_FULL_M_S2 * period_s))
 
 
 def _clip(x: float, lo: float = -1.0, hi: float = 1.0) -> float:

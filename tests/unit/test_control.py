@@ -7,7 +7,12 @@ import math
 import pytest
 
 from companion.guidance import LineOfSight, leg_geometry, tapered_speed
-from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
+from companion.heading_speed import (
+    BRAKE_DECEL_FULL_M_S2,
+    HeadingSpeedController,
+    HeadingSpeedGains,
+    brake_limit,
+)
 from companion.limits import SPEED_MAX_M_S
 from companion.loop_rates import GUIDANCE, INNER_LOOP, Schedule
 from companion.manual import ManualLoop, Sticks
@@ -23,10 +28,10 @@ FRESH = SensorAges(0.0, 0.0, 0.0)
 
 
 def state(time_s: float = 0.0, north_m: float = 0.0, east_m: float = 0.0,
-          heading_rad: float = 0.0, surge_m_s: float = 0.0, yaw_rate_rad_s: float = 0.0
-          ) -> BodyState:
+          heading_rad: float = 0.0, surge_m_s: float = 0.0, yaw_rate_rad_s: float = 0.0,
+          surge_sigma_m_s: float = 0.01) -> BodyState:
     return BodyState(time_s, north_m, east_m, heading_rad, surge_m_s, 0.0, yaw_rate_rad_s,
-                     FRESH)
+                     FRESH, surge_sigma_m_s)
 
 
 def one_step(sp: HeadingSpeed, nav: BodyState) -> SurgeYaw:
@@ -87,10 +92,37 @@ def test_brakes_way_ahead_but_never_pushes_astern_while_moving_astern() -> None:
     assert one_step(stop, state(surge_m_s=0.5)).surge == pytest.approx(-0.2)
     pi = HeadingSpeedController()
     pi.speed_integral = -0.3  # wound down by a long brake
-    for k, u in enumerate((0.05, 0.0, -0.1, -0.3)):
+    # Not surely ahead (u ≤ 2 σ), stopped, astern: no astern thrust at all.
+    for k, u in enumerate((0.02, 0.0, -0.1, -0.3)):
         assert pi.update(stop, state(k * 0.05, surge_m_s=u), GAINS).surge >= 0.0
     # Moving astern with a setpoint ahead is pushed ahead, by P on the signed error.
     assert one_step(stop, state(surge_m_s=-0.5)).surge == pytest.approx(0.2)
+    # Ahead, but not surely: σ 0.3 m/s leaves nothing to brake by.
+    assert one_step(stop, state(surge_m_s=0.5, surge_sigma_m_s=0.3)).surge == 0.0
+    # An unknown uncertainty (the default) never brakes.
+    nav = BodyState(0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, FRESH)
+    assert one_step(stop, nav).surge == 0.0
+
+
+def test_the_brake_never_pushes_harder_than_stops_her_within_one_period() -> None:
+    # u = 0.05, σ = 0.01: 0.03 m/s surely ahead; full astern takes 1.1 m/s² × 0.05 s
+    # = 0.055 m/s per period, so at most 0.03 / 0.055 = 0.545 of full astern.
+    assert BRAKE_DECEL_FULL_M_S2 == 1.1
+    assert brake_limit(0.05, 0.01) == pytest.approx(0.03 / 0.055)
+    pi = HeadingSpeedController()
+    pi.speed_integral = -0.3  # the PI alone would ask -0.3 - 0.4 × 0.05 = -0.32
+    assert pi.update(HeadingSpeed(0.0, 0.0), state(surge_m_s=0.05), GAINS).surge == \
+        pytest.approx(-0.32)
+    pi.speed_integral = -0.3
+    out = pi.update(HeadingSpeed(0.0, 0.0), state(surge_m_s=0.03), GAINS)
+    assert out.surge == pytest.approx(-0.01 / 0.055)  # asked -0.312, limited: u_lo 0.01
+    # The hull's data sheet, by hand: 2 × 8.4 N × c² on 16.5 kg for 0.05 s takes
+    # 0.0017 m/s off the 0.01 m/s she surely has: she is still moving ahead.
+    c = -out.surge
+    assert 2 * 8.4 * c * c / 16.5 * 0.05 < 0.01
+    assert brake_limit(0.5, 0.02) == 1.0
+    assert brake_limit(0.03, 0.02) == 0.0
+    assert brake_limit(0.5, math.inf) == 0.0
 
 
 def test_speed_tapers_near_the_waypoint() -> None:
