@@ -1,7 +1,8 @@
 """Inner loop: a heading and signed surge setpoint to normalised surge and yaw demands.
 
 Heading is a PD loop on the wrapped heading error, damped by the gyro's yaw rate.
-Surge is feed-forward plus PI on the signed surge error e_u = u_d - u:
+Surge is feed-forward plus PI on the signed surge error e_u = u_d - u_w, with u_w the
+surge through a first-order wave filter (`WAVE_FILTER_S`):
 
     I_k = I_(k-1) + K_i e_u,k Δt_k                (backward Euler, Δt_k measured)
     τ_u = K_ff u_d + K_p e_u,k + I_k
@@ -56,6 +57,13 @@ BRAKE_DECEL_FULL_M_S2 = 1.1
 astern on 15 kg + 1.5 kg surge added mass is 1.02 m/s², and the hull's drag adds a
 little. Thrust grows as the square of the demand, so a_full |τ_u| over-states what
 a part demand does: the limit errs towards braking too little."""
+WAVE_FILTER_S = 1.0
+"""τ_w: the PI acts on the surge low-passed over about a wave period. A 1 m hull in a
+chop surges back and forth by 0.1-0.3 m/s with each wave; the thrusters cannot follow
+that, and a PI that tries, braking only in the forward half (see above), nets thrust
+ahead and overshoots its station (the way an autopilot's wave filter keeps first-order
+wave motion out of the loop, Fossen 2011, ch. 11). The brake's safety check uses the
+surge as it is now."""
 TURNING_SURGE_SHARE = 0.2  # turning in place keeps this share of the surge demand
 
 
@@ -67,12 +75,14 @@ class HeadingSpeedGains:
     speed_p: float
     turn_in_place_rad: float
     speed_i: float = 0.0
+    surge_filter_s: float = 0.0
+    """τ_w of the wave filter on the surge the PI acts on (0: none)."""
 
     @staticmethod
     def from_params(p: ParamStore) -> HeadingSpeedGains:
         return HeadingSpeedGains(p.get("ATC_HDG_P"), p.get("ATC_HDG_D"), p.get("ATC_SPD_FF"),
                                  p.get("ATC_SPD_P"), math.radians(p.get("ATC_TURN_ANG")),
-                                 p.get("ATC_SPD_I"))
+                                 p.get("ATC_SPD_I"), WAVE_FILTER_S)
 
 
 class HeadingSpeedController:
@@ -83,10 +93,12 @@ class HeadingSpeedController:
     def __init__(self) -> None:
         self.speed_integral = 0.0
         self._last_s: float | None = None
+        self._surge_lf_m_s: float | None = None
 
     def reset(self) -> None:
         self.speed_integral = 0.0
         self._last_s = None
+        self._surge_lf_m_s = None
 
     def update(self, sp: HeadingSpeed, nav: BodyState, gains: HeadingSpeedGains) -> SurgeYaw:
         dt = 0.0 if self._last_s is None else max(0.0, nav.time_s - self._last_s)
@@ -94,7 +106,8 @@ class HeadingSpeedController:
         error = wrap_pi(sp.heading_rad - nav.heading_rad)
         yaw = gains.heading_p * error - gains.heading_d * nav.yaw_rate_rad_s
         u_d, u = sp.surge_m_s, nav.surge_m_s
-        e_u = u_d - u
+        u_lf = self._wave_filtered(u, dt, gains.surge_filter_s)
+        e_u = u_d - u_lf
         lo, hi = self.INTEGRAL_LIMITS
         integral = min(hi, max(lo, self.speed_integral + gains.speed_i * e_u * dt))
         surge = gains.speed_ff * u_d + gains.speed_p * e_u + integral
@@ -113,6 +126,15 @@ class HeadingSpeedController:
         if turning:
             surge *= TURNING_SURGE_SHARE
         return SurgeYaw(_clip(surge), _clip(yaw))
+
+
+    def _wave_filtered(self, u: float, dt: float, tau_s: float) -> float:
+        """First-order low-pass, backward Euler: u_f += Δt / (τ_w + Δt) (u - u_f)."""
+        if self._surge_lf_m_s is None or tau_s <= 0.0:
+            self._surge_lf_m_s = u
+        else:
+            self._surge_lf_m_s += dt / (tau_s + dt) * (u - self._surge_lf_m_s)
+        return self._surge_lf_m_s
 
 
 def brake_limit(surge_m_s: float, sigma_m_s: float,

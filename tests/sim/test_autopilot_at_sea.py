@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import pytest
@@ -74,15 +73,18 @@ def test_flies_a_survey_and_keeps_station_at_the_end(scenario: str) -> None:
 
 
 def test_never_backs_the_thrusters_while_moving_astern_in_ten_minutes_of_river_loiter() -> None:
-    """River current (0.3 m/s, varying) and gusting wind; waves off.
+    """River current (0.3 m/s, varying), gusting wind and the river's waves (H_s 0.08 m).
 
-    Today's wave force (m g times the slope at the hull's centre, about 10 N rms)
-    swings the hull's surge by up to 0.5 m/s within one 0.5 s GPS interval, which no
-    GPS-rate estimate follows; with waves on, 2-5 % of braking ticks still meet a hull
-    thrown astern. Put the waves back when the hull-averaged wave force lands.
+    The brake needs the surge now, not at the last fix: the accelerometer, levelled
+    by the gyro's pitch, carries it between the 2 Hz fixes and over their 0.15 s
+    latency, and the brake only acts while the surge is more than 2 σ ahead.
+    Measured, braking ticks / those with the true surge astern, seeds 0-4: waves on
+    540/0, 2710/0, 670/0, 430/0, 2490/0; waves off 85/0, 1435/0, 375/0, 1290/0, 1995/0.
+    Estimated minus true surge: 0.03 m/s rms, 0.14 m/s at worst. (Constant
+    velocity from the last fix: waves on 1365/127, 3780/129, 1290/87, 975/26,
+    3765/105; waves off 235/0, 2370/17, 1295/12, 2010/25, 3020/17.)
     """
-    river = SCENARIOS["river"].environment
-    sea = AtSea(dataclasses.replace(river, wave_height_m=0.0), seed=1)
+    sea = AtSea(SCENARIOS["river"].environment, seed=1)
     ap = sea.ap
     sea.run(3.0)
     assert ap.arm().accepted and ap.set_mode(Mode.MANUAL).accepted

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -123,6 +124,25 @@ def test_the_brake_never_pushes_harder_than_stops_her_within_one_period() -> Non
     assert brake_limit(0.5, 0.02) == 1.0
     assert brake_limit(0.03, 0.02) == 0.0
     assert brake_limit(0.5, math.inf) == 0.0
+
+
+def test_the_speed_pi_acts_on_the_wave_filtered_surge() -> None:
+    """τ_w = 1 s: after a step from 0 to 0.2 m/s the PI sees 0.2 × 0.05 / 1.05 at first,
+    while the brake still judges the surge as it is."""
+    gains = dataclasses.replace(GAINS, surge_filter_s=1.0)
+    pi = HeadingSpeedController()
+    sp = HeadingSpeed(0.0, 0.3)
+    assert pi.update(sp, state(0.0, surge_m_s=0.0), gains).surge == pytest.approx(
+        0.45 * 0.3 + 0.4 * 0.3)
+    u_f = 0.2 * 0.05 / 1.05
+    # I = 0.2 (0.3 - u_f) 0.05; τ = 0.45 × 0.3 + 0.4 (0.3 - u_f) + I
+    expected = 0.45 * 0.3 + 0.4 * (0.3 - u_f) + 0.2 * (0.3 - u_f) * 0.05
+    assert pi.update(sp, state(0.05, surge_m_s=0.2), gains).surge == pytest.approx(expected)
+    # A wave throwing her astern at 0.05 m/s while the filtered surge is ahead: no brake.
+    pi = HeadingSpeedController()
+    stop = HeadingSpeed(0.0, 0.0)
+    pi.update(stop, state(0.0, surge_m_s=0.5), gains)
+    assert pi.update(stop, state(0.05, surge_m_s=-0.05), gains).surge >= 0.0
 
 
 def test_speed_tapers_near_the_waypoint() -> None:
