@@ -199,6 +199,8 @@ class ImuVelocity:
         self._sums: deque[tuple[float, float, float, float, float]] = deque()
         self._x = [0.0] * 4
         self._p = [[0.0] * 4 for _ in range(4)]
+        self._sums_x: tuple[float, float, float, float] | None = None
+        """The sums at t_x, once samples past t_x have fixed them."""
 
     @property
     def ready(self) -> bool:
@@ -260,6 +262,7 @@ class ImuVelocity:
         """Plain floats of x and P, for the fast per-tick queries."""
         self._x = [float(v) for v in self.kf.x.ravel()]
         self._p = self.kf.P.tolist()
+        self._sums_x = None
 
     def _sums_at(self, time_s: float) -> tuple[float, float, float, float]:
         """The running sums at `time_s`, linear between the samples around it; held
@@ -277,7 +280,13 @@ class ImuVelocity:
         return tuple(a[j] + w * (b[j] - a[j]) for j in range(1, 5))  # type: ignore[return-value]
 
     def _delta(self, t0_s: float, t1_s: float) -> tuple[float, float, float, float]:
-        s0, s1 = self._sums_at(t0_s), self._sums_at(t1_s)
+        if t0_s == self._t_x:
+            if self._sums_x is None and self._sums and self._sums[-1][0] >= t0_s:
+                self._sums_x = self._sums_at(t0_s)  # later samples no longer change it
+            s0 = self._sums_x if self._sums_x is not None else self._sums_at(t0_s)
+        else:
+            s0 = self._sums_at(t0_s)
+        s1 = self._sums_at(t1_s)
         return s1[0] - s0[0], s1[1] - s0[1], s1[2] - s0[2], s1[3] - s0[3]
 
     @property
