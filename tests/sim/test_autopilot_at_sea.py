@@ -79,7 +79,7 @@ def test_never_backs_the_thrusters_while_moving_astern_in_ten_minutes_of_river_l
     by the gyro's pitch, carries it between the 2 Hz fixes and over their 0.15 s
     latency, and the brake only acts while the surge is more than 2 σ ahead.
     Measured, braking ticks / those with the true surge astern, seeds 0-4: waves on
-    540/0, 2710/0, 670/0, 430/0, 2490/0; waves off 85/0, 1435/0, 375/0, 1290/0, 1995/0.
+    515/0, 2700/0, 825/0, 420/0, 3150/0; waves off 380/0, 1655/0, 710/0, 1495/0, 1510/0.
     Estimated minus true surge: 0.03 m/s rms, 0.14 m/s at worst. (Constant
     velocity from the last fix: waves on 1365/127, 3780/129, 1290/87, 975/26,
     3765/105; waves off 235/0, 2370/17, 1295/12, 2010/25, 3020/17.)
