@@ -183,6 +183,7 @@ class Autopilot:
                 state = self.nav.state(now)
                 if state is None or not self.nav.fresh(now)["compass"]:
                     demand = STOP
+                    self._inner.reset()  # resume from rest, not from an outage-long dt
                 else:
                     demand = self._inner.update(demand, state, self._gains())
             left, right = mixer.mix_differential(demand.surge, demand.yaw, limit)

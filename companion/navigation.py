@@ -450,5 +450,7 @@ class Navigation:
     def fresh(self, now_s: float) -> dict[str, bool]:
         """Which sensors have delivered recently enough to be trusted."""
         a = self.ages(now_s)
-        return {"gps": a.gps_s <= GPS_STALE_S, "compass": a.compass_s <= COMPASS_STALE_S,
+        # A fix that says "no position" (an outage) is news, but not a position to steer by.
+        return {"gps": a.gps_s <= GPS_STALE_S and self.has_position(),
+                "compass": a.compass_s <= COMPASS_STALE_S,
                 "imu": a.imu_s <= IMU_STALE_S}

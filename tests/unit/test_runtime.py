@@ -209,3 +209,29 @@ def test_workers_refuse_a_stamp_that_is_not_a_time(stamp: float) -> None:
         with pytest.raises(ValueError, match="stamp"):
             worker.submit(lambda: None, stamp)
         worker.close()
+
+
+def test_a_gps_outage_in_auto_is_critical_in_the_heartbeat_not_active() -> None:
+    """NO_FIX fixes keep arriving in an outage: news, but no position to steer by."""
+    import dataclasses
+
+    from companion.modes import Mode
+    from sim.sensors import SensorSpec
+
+    world = World(seed=3)
+    boat = world.add_boat(0.0, 0.0, 0.0)
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    stack = build_boat(SimBoards(boat), world.clock, router, WallClock(), None, system_id=1)
+    runner = Runner(router, [stack], world.clock, speedup=0.0, plant=world)
+    ap = stack.autopilot
+    runner.run(5.0)
+    assert ap.arm().accepted and ap.set_mode(Mode.LOITER).accepted
+    heartbeat = stack.vehicle.telemetry.heartbeat
+    assert heartbeat().system_status == mavutil.mavlink.MAV_STATE_ACTIVE
+    # The receiver loses every satellite for a long while, as under a bridge.
+    boat.gps.spec = dataclasses.replace(SensorSpec(), gps_outage_rate_per_h=1e9,
+                                        gps_outage_mean_s=1e6)
+    runner.run(3.0)
+    assert boat.gps.sample(boat.truth(world.time_s)).fix_type < 2  # fixes still come
+    assert heartbeat().system_status == mavutil.mavlink.MAV_STATE_CRITICAL
+    runner.close()
