@@ -227,6 +227,8 @@ class Streams:
         self._send = send
         self.intervals_s: dict[int, float] = dict(DEFAULT_INTERVALS_S)
         self._next_s: dict[int, float] = {}
+        self._earliest_s = -math.inf
+        """When the next stream is due; `set_interval_us` clears it (−∞: look again)."""
 
     def set_interval_us(self, msg_id: int, interval_us: float) -> bool:
         if not self.builder.knows(msg_id):
@@ -241,6 +243,7 @@ class Streams:
         else:
             self.intervals_s[msg_id] = interval_us / 1e6
         self._next_s.pop(msg_id, None)
+        self._earliest_s = -math.inf
         return True
 
     def interval_us(self, msg_id: int) -> int:
@@ -257,6 +260,9 @@ class Streams:
         return True
 
     def update(self, now_s: float) -> None:
+        if now_s < self._earliest_s:
+            return  # nothing due: the common case, every tick of a fast simulation
+        earliest = math.inf
         for msg_id, interval in self.intervals_s.items():
             due = self._next_s.get(msg_id, now_s)
             if now_s >= due:
@@ -264,4 +270,6 @@ class Streams:
                 if msg is not None:
                     self._send(msg)
                 nxt = due + interval
-                self._next_s[msg_id] = nxt if nxt > now_s else now_s + interval
+                due = self._next_s[msg_id] = nxt if nxt > now_s else now_s + interval
+            earliest = min(earliest, due)
+        self._earliest_s = earliest

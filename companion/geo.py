@@ -1,9 +1,17 @@
 """Conversions between WGS-84 latitude/longitude and a local north-east frame.
 
-The local frame is the tangent plane (NED) at an origin on the WGS-84 ellipsoid, from
-pymap3d; the companion and the simulator share this one module, so SITL would show any
-error here only against an independent reference (tests/unit/test_geo.py checks it
-against the ellipsoid's radii of curvature and against Vincenty's geodesic).
+The local frame is the tangent plane (NED) at an origin on the WGS-84 ellipsoid, as
+pymap3d's `geodetic2ned` defines it; the companion and the simulator share this one module,
+so SITL would show any error here only against an independent reference
+(tests/unit/test_geo.py checks it against the ellipsoid's radii of curvature, against
+Vincenty's geodesic and against pymap3d itself).
+
+The conversion runs every GPS fix on the boat and in the simulator, so it is done here
+with the origin's part worked out once: the point's ECEF position (Torge & Müller,
+Geodesy, 2012, eq. 6.10, the formula pymap3d uses) less the origin's, turned into the
+origin's north and east by the fixed rotation R_n^e(φ₀, λ₀)ᵀ (Fossen 2011, eq. 2.84).
+That is pymap3d's arithmetic without its per-call set-up, and it is exact at any distance,
+not a linearisation. pymap3d supplies the ellipsoid and the radii of curvature.
 
 Over the few kilometres a boat works in, tangent-plane distance and the geodesic agree
 to well under a millimetre (the plane shortens a distance d by about d³/6R²).
@@ -17,6 +25,16 @@ import pymap3d
 from pymap3d.rcurve import meridian, parallel
 
 WGS84 = pymap3d.Ellipsoid.from_name("wgs84")
+_A_M = float(WGS84.semimajor_axis)
+_B_M = float(WGS84.semiminor_axis)
+
+
+def _ecef_m(lat_rad: float, lon_rad: float) -> tuple[float, float, float]:
+    """ECEF x, y, z (m) of a point on the ellipsoid's surface (height 0)."""
+    c_lat, s_lat = math.cos(lat_rad), math.sin(lat_rad)
+    n = _A_M * _A_M / math.hypot(_A_M * c_lat, _B_M * s_lat)  # prime-vertical radius N
+    return (n * c_lat * math.cos(lon_rad), n * c_lat * math.sin(lon_rad),
+            n * (_B_M / _A_M) ** 2 * s_lat)
 
 
 class LocalFrame:
@@ -28,6 +46,10 @@ class LocalFrame:
             raise ValueError(f"no local frame at lat {origin_lat_deg}, lon {origin_lon_deg}")
         self.origin_lat_deg = origin_lat_deg
         self.origin_lon_deg = origin_lon_deg
+        lat0, lon0 = math.radians(origin_lat_deg), math.radians(origin_lon_deg)
+        self._origin_ecef_m = _ecef_m(lat0, lon0)
+        self._sin_lat0, self._cos_lat0 = math.sin(lat0), math.cos(lat0)
+        self._sin_lon0, self._cos_lon0 = math.sin(lon0), math.cos(lon0)
         # Metres per degree at the origin: M, the meridional radius of curvature, and
         # N cos φ, the radius of the parallel. Used only to start the inverse below.
         self._m_per_deg_lat = math.radians(1.0) * float(meridian(origin_lat_deg, WGS84))
@@ -35,9 +57,14 @@ class LocalFrame:
 
     def to_ne_m(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """North and east (m) of a point on the ellipsoid surface."""
-        n, e, _ = pymap3d.geodetic2ned(lat_deg, lon_deg, 0.0, self.origin_lat_deg,
-                                       self.origin_lon_deg, 0.0, WGS84)
-        return float(n), float(e)
+        x, y, z = _ecef_m(math.radians(lat_deg), math.radians(lon_deg))
+        x0, y0, z0 = self._origin_ecef_m
+        u, v, w = x - x0, y - y0, z - z0
+        # The ECEF difference in the origin's axes: [n, e]ᵀ = the first two rows of R_n^eᵀ.
+        t = self._cos_lon0 * u + self._sin_lon0 * v
+        east = -self._sin_lon0 * u + self._cos_lon0 * v
+        north = -self._sin_lat0 * t + self._cos_lat0 * w
+        return north, east
 
     def to_lat_lon(self, north_m: float, east_m: float) -> tuple[float, float]:
         """The surface point whose tangent-plane north and east are the ones given.
@@ -62,8 +89,7 @@ def distance_bearing(
 
     Measured in the tangent plane at point 1: within 1 mm of the geodesic to 5 km.
     """
-    frame = LocalFrame(lat1_deg, lon1_deg)
-    n, e = frame.to_ne_m(lat2_deg, lon2_deg)
+    n, e = LocalFrame(lat1_deg, lon1_deg).to_ne_m(lat2_deg, lon2_deg)
     return math.hypot(n, e), math.atan2(e, n)
 
 

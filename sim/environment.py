@@ -209,10 +209,14 @@ class Environment:
         self.current_en_m_s = (0.0, 0.0)
         self.wind_en_m_s = (0.0, 0.0)
         """Velocity of the air (where it blows toward), east/north."""
+        self._steady = (self._current_speed.sigma <= 0 and self._current_dir.sigma <= 0
+                        and self._gust.sigma <= 0)
+        """No process varies (a lake's drift): current and wind stand as set at the start."""
         self._update(0.0)
 
     def step(self, dt_s: float) -> None:
-        self._update(dt_s)
+        if not self._steady:
+            self._update(dt_s)
 
     def _update(self, dt_s: float) -> None:
         sp = self.spec

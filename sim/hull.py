@@ -27,9 +27,17 @@ import math
 
 import pymunk
 
-from sim.hydrodynamics import HullSpec, acceleration, thruster_forces
+from sim.environment import wind_forces
+from sim.hydrodynamics import HullSpec, acceleration, thrust_n, thruster_forces
 
 HULL_COLLISION_TYPE = 1
+
+# pymunk's Body sends every attribute write through a Python `__setattr__` (a typing
+# helper) before the property; these are the properties' own setters, the same write
+# without that hop, for the three writes a hull makes every sub-step.
+_set_force = pymunk.Body.force.fset
+_set_torque = pymunk.Body.torque.fset
+_set_velocity = pymunk.Body.velocity.fset
 
 
 class Hull:
@@ -56,6 +64,9 @@ class Hull:
         """Last ν̇_r computed: ground truth for the IMU."""
         self._before_step = (0.0, 0.0, 0.0, 0.0)
         """Velocity east, north and the model's acceleration east, north before a step."""
+        self._tau_command: tuple[float, float] | None = None
+        self._tau = (0.0, 0.0, 0.0)
+        self._thrust_n = (0.0, 0.0)
 
     @property
     def heading_rad(self) -> float:
@@ -80,24 +91,57 @@ class Hull:
                             self.body.velocity.y - current_en_m_s[1])
 
     def apply_forces(self, current_en_m_s: tuple[float, float],
-                     external: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-        """Compute ν̇_r and apply the force and torque that make pymunk follow it.
+                     external: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                     wind_en_m_s: tuple[float, float] | None = None) -> None:
+        """Compute ν̇_r and set the force and torque that make pymunk follow it.
 
-        `external` is wind and wave τ = (X, Y, N) in the body frame.
+        `external` is wave (or other) τ = (X, Y, N) in the body frame; `wind_en_m_s`, the
+        air's velocity, adds the wind's τ (`sim.environment.wind_forces`) on the boat's
+        velocity through the air. The hull is the only thing that pushes its own body, and
+        pymunk clears force and torque after every step, so they are set, not added to.
+        The body's state is read once: this runs every sub-step, and each read is a call
+        into Chipmunk.
         """
-        u, v = self.body_velocity(current_en_m_s)
-        r = self.yaw_rate_rad_s
-        x, y, n = thruster_forces(*self.command, self.spec)
-        tau = (x + external[0], y + external[1], n + external[2])
-        du, dv, dr = acceleration(self.spec, u, v, r, tau)
+        body = self.body
+        vx, vy = body.velocity
+        angle = body.angle
+        c, s = math.cos(angle), math.sin(angle)
+        r = -body.angular_velocity
+        # ν_r = Rᵀ (v − V_c): the world-to-body rotation of `to_body`, inlined.
+        ex, ny = vx - current_en_m_s[0], vy - current_en_m_s[1]
+        u, v = ex * c + ny * s, ex * s - ny * c
+        ext_x, ext_y, ext_n = external
+        if wind_en_m_s is not None:
+            wx, wy = wind_en_m_s
+            sp = self.spec
+            w = wind_forces((wx * c + wy * s, wx * s - wy * c), (vx * c + vy * s, vx * s - vy * c),
+                            sp.length_m, sp.windage_front_m2, sp.windage_side_m2)
+            ext_x, ext_y, ext_n = w[0] + ext_x, w[1] + ext_y, w[2] + ext_n
+        x, y, n = self._thruster_tau()
+        du, dv, dr = acceleration(self.spec, u, v, r, (x + ext_x, y + ext_y, n + ext_n))
         self.nu_dot = (du, dv, dr)
         # d/dt (R ν_r + V_c) = R (ν̇_r + ω × ν_r) for a steady current; ω × ν = (−r v, r u).
-        ax, ay = self.to_world(du - r * v, dv + r * u)
+        fwd, stbd = du - r * v, dv + r * u
+        ax, ay = fwd * c + stbd * s, fwd * s - stbd * c  # `to_world`, inlined
         m = self.m_surge_kg  # the body's mass: pymunk divides by it again
-        self.body.apply_force_at_world_point((m * ax, m * ay), self.body.position)
-        self.body.torque -= self.m_yaw_kg_m2 * dr  # pymunk's torque is counter-clockwise
-        vel = self.body.velocity
-        self._before_step = (vel.x, vel.y, ax, ay)
+        _set_force(body, (m * ax, m * ay))  # at the centre of gravity: no moment
+        _set_torque(body, -self.m_yaw_kg_m2 * dr)  # pymunk's torque is counter-clockwise
+        self._before_step = (vx, vy, ax, ay)
+
+    def _thruster_tau(self) -> tuple[float, float, float]:
+        """τ of the thrusters for the present command, worked out once per command."""
+        if self.command != self._tau_command:
+            self._tau_command = self.command
+            self._tau = thruster_forces(*self.command, self.spec)
+            self._thrust_n = (thrust_n(self.command[0], self.spec),
+                              thrust_n(self.command[1], self.spec))
+        return self._tau
+
+    @property
+    def thrust_n(self) -> tuple[float, float]:
+        """Each thruster's force (N) for the present command, left and right."""
+        self._thruster_tau()
+        return self._thrust_n
 
     def add_sway_added_mass(self, dt_s: float) -> None:
         """After a pymunk step of `dt_s`: make the solver's impulses act on m₂₂ in sway.
@@ -109,10 +153,11 @@ class Hull:
         axis is the body's as it stands now, and correcting the velocity is enough.
         """
         vx0, vy0, ax, ay = self._before_step
-        vel = self.body.velocity
-        jx, jy = vel.x - vx0 - ax * dt_s, vel.y - vy0 - ay * dt_s  # J / m₁₁, world frame
-        c, s = math.cos(self.body.angle), math.sin(self.body.angle)
+        body = self.body
+        vx, vy = body.velocity
+        jx, jy = vx - vx0 - ax * dt_s, vy - vy0 - ay * dt_s  # J / m₁₁, world frame
+        angle = body.angle
+        c, s = math.cos(angle), math.sin(angle)
         sway_m_s = jx * s - jy * c
         k = (1.0 - self.m_surge_kg / self.m_sway_kg) * sway_m_s
-        dvx, dvy = -k * s, k * c  # −k along starboard, which is (s, −c)
-        self.body.velocity = (vel.x + dvx, vel.y + dvy)  # positions move at the next step
+        _set_velocity(body, (vx - k * s, vy + k * c))  # −k along starboard: (s, −c)

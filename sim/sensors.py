@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pymavlink.dialects.v20.common import (
@@ -58,9 +59,8 @@ class SensorSpec:
     gyro_bias_initial_rad_s: float = math.radians(0.05)
 
 
-@dataclass(frozen=True)
-class TrueState:
-    """Ground truth the sensors sample from."""
+class TrueState(NamedTuple):
+    """Ground truth the sensors sample from (a named tuple: one is made every step)."""
 
     time_s: float
     north_m: float
@@ -182,37 +182,57 @@ class CompassModel:
 
 
 class ImuModel:
+    """Accelerometer and gyro, each with white noise and a bias random walk.
+
+    Each sample takes 12 standard normals from the generator in one call, in the order
+    the model uses them (accelerometer bias walk, gyro bias walk, accelerometer white
+    noise, gyro white noise; three axes each), and works on plain floats: a sample is
+    made every step, and four small numpy calls and array sums cost more than the model.
+    """
+
     def __init__(self, spec: SensorSpec, rng: np.random.Generator) -> None:
         self.spec, self.rng = spec, rng
-        self.accel_bias_m_s2 = np.zeros(3)
-        self.gyro_bias_rad_s = rng.normal(0.0, spec.gyro_bias_initial_rad_s, 3)
+        self._accel_bias = [0.0, 0.0, 0.0]
+        self._gyro_bias = [float(b) for b in
+                           rng.normal(0.0, spec.gyro_bias_initial_rad_s, 3)]
+        root_dt = math.sqrt(1.0 / spec.imu_rate_hz)
+        self._walk_accel = spec.accel_bias_walk_m_s2_sqrt_s * root_dt
+        self._walk_gyro = spec.gyro_bias_walk_rad_s_sqrt_s * root_dt
+
+    @property
+    def accel_bias_m_s2(self) -> np.ndarray:
+        """The accelerometer bias now (ground truth)."""
+        return np.array(self._accel_bias)
+
+    @property
+    def gyro_bias_rad_s(self) -> np.ndarray:
+        """The gyro bias now (ground truth)."""
+        return np.array(self._gyro_bias)
 
     def sample(self, truth: TrueState) -> ImuSample:
         sp = self.spec
-        dt = 1.0 / sp.imu_rate_hz
+        z = self.rng.standard_normal(12).tolist()
         # Bias random walk (Appendix A): b(k+1) = b(k) + σ_b √dt w(k)
-        self.accel_bias_m_s2 = self.accel_bias_m_s2 + self.rng.normal(
-            0.0, sp.accel_bias_walk_m_s2_sqrt_s * math.sqrt(dt), 3)
-        self.gyro_bias_rad_s = self.gyro_bias_rad_s + self.rng.normal(
-            0.0, sp.gyro_bias_walk_rad_s_sqrt_s * math.sqrt(dt), 3)
+        walk_a, walk_g = self._walk_accel, self._walk_gyro
+        ba = self._accel_bias = [b + walk_a * w for b, w in
+                                 zip(self._accel_bias, z[0:3], strict=True)]
+        bg = self._gyro_bias = [b + walk_g * w for b, w in
+                                zip(self._gyro_bias, z[3:6], strict=True)]
         # Specific force f = a − g in the body frame (x fwd, y stbd, z down): gravity's
         # share on each axis follows roll φ and pitch θ.
         phi, theta = truth.roll_rad, truth.pitch_rad
-        g_body = (-GRAVITY_M_S2 * math.sin(theta),
-                  GRAVITY_M_S2 * math.cos(theta) * math.sin(phi),
-                  GRAVITY_M_S2 * math.cos(theta) * math.cos(phi))
-        white_a = self.rng.normal(0.0, sp.accel_sigma_m_s2, 3)
-        accel = (truth.accel_body_m_s2[0] - g_body[0], truth.accel_body_m_s2[1] - g_body[1],
-                 -g_body[2])
-        accel = tuple(float(a + b + w) for a, b, w in
-                      zip(accel, self.accel_bias_m_s2, white_a, strict=True))
-        white_g = self.rng.normal(0.0, sp.gyro_sigma_rad_s, 3)
+        s_phi, c_phi = math.sin(phi), math.cos(phi)
+        s_theta, c_theta = math.sin(theta), math.cos(theta)
+        g_x, g_y, g_z = (-GRAVITY_M_S2 * s_theta, GRAVITY_M_S2 * c_theta * s_phi,
+                         GRAVITY_M_S2 * c_theta * c_phi)
+        a_x, a_y = truth.accel_body_m_s2
+        sa, sg = sp.accel_sigma_m_s2, sp.gyro_sigma_rad_s
+        accel = (a_x - g_x + ba[0] + sa * z[6], a_y - g_y + ba[1] + sa * z[7],
+                 -g_z + ba[2] + sa * z[8])
         # Body rates from the Euler-angle rates, ω = T_Θ⁻¹ Θ̇ (Fossen 2011, eq. 2.29)
         d_phi, d_theta, d_psi = truth.roll_rate_rad_s, truth.pitch_rate_rad_s, \
             truth.yaw_rate_rad_s
-        rates = (d_phi - d_psi * math.sin(theta),
-                 d_theta * math.cos(phi) + d_psi * math.cos(theta) * math.sin(phi),
-                 -d_theta * math.sin(phi) + d_psi * math.cos(theta) * math.cos(phi))
-        gyro = tuple(float(r + b + w) for r, b, w in
-                     zip(rates, self.gyro_bias_rad_s, white_g, strict=True))
-        return ImuSample(truth.time_s, accel, gyro)  # type: ignore[arg-type]
+        gyro = (d_phi - d_psi * s_theta + bg[0] + sg * z[9],
+                d_theta * c_phi + d_psi * c_theta * s_phi + bg[1] + sg * z[10],
+                -d_theta * s_phi + d_psi * c_theta * c_phi + bg[2] + sg * z[11])
+        return ImuSample(truth.time_s, accel, gyro)

@@ -8,6 +8,7 @@ trajectory and the same readings, bit for bit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -17,9 +18,9 @@ import pymunk
 from companion.boards import BatteryReading, SensorFrame
 from companion.clock import SimClock
 from companion.geo import LocalFrame
-from sim.environment import RHO_WATER_KG_M3, Environment, EnvironmentSpec, wind_forces
+from sim.environment import RHO_WATER_KG_M3, Environment, EnvironmentSpec
 from sim.hull import Hull
-from sim.hydrodynamics import HullSpec, thrust_n
+from sim.hydrodynamics import HullSpec
 from sim.scenarios import SCENARIOS
 from sim.sensors import CompassModel, GpsModel, ImuModel, SensorSpec, TrueState
 
@@ -85,6 +86,8 @@ class World:
         self.environment = Environment(spec.environment, self._spawn_rng())
         self._pre_step: list[Callable[[float], None]] = []
         self._post_step: list[Callable[[float], None]] = []
+        self._every: dict[float, int] = {}
+        """Steps between samples, by rate (Hz): `fires` is asked several times a step."""
 
     def _spawn_rng(self) -> np.random.Generator:
         return np.random.default_rng(self._seed_seq.spawn(1)[0])
@@ -121,27 +124,23 @@ class World:
         env = self.environment
         env.step(dt)
         self._wave_forces()
-        prev_vel = [(b.hull.body.velocity.x, b.hull.body.velocity.y) for b in self.boats]
+        boats = self.boats
+        prev_vel = [b.hull.body.velocity for b in boats]
+        current, wind = env.current_en_m_s, env.wind_en_m_s
+        space_step = self.space.step
         for _ in range(self.spec.substeps):
-            for boat in self.boats:
-                hull = boat.hull
-                wind_body = hull.to_body(*env.wind_en_m_s)
-                vel_body = hull.to_body(*hull.body.velocity)
-                w = wind_forces(wind_body, vel_body, hull.spec.length_m,
-                                hull.spec.windage_front_m2, hull.spec.windage_side_m2)
-                tau = (w[0] + boat.wave_tau[0], w[1] + boat.wave_tau[1],
-                       w[2] + boat.wave_tau[2])
-                hull.apply_forces(env.current_en_m_s, tau)
+            for boat in boats:
+                boat.hull.apply_forces(current, boat.wave_tau, wind)
             for hook in self._pre_step:
                 hook(sub_dt)
-            self.space.step(sub_dt)
-            for boat in self.boats:
+            space_step(sub_dt)
+            for boat in boats:
                 boat.hull.add_sway_added_mass(sub_dt)
             for hook in self._post_step:
                 hook(sub_dt)
         self._step_count += 1
         self.clock.advance(dt)
-        for boat, (vx0, vy0) in zip(self.boats, prev_vel, strict=True):
+        for boat, (vx0, vy0) in zip(boats, prev_vel, strict=True):
             self._update_boat(boat, dt, vx0, vy0)
 
     def _wave_forces(self) -> None:
@@ -168,11 +167,23 @@ class World:
             boat.pitch_rate_rad_s = float(loads.pitch_rate_rad_s[i])
 
     def _update_boat(self, boat: SimBoat, dt: float, vx0: float, vy0: float) -> None:
-        b = boat.hull.body
-        boat.accel_body = boat.hull.to_body((b.velocity.x - vx0) / dt, (b.velocity.y - vy0) / dt)
-        power_w = 5.0 + sum(abs(thrust_n(cmd, boat.hull.spec)) * 4.0 for cmd in boat.hull.command)
+        hull = boat.hull
+        b = hull.body
+        # The body's state, read once (each read is a call into Chipmunk).
+        east, north = b.position
+        vx, vy = b.velocity
+        angle = b.angle
+        c, s = math.cos(angle), math.sin(angle)
+        ax, ay = (vx - vx0) / dt, (vy - vy0) / dt
+        boat.accel_body = (ax * c + ay * s, ax * s - ay * c)  # `Hull.to_body`, inlined
+        t_left, t_right = hull.thrust_n
+        power_w = 5.0 + (abs(t_left) * 4.0 + abs(t_right) * 4.0)
         boat.battery_wh = max(0.0, boat.battery_wh - power_w * dt / 3600.0)
-        truth = boat.truth(self.time_s)
+        now = self.time_s
+        truth = TrueState(now, north, east, (vy, vx), boat.accel_body,
+                          (math.pi / 2 - angle) % (2 * math.pi), -b.angular_velocity,
+                          boat.roll_rad, boat.pitch_rad, boat.roll_rate_rad_s,
+                          boat.pitch_rate_rad_s)
         sp = boat.sensor_spec
         if self.fires(sp.imu_rate_hz):
             boat.pending.imu.append(boat.imu.sample(truth))
@@ -186,11 +197,13 @@ class World:
             frac = boat.battery_wh / boat.capacity_wh
             voltage = 13.2 + 3.6 * frac
             boat.pending.battery.append(
-                BatteryReading(self.time_s, voltage, power_w / voltage, 100.0 * frac))
+                BatteryReading(now, voltage, power_w / voltage, 100.0 * frac))
 
     def fires(self, rate_hz: float) -> bool:
         """True on the steps where something sampled at `rate_hz` is due."""
-        every = max(1, round(1.0 / (rate_hz * self.spec.dt_s)))
+        every = self._every.get(rate_hz)
+        if every is None:
+            every = self._every[rate_hz] = max(1, round(1.0 / (rate_hz * self.spec.dt_s)))
         return self._step_count % every == 0
 
 

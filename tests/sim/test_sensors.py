@@ -171,3 +171,26 @@ def test_reported_quality_follows_the_true_error() -> None:
     for group in (few, many):
         assert np.sqrt(np.mean(err[group] ** 2)) == pytest.approx(
             np.sqrt(np.mean(eph[group] ** 2)), rel=0.25)
+
+
+def test_imu_noise_is_the_appendix_a_model_drawn_in_order() -> None:
+    """Each sample: bias walks b += σ_b √dt w, then white noise, from 12 draws in turn."""
+    spec = SensorSpec()
+    imu = ImuModel(spec, np.random.default_rng(11))
+    rng = np.random.default_rng(11)
+    gyro_bias = rng.normal(0.0, spec.gyro_bias_initial_rad_s, 3)
+    accel_bias = np.zeros(3)
+    root_dt = math.sqrt(1.0 / spec.imu_rate_hz)
+    truth = TrueState(0.0, 0.0, 0.0, (0.0, 0.0), (0.3, -0.2), 0.0, 0.1)
+    for _ in range(300):
+        w = rng.standard_normal(12)
+        accel_bias = accel_bias + spec.accel_bias_walk_m_s2_sqrt_s * root_dt * w[0:3]
+        gyro_bias = gyro_bias + spec.gyro_bias_walk_rad_s_sqrt_s * root_dt * w[3:6]
+        expected_accel = (np.array([0.3, -0.2, -9.80665]) + accel_bias
+                          + spec.accel_sigma_m_s2 * w[6:9])
+        expected_gyro = np.array([0.0, 0.0, 0.1]) + gyro_bias + spec.gyro_sigma_rad_s * w[9:12]
+        sample = imu.sample(truth)
+        assert np.allclose(sample.accel_m_s2, expected_accel, rtol=0, atol=1e-12)
+        assert np.allclose(sample.gyro_rad_s, expected_gyro, rtol=0, atol=1e-12)
+    assert np.allclose(imu.accel_bias_m_s2, accel_bias, rtol=0, atol=1e-15)
+    assert np.allclose(imu.gyro_bias_rad_s, gyro_bias, rtol=0, atol=1e-15)

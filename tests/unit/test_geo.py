@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
+from pymap3d import geodetic2ned
 from pymap3d.vincenty import vreckon
 
-from companion.geo import LocalFrame, distance_bearing, wrap_pi
+from companion.geo import WGS84, LocalFrame, distance_bearing, wrap_pi
 
 COLLEGE_STATION = (30.6190, -96.3390)
 # WGS-84 defining constants (NIMA TR8350.2, table 3.1)
@@ -70,3 +71,18 @@ def test_a_frame_at_the_pole_or_at_nan_is_refused() -> None:
     for lat in (90.0, -91.0, math.nan):
         with pytest.raises(ValueError, match="no local frame"):
             LocalFrame(lat, 0.0)
+
+
+@pytest.mark.parametrize("origin", [COLLEGE_STATION, (-45.0, 170.0), (0.0, 0.0),
+                                    (60.0, 179.99), (-70.0, -30.0)])
+def test_the_frame_is_pymap3ds_tangent_plane(origin: tuple[float, float]) -> None:
+    """The per-fix arithmetic, with the origin's part worked out once, is pymap3d's NED."""
+    frame = LocalFrame(*origin)
+    for distance_m in (0.5, 150.0, 3000.0, 20_000.0):
+        for azimuth_deg in (0.0, 61.0, 135.0, 222.0, 333.0):
+            lat, lon = (float(x) for x in vreckon(*origin, distance_m, azimuth_deg))
+            n, e, _ = geodetic2ned(lat, lon, 0.0, *origin, 0.0, WGS84)
+            north, east = frame.to_ne_m(lat, lon)
+            assert north == pytest.approx(float(n), abs=1e-8)
+            assert east == pytest.approx(float(e), abs=1e-8)
+    assert frame.to_ne_m(*origin) == (0.0, 0.0)
