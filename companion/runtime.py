@@ -8,8 +8,9 @@ by one tick before the boats run. Either way one loop does, in order, every tick
 2. every boat runs the loops the rate table says are due (a boat whose step raises is put
    into HOLD with its thrusters stopped and a STATUSTEXT; the other boats fly on);
 3. the router serves the links until the next tick is due on the wall clock
-   (`speedup` × real time; at 0, as fast as possible, with a small burst budget so a bulk
-   transfer runs at link speed).
+   (`speedup` × real time; at 0, as fast as possible, looking at idle links every
+   `IDLE_POLL_S` of wall time, with a small burst budget so a bulk transfer runs at link
+   speed).
 
 Link-level timing (stream rates, retries) runs on the wall clock, control on the control
 clock: a fast simulation never confuses a real GCS.
@@ -38,6 +39,7 @@ log = logging.getLogger(__name__)
 
 TICK_S = 0.01  # the fastest loop in the rate table (sensor read, 100 Hz)
 BURST_BUDGET_S = 0.005  # at speedup 0, how long I/O may hold the world during a transfer
+IDLE_POLL_S = 0.0005  # at speedup 0, how often idle links are looked at (wall time)
 FAR_BEHIND_S = 0.5  # a slow machine: start pacing afresh rather than burst to catch up
 
 
@@ -100,6 +102,8 @@ class Runner:
         self.tick_s = tick_s
         self.on_tick = on_tick
         self._stop = False
+        self._quiet_until_s = -math.inf
+        """At speedup 0, when the idle links are next looked at (wall clock)."""
 
     def stop(self) -> None:
         """Safe from a signal handler: the loop checks it at least once per wait slice."""
@@ -143,15 +147,27 @@ class Runner:
                 self.serve(min(next_wall - self.wall.now_s(), 0.1))
                 if self.wall.now_s() >= next_wall:
                     break
+        if self.speedup == 0:
+            self._serve_burst(force=True)  # what the last ticks said goes out before we return
         if self.router.tlog:
             self.router.tlog.flush()
 
-    def _serve_burst(self) -> None:
-        deadline = self.wall.now_s() + BURST_BUDGET_S
+    def _serve_burst(self, force: bool = False) -> None:
+        """At speedup 0: serve the links, for a burst while a transfer is under way.
+
+        While the links are idle they are looked at every `IDLE_POLL_S` of wall time
+        rather than every tick: tens of ticks run per wall millisecond, and a GCS
+        neither sees nor sends anything faster than that. `force` serves them now.
+        """
+        now = self.wall.now_s()
+        if not force and now < self._quiet_until_s:
+            return
+        deadline = now + BURST_BUDGET_S
         handled = self.serve(0.0)
-        while (handled or any(b.vehicle.busy for b in self.boats)) and \
+        while (busy := handled or any(b.vehicle.busy for b in self.boats)) and \
                 self.wall.now_s() < deadline and not self._stop:
             handled = self.serve(0.0005)
+        self._quiet_until_s = -math.inf if busy else self.wall.now_s() + IDLE_POLL_S
 
     def _step_boat(self, boat: Boat) -> None:
         try:

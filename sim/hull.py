@@ -64,6 +64,8 @@ class Hull:
         """Last ν̇_r computed: ground truth for the IMU."""
         self._before_step = (0.0, 0.0, 0.0, 0.0)
         """Velocity east, north and the model's acceleration east, north before a step."""
+        self.after_step = (0.0, 0.0, self.body.angle)
+        """Velocity east, north and angle as `add_sway_added_mass` left them."""
         self._tau_command: tuple[float, float] | None = None
         self._tau = (0.0, 0.0, 0.0)
         self._thrust_n = (0.0, 0.0)
@@ -160,4 +162,11 @@ class Hull:
         c, s = math.cos(angle), math.sin(angle)
         sway_m_s = jx * s - jy * c
         k = (1.0 - self.m_surge_kg / self.m_sway_kg) * sway_m_s
-        _set_velocity(body, (vx - k * s, vy + k * c))  # −k along starboard: (s, −c)
+        vx, vy = vx - k * s, vy + k * c  # −k along starboard, which is (s, −c)
+        _set_velocity(body, (vx, vy))
+        self.after_step = (vx, vy, angle)
+
+    @property
+    def velocity_before_step(self) -> tuple[float, float]:
+        """The body's velocity (east, north) when `apply_forces` last ran."""
+        return self._before_step[0], self._before_step[1]

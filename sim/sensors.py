@@ -192,9 +192,9 @@ class ImuModel:
 
     def __init__(self, spec: SensorSpec, rng: np.random.Generator) -> None:
         self.spec, self.rng = spec, rng
-        self._accel_bias = [0.0, 0.0, 0.0]
-        self._gyro_bias = [float(b) for b in
-                           rng.normal(0.0, spec.gyro_bias_initial_rad_s, 3)]
+        self._accel_bias = (0.0, 0.0, 0.0)
+        g_x, g_y, g_z = rng.normal(0.0, spec.gyro_bias_initial_rad_s, 3).tolist()
+        self._gyro_bias = (g_x, g_y, g_z)
         root_dt = math.sqrt(1.0 / spec.imu_rate_hz)
         self._walk_accel = spec.accel_bias_walk_m_s2_sqrt_s * root_dt
         self._walk_gyro = spec.gyro_bias_walk_rad_s_sqrt_s * root_dt
@@ -211,13 +211,14 @@ class ImuModel:
 
     def sample(self, truth: TrueState) -> ImuSample:
         sp = self.spec
-        z = self.rng.standard_normal(12).tolist()
+        (wa_x, wa_y, wa_z, wg_x, wg_y, wg_z,
+         na_x, na_y, na_z, ng_x, ng_y, ng_z) = self.rng.standard_normal(12).tolist()
         # Bias random walk (Appendix A): b(k+1) = b(k) + σ_b √dt w(k)
         walk_a, walk_g = self._walk_accel, self._walk_gyro
-        ba = self._accel_bias = [b + walk_a * w for b, w in
-                                 zip(self._accel_bias, z[0:3], strict=True)]
-        bg = self._gyro_bias = [b + walk_g * w for b, w in
-                                zip(self._gyro_bias, z[3:6], strict=True)]
+        ba_x, ba_y, ba_z = self._accel_bias
+        ba = self._accel_bias = (ba_x + walk_a * wa_x, ba_y + walk_a * wa_y, ba_z + walk_a * wa_z)
+        bg_x, bg_y, bg_z = self._gyro_bias
+        bg = self._gyro_bias = (bg_x + walk_g * wg_x, bg_y + walk_g * wg_y, bg_z + walk_g * wg_z)
         # Specific force f = a − g in the body frame (x fwd, y stbd, z down): gravity's
         # share on each axis follows roll φ and pitch θ.
         phi, theta = truth.roll_rad, truth.pitch_rad
@@ -227,12 +228,12 @@ class ImuModel:
                          GRAVITY_M_S2 * c_theta * c_phi)
         a_x, a_y = truth.accel_body_m_s2
         sa, sg = sp.accel_sigma_m_s2, sp.gyro_sigma_rad_s
-        accel = (a_x - g_x + ba[0] + sa * z[6], a_y - g_y + ba[1] + sa * z[7],
-                 -g_z + ba[2] + sa * z[8])
+        accel = (a_x - g_x + ba[0] + sa * na_x, a_y - g_y + ba[1] + sa * na_y,
+                 -g_z + ba[2] + sa * na_z)
         # Body rates from the Euler-angle rates, ω = T_Θ⁻¹ Θ̇ (Fossen 2011, eq. 2.29)
         d_phi, d_theta, d_psi = truth.roll_rate_rad_s, truth.pitch_rate_rad_s, \
             truth.yaw_rate_rad_s
-        gyro = (d_phi - d_psi * s_theta + bg[0] + sg * z[9],
-                d_theta * c_phi + d_psi * c_theta * s_phi + bg[1] + sg * z[10],
-                -d_theta * s_phi + d_psi * c_theta * c_phi + bg[2] + sg * z[11])
+        gyro = (d_phi - d_psi * s_theta + bg[0] + sg * ng_x,
+                d_theta * c_phi + d_psi * c_theta * s_phi + bg[1] + sg * ng_y,
+                -d_theta * s_phi + d_psi * c_theta * c_phi + bg[2] + sg * ng_z)
         return ImuSample(truth.time_s, accel, gyro)

@@ -125,12 +125,14 @@ class World:
         env.step(dt)
         self._wave_forces()
         boats = self.boats
-        prev_vel = [b.hull.body.velocity for b in boats]
+        prev_vel: list[tuple[float, float]] = []
         current, wind = env.current_en_m_s, env.wind_en_m_s
         space_step = self.space.step
-        for _ in range(self.spec.substeps):
+        for k in range(self.spec.substeps):
             for boat in boats:
                 boat.hull.apply_forces(current, boat.wave_tau, wind)
+            if k == 0:  # the velocity at the start of the step, as the hulls just read it
+                prev_vel = [boat.hull.velocity_before_step for boat in boats]
             for hook in self._pre_step:
                 hook(sub_dt)
             space_step(sub_dt)
@@ -169,10 +171,13 @@ class World:
     def _update_boat(self, boat: SimBoat, dt: float, vx0: float, vy0: float) -> None:
         hull = boat.hull
         b = hull.body
-        # The body's state, read once (each read is a call into Chipmunk).
+        # The body's state, read once (each read is a call into Chipmunk); velocity and
+        # angle as the last sub-step left them, unless a hook may have moved the hull since.
         east, north = b.position
-        vx, vy = b.velocity
-        angle = b.angle
+        if self._post_step:
+            (vx, vy), angle = b.velocity, b.angle
+        else:
+            vx, vy, angle = hull.after_step
         c, s = math.cos(angle), math.sin(angle)
         ax, ay = (vx - vx0) / dt, (vy - vy0) / dt
         boat.accel_body = (ax * c + ay * s, ax * s - ay * c)  # `Hull.to_body`, inlined
@@ -185,15 +190,16 @@ class World:
                           boat.roll_rad, boat.pitch_rad, boat.roll_rate_rad_s,
                           boat.pitch_rate_rad_s)
         sp = boat.sensor_spec
-        if self.fires(sp.imu_rate_hz):
+        fires = self.fires
+        if fires(sp.imu_rate_hz):
             boat.pending.imu.append(boat.imu.sample(truth))
-        if self.fires(sp.compass_rate_hz):
+        if fires(sp.compass_rate_hz):
             boat.pending.compass.append(boat.compass.sample(truth))
-        if self.fires(sp.gps_rate_hz):
+        if fires(sp.gps_rate_hz):
             boat.pending.gps.append(boat.gps.sample(truth))
         else:
             boat.gps.observe(truth)  # what a later fix will describe, `gps_latency_s` late
-        if self.fires(1.0):
+        if fires(1.0):
             frac = boat.battery_wh / boat.capacity_wh
             voltage = 13.2 + 3.6 * frac
             boat.pending.battery.append(
