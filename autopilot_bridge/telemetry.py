@@ -325,6 +325,8 @@ class Streams:
         self._send_on = send_on
         self.links = [LinkStreams(None if cap is None else TELEMETRY_SHARE * cap)
                       for cap in link_capacities_bytes_s]
+        self._earliest_s = -math.inf
+        """When the next stream is due on any link; a rate change clears it (−∞: look again)."""
 
     def set_interval_us(self, link: int, msg_id: int, interval_us: float) -> RateChange | None:
         """Apply a SET_MESSAGE_INTERVAL heard on `link`; None when we do not know the message.
@@ -336,6 +338,7 @@ class Streams:
         """
         if not self.builder.knows(msg_id):
             return None
+        self._earliest_s = -math.inf
         table = self.links[link]
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT and (
                 interval_us == -1 or interval_us > HEARTBEAT_MAX_INTERVAL_S * 1e6):
@@ -373,11 +376,15 @@ class Streams:
         return True
 
     def update(self, now_s: float) -> None:
+        if now_s < self._earliest_s:
+            return  # nothing due: the common case, every tick of a fast simulation
+        earliest = math.inf
         built: dict[int, object | None] = {}  # one build per message per turn, for all links
         for link, table in enumerate(self.links):
             for msg_id, interval in table.intervals_s.items():
                 due = table.next_s.get(msg_id, now_s)
                 if now_s < due:
+                    earliest = min(earliest, due)
                     continue
                 if msg_id not in built:
                     built[msg_id] = self.builder.build(msg_id)
@@ -385,4 +392,6 @@ class Streams:
                 if msg is not None:
                     self._send_on(link, msg)
                 nxt = due + interval
-                table.next_s[msg_id] = nxt if nxt > now_s else now_s + interval
+                due = table.next_s[msg_id] = nxt if nxt > now_s else now_s + interval
+                earliest = min(earliest, due)
+        self._earliest_s = earliest
