@@ -111,6 +111,12 @@ def transfer_times(cmd: list[str], port: int, reps: int) -> dict[str, float]:
         proc.wait(timeout=10)
 
 
+def _quiet_mavsdk() -> None:
+    from mavsdk import log_subscribe
+
+    log_subscribe(lambda *_: True)  # keep MAVSDK's own log lines out of the table
+
+
 def corral_command(port: int, state_dir: Path) -> list[str]:
     return [sys.executable, "-m", "companion.cli", "sim", "--gcs", f"udpout:127.0.0.1:{port}",
             "--speedup", "1", "--state-dir", str(state_dir)]
@@ -132,20 +138,21 @@ def main(argv: list[str]) -> int:
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
     args = p.parse_args(argv)
-    from mavsdk import log_subscribe
-
-    log_subscribe(lambda *_: True)  # keep MAVSDK's own log lines out of the table
     if args.lossy:
+        _quiet_mavsdk()
         from sim import bench_lossy
 
         bench_lossy.run(args.tries, (False,) if args.no_radio else (False, True))
         return 0
 
+    # The simulator rows first: MAVSDK's log subscription keeps a thread of its own busy
+    # that took about 30 % off the 1-boat real-time factor when it ran beside it.
     rtf = sim_real_time_factor(1, args.sim_seconds)
     camera_rtf = {n: sim_real_time_factor(n, args.sim_seconds / (4 if n > 4 else 1),
                                           cameras=True, scenario="river")
                   for n in (1, 4, 16)}
     render_ms = frame_render_ms()
+    _quiet_mavsdk()
     with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
         port = free_loopback_port()
         ours = transfer_times(corral_command(port, Path(tmp)), port, args.reps)
