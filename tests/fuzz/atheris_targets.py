@@ -34,20 +34,14 @@ with atheris.instrument_imports(include=["autopilot_bridge", "companion", "missi
     from params.catalog import all_params
     from params.registry import parse_param_file
     from sim.world import SimBoards, World
+    from tests.unit.test_handler_fuzz import HANDLED
 
 DEFS = all_params()
 BY_NAME = {d.name: d for d in DEFS}
 GCS = M.MAVLink(None, srcSystem=255, srcComponent=190)
-# Messages a GCS sends; the fuzzer picks one and fills its fields from the input.
-GCS_MESSAGES = [M.MAVLink_heartbeat_message, M.MAVLink_command_long_message,
-                M.MAVLink_command_int_message, M.MAVLink_param_set_message,
-                M.MAVLink_param_request_read_message, M.MAVLink_param_request_list_message,
-                M.MAVLink_mission_count_message, M.MAVLink_mission_item_int_message,
-                M.MAVLink_mission_item_message, M.MAVLink_mission_request_int_message,
-                M.MAVLink_mission_request_list_message, M.MAVLink_mission_ack_message,
-                M.MAVLink_mission_clear_all_message, M.MAVLink_mission_set_current_message,
-                M.MAVLink_set_mode_message, M.MAVLink_manual_control_message,
-                M.MAVLink_timesync_message, M.MAVLink_request_data_stream_message]
+# Messages a GCS sends (the same list the hypothesis slice draws from), and HEARTBEAT;
+# the fuzzer picks one and fills its fields from the input.
+GCS_MESSAGES = [*HANDLED, M.MAVLink_heartbeat_message, M.MAVLink_request_data_stream_message]
 
 
 def fuzzed_message(fdp: atheris.FuzzedDataProvider) -> object:
