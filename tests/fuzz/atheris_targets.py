@@ -3,10 +3,10 @@
 Not part of `make test` (the hypothesis slices in tests/unit are); run it for a long run:
 
     .venv/bin/pip install atheris
-    .venv/bin/python tests/fuzz/atheris_targets.py frames   -atheris_runs=1000000
-    .venv/bin/python tests/fuzz/atheris_targets.py vehicle  -atheris_runs=300000
-    .venv/bin/python tests/fuzz/atheris_targets.py params   -atheris_runs=300000
-    .venv/bin/python tests/fuzz/atheris_targets.py missions -atheris_runs=300000
+    .venv/bin/python -m tests.fuzz.atheris_targets frames   -atheris_runs=1000000
+    .venv/bin/python -m tests.fuzz.atheris_targets vehicle  -atheris_runs=300000
+    .venv/bin/python -m tests.fuzz.atheris_targets params   -atheris_runs=300000
+    .venv/bin/python -m tests.fuzz.atheris_targets missions -atheris_runs=300000
 
 Any exception that escapes, or a vehicle that answers a command with other than exactly
 one COMMAND_ACK, stops the run with the input that did it. The seed inputs are the
