@@ -6,17 +6,23 @@ through a callback. Uploads go to a staging list that replaces the stored one on
 when every item has arrived and passed its checks, so a failed or cancelled upload
 leaves the previous mission in place.
 
-Built for a bad radio (mavlink.io, mission protocol, "Timeouts and Retries"): the
-vehicle re-requests on its own timer (1.5 s for the first item, 250 ms after, 5
-tries without progress); an item already accepted that arrives again is ignored;
-an item from beyond the one expected (an earlier one was lost) gets the expected
-one re-requested once, not once per stray; a repeat of the last item after the
-upload ended gets the same final MISSION_ACK again. When the service's own retry
-count says the link loses frames, each request and each downloaded item is sent
-twice: a duplicate costs one short frame, a loss costs a whole timeout, and both
-ends drop duplicates. On a clean link nothing goes twice: a naive client reads a
-stray second ACK as the answer to its next operation. The estimate learns only from
-losses that a retry recovered, so a GCS that merely stalls does not count.
+Built for a bad radio (mavlink.io, mission protocol, "Timeouts and Retries"), and
+for the GCS clients as they are, MAVSDK's above all (its mission transfer client sends
+an item only when asked, ignores a request beyond its cursor, moves the cursor back on
+a request behind it, and gives up after 5 sends of one item or 5 silent 0.5 s timeouts;
+a request for the item at its cursor restarts that count). The vehicle re-requests on
+its own timer (1.5 s for the first item, 250 ms after, 12 tries without progress) and
+each retry asks for the item before first and the wanted one twice; an item already
+accepted that arrives again means the GCS's cursor sits just after it, so the vehicle
+walks it forward item by item; an item from beyond the one expected gets the expected
+one re-requested once; the same COUNT during a stall starts the upload again. Requests
+go once: a late second copy moves MAVSDK's cursor back. When the service's own retry
+count says the link loses frames, the final ACK goes several times (nothing asks for
+it again), each downloaded item goes twice, and a download gone quiet is pushed on
+(the last item again and the ones after it). On a clean link nothing goes twice: a
+naive client reads a stray second ACK as the answer to its next operation. The
+estimate learns only from losses that a retry recovered, so a GCS that merely stalls
+does not count.
 """
 
 from __future__ import annotations
@@ -44,11 +50,18 @@ from params import StateWriteError
 
 DEFAULT_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
-MAX_RETRIES = 5
+MAX_RETRIES = 12
+"""Re-requests without progress before the vehicle gives up. More than the spec's 5: a GCS
+counts its own budget (MAVSDK: 5 sends of one item), and the vehicle must never be the
+first to give up, or at 25 % loss each way one item in 140 would end an upload."""
+FINAL_ACK_COPIES = 4  # on a lossy link: 25 % loss leaves 1 in 256 GCSs without an answer
 MAX_ITEMS = 1000
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
 FINAL_ACK_WINDOW_S = DEFAULT_TIMEOUT_S * (MAX_RETRIES + 1)
 """How long after an upload the last item arriving again gets the final ACK repeated."""
+PUSH_S = ITEM_TIMEOUT_S
+"""On a lossy link, silence this long after a download answer has the next item pushed."""
+MAX_PUSHES = 8
 LOSS_GAIN = 0.1  # weight of one request's fate in the running loss estimate
 LOSSY_ABOVE = 0.1  # estimated share of lost round trips above which answers go twice
 
@@ -64,6 +77,23 @@ class _Upload:
     retries: int = 0
     rerequested: int = -1
     """The seq last re-requested because a later one came first: asked again only once."""
+    asked: int = 0
+    chain: range = range(0)
+    silent: int = 0
+    """Retries in a row with no item heard at all."""
+    """The items before `asked` asked for on the last retry: their answers ask nothing."""
+    """The seq last requested: below `len(items)` while walking the GCS's cursor forward."""
+
+
+@dataclass
+class _Download:
+    """The item last sent in a download, pushed again with the next one on silence."""
+
+    partner: tuple[int, int]
+    mission_type: MissionType
+    seq: int
+    deadline_s: float
+    pushes: int = 0
 
 
 @dataclass(frozen=True)
@@ -98,6 +128,7 @@ class MissionService:
         self.loss_estimate = 0.0
         """Running share of round trips (request to answer) that needed a retry."""
         self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
+        self._download: _Download | None = None
         self.say_notices()
 
     def say_notices(self) -> None:
@@ -120,7 +151,7 @@ class MissionService:
 
     @property
     def busy(self) -> bool:
-        return self.upload is not None
+        return self.upload is not None or self._download is not None
 
     def handle(self, msg: object, now_s: float) -> bool:
         kind = msg.get_type()  # type: ignore[attr-defined]
@@ -140,6 +171,9 @@ class MissionService:
         if (msg.target_system != self.system_id  # type: ignore[attr-defined]
                 or msg.target_component not in (0, self.component_id)):  # type: ignore[attr-defined]
             return True
+        d = self._download
+        if d is not None and d.partner == _partner(msg):
+            self._download = None  # it spoke: its own answer (or a new operation) follows
         handler(msg, now_s)
         return True
 
@@ -166,9 +200,11 @@ class MissionService:
             self._commit(mtype, [], partner)
             return
         up = self.upload
-        if up is not None and (up.mission_type, up.count) == (mtype, count):
-            # The same COUNT again: the GCS missed our first request, or the link
-            # duplicated it. Ask again for what we need; never restart from 0.
+        if (up is not None and (up.mission_type, up.count) == (mtype, count)
+                and (not up.items or up.retries == 0)):
+            # The same COUNT again, before any item or while items flow: the GCS missed
+            # our first request, or the link duplicated it. Ask again for what we need.
+            # The same COUNT while we wait in vain is a GCS that gave up and starts over.
             self._request_next(now_s, ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S)
             return
         self._finished = None
@@ -188,9 +224,22 @@ class MissionService:
             return
         if msg.get_type() == "MISSION_ITEM":  # type: ignore[attr-defined]
             up.use_int = False
+        up.silent = 0
         expected = len(up.items)
         if seq < expected:
-            return  # already have it: a duplicate, or a late answer to a re-request
+            # Already have it. A GCS that sends only what it is asked for (MAVSDK) moves
+            # its cursor back to seq + 1 when a late copy of an old request reaches it,
+            # and then ignores any request beyond that cursor. So an old item heard
+            # means "my cursor is at seq + 1": walk it forward one item at a time, each
+            # request the one at its cursor, up to the item we need. The answer to our
+            # own step (seq == asked) takes the next step; a duplicate of the item just
+            # before the one asked for asks nothing.
+            if seq == up.asked or (seq + 1 < up.asked and seq not in up.chain):
+                up.retries = 0  # it answered: the link is alive
+                self._request_seq(seq + 1, now_s, ITEM_TIMEOUT_S)
+            return
+        if up.asked < expected:
+            return  # walking: a late item beyond the step; the walk comes back to it
         if seq > expected:
             # One we asked for was lost and a later one overtook it: ask again, once.
             if up.rerequested != expected:
@@ -207,9 +256,12 @@ class MissionService:
             return
         assert isinstance(item, MissionItem)
         up.items.append(item)
+        walking = up.asked < expected
         up.retries = 0
+        up.chain = range(0)
         if len(up.items) < up.count:
-            self._request_next(now_s, ITEM_TIMEOUT_S)
+            if not walking:
+                self._request_next(now_s, ITEM_TIMEOUT_S)
             return
         result = check_plan(up.items, up.mission_type)
         if result is not MissionResult.ACCEPTED:
@@ -245,15 +297,23 @@ class MissionService:
                 partner: tuple[int, int]) -> None:
         if not self._store(mtype, items, partner):
             return
-        self._send_ack(partner, MissionResult.ACCEPTED, mtype)
+        # Nothing answers a final ACK, so a GCS that missed it times out although the
+        # mission is stored: on a lossy link it goes several times, back to back, so
+        # every copy arrives before the GCS can start its next operation.
+        self._send_ack(partner, MissionResult.ACCEPTED, mtype,
+                       copies=FINAL_ACK_COPIES if self.lossy else 1)
         self._on_replaced(mtype)
         self._statustext(mavlink.MAV_SEVERITY_INFO,
                          f"{mtype.name.capitalize()} of {len(items)} items stored")
 
     def _request_next(self, now_s: float, timeout_s: float) -> None:
+        assert self.upload is not None
+        self._request_seq(len(self.upload.items), now_s, timeout_s)
+
+    def _request_seq(self, seq: int, now_s: float, timeout_s: float) -> None:
         up = self.upload
         assert up is not None
-        seq = len(up.items)
+        up.asked = seq
         target_sys, target_comp = up.partner
         if up.use_int:
             req = mavlink.MAVLink_mission_request_int_message(
@@ -261,11 +321,14 @@ class MissionService:
         else:
             req = mavlink.MAVLink_mission_request_message(
                 target_sys, target_comp, seq, up.mission_type)
-        self._send_answer(req)
+        # Once only, even on a lossy link: a late second copy would move MAVSDK's cursor
+        # back (see `_item`), and each copy spends one of its 5 sends of the item.
+        self._send(req)
         up.deadline_s = now_s + timeout_s
 
     def update(self, now_s: float) -> None:
         """Retransmit a request the GCS has not answered; give up after the retries."""
+        self._push(now_s)
         up = self.upload
         if up is None or now_s < up.deadline_s:
             return
@@ -275,7 +338,19 @@ class MissionService:
                              "Mission upload timed out: previous kept")
             return
         up.retries += 1
-        self._request_next(now_s, ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S)
+        want = up.asked
+        # Ask for the item before too: MAVSDK's count of sends of an item (5 at most)
+        # starts again from 0 when it is asked for right after the one before it, so a
+        # bad patch of radio never exhausts it. While nothing at all comes back, one
+        # more before each time: a cursor that a late old request moved back (and
+        # whose answer was lost) is reached.
+        up.silent += 1
+        up.chain = range(max(0, want - up.silent), want)
+        for seq in up.chain:
+            self._request_seq(seq, now_s, 0.0)
+        timeout_s = ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S
+        for _ in range(2 if up.chain else 1):  # the second covers a lost first, for free
+            self._request_seq(want, now_s, timeout_s)
 
     def _ack(self, msg: object, now_s: float) -> None:
         up = self.upload
@@ -316,6 +391,30 @@ class MissionService:
             self._sample_loss(self._last_download[2] == seq)
         self._last_download = (partner, mtype, seq)
         self._send_answer(_to_message(items[seq], partner, legacy))
+        if self.lossy and not legacy:
+            self._download = _Download(partner, mtype, seq, now_s + PUSH_S)
+
+    def _push(self, now_s: float) -> None:
+        """A download gone quiet on a lossy link: send the last item again and the next.
+
+        MAVSDK asks for an item at most 5 times, 0.5 s apart, so at 25 % loss each way
+        one item in 600 loses every request and a 200-item download fails one time in
+        four. It takes the item it wants whenever it arrives, so the vehicle sends the
+        last item again (its answer was lost) and the ones after it (the request was
+        lost), in order, one more each time, since each item heard restarts its timer
+        and so holds back its own requests.
+        """
+        d = self._download
+        if d is None or now_s < d.deadline_s:
+            return
+        items = self._items_for_download(d.mission_type)
+        if d.pushes >= MAX_PUSHES or d.seq >= len(items):
+            self._download = None
+            return
+        d.pushes += 1
+        d.deadline_s = now_s + PUSH_S
+        for seq in range(d.seq, min(len(items), d.seq + 1 + d.pushes)):
+            self._send(_to_message(items[seq], d.partner, legacy=False))
 
     def _items_for_download(self, mtype: MissionType) -> list[MissionItem]:
         items = self.store.get(mtype)
@@ -357,10 +456,15 @@ class MissionService:
             self._statustext(mavlink.MAV_SEVERITY_WARNING,
                              f"No mission item {msg.seq}")  # type: ignore[attr-defined]
 
-    def _send_ack(self, partner: tuple[int, int], result: MissionResult, mtype: int) -> None:
+    def _send_ack(self, partner: tuple[int, int], result: MissionResult, mtype: int,
+                  copies: int | None = None) -> None:
         self._last_ack = (partner, mtype, result)
-        self._send_answer(
-            mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype))
+        ack = mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mtype)
+        if copies is None:
+            self._send_answer(ack)
+            return
+        for _ in range(copies):
+            self._send(ack)
 
 
 def _partner(msg: object) -> tuple[int, int]:

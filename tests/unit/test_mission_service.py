@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import heapq
 import math
+
+import numpy as np
 
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.mission_service import (
     DEFAULT_TIMEOUT_S,
+    FINAL_ACK_COPIES,
     ITEM_TIMEOUT_S,
     MAX_RETRIES,
+    PUSH_S,
     MissionService,
 )
 from mission.items import MissionType
@@ -64,7 +69,8 @@ def test_request_is_retransmitted_on_the_specs_timeouts_then_cancelled() -> None
         t += ITEM_TIMEOUT_S
         before = len(h.sent)
         h.service.update(t)
-        assert [m.seq for m in h.sent[before:]] == [1]  # a stalled GCS: once, each timeout
+        asked = [m.seq for m in h.sent[before:]]
+        assert asked[-1] == 1 and set(asked) == {0, 1}  # each timeout: 1, and the one before
     h.service.update(t + ITEM_TIMEOUT_S)
     assert h.sent[-1].get_type() == "MISSION_ACK"
     assert h.sent[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
@@ -227,79 +233,307 @@ def test_download_answers_a_repeated_request_again() -> None:
     assert [m.seq for m in first] == [0] and 0 in [m.seq for m in again]
 
 
-def test_requests_go_twice_once_the_link_is_measured_lossy() -> None:
+def lossy_service(h: Harness) -> None:
+    h.service.loss_estimate = 0.5  # as retries that worked would have measured it
+
+
+def test_requests_go_once_even_on_a_lossy_link_but_the_final_ack_goes_several_times() -> None:
+    """Seen with MAVSDK through the emulator: the second copy of a request, held back,
+    reached it after it had sent the next item and moved its cursor back; and a lost
+    final ACK is never asked for again (MAVSDK resends items only when asked)."""
     h = Harness()
-    h.deliver(M.MAVLink_mission_count_message(1, 1, 10, 0), now_s=0.0)
-    assert requests(h.deliver(h.item(0))) == [1]  # clean so far: once
+    lossy_service(h)
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0))
+    assert requests(h.deliver(h.item(0))) == [1]
+    assert requests(h.deliver(h.item(1))) == [2]
+    assert acks(h.deliver(h.item(2))) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
+    clean = Harness()
+    assert acks(upload(clean, [clean.item(0)])) == [M.MAV_MISSION_ACCEPTED]  # clean: once
+
+
+def test_an_old_item_again_walks_a_gcs_cursor_forward() -> None:
+    """Seen with MAVSDK at 0 % loss: a late copy of request 48 reached it after it had
+    sent item 49; it sent 48 again and ignored our request for 50 ("sequence incorrect")
+    until it gave up. The old item tells where its cursor is: ask from there, in turn."""
+    h = Harness()
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 6, 0))
+    for seq in range(4):
+        h.deliver(h.item(seq))  # the vehicle now asks for 4
+    assert requests(h.deliver(h.item(2))) == [3]  # its cursor is at 3: ask for 3
+    assert requests(h.deliver(h.item(3))) == [4]  # then, in turn, the one we need
+    assert requests(h.deliver(h.item(3))) == []  # a mere duplicate asks nothing
+    assert requests(h.deliver(h.item(4))) == [5]
+    assert set(acks(h.deliver(h.item(5)))) == {M.MAV_MISSION_ACCEPTED}
+
+
+def test_an_upload_survives_one_item_lost_more_often_than_the_gcs_resends_it() -> None:
+    """MAVSDK sends one item at most 5 times (a request behind its cursor, or its own
+    0.5 s timeout, counts one), and starts counting again only when asked for the item
+    at its cursor: the vehicle's retry asks for the one before first, so six losses of
+    the same item in a row do not end the upload."""
+    h = Harness()
+    items = [h.item(i) for i in range(3)]
+    to_vehicle: list = []
+    gcs = MavsdkUploader(items, to_vehicle.append)
+    lost = 0
     t = 0.0
-    for seq in (1, 2):  # two items arrive only after a re-request: frames were lost
-        t += ITEM_TIMEOUT_S
+    while gcs.result is None and t < 30.0:
+        before = len(h.sent)
+        for msg in to_vehicle[:]:
+            to_vehicle.remove(msg)
+            if msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 1 and lost < 6:
+                lost += 1  # the radio loses item 1, six times
+                continue
+            h.deliver(msg, t)
         h.service.update(t)
-        assert not h.service.lossy or seq == 2
-        h.deliver(h.item(seq), now_s=t)
-    assert h.service.lossy
-    assert requests(h.deliver(h.item(3), now_s=t)) == [4, 4]
+        for reply in h.sent[before:]:
+            gcs.receive(reply, t)
+        t = round(t + 0.05, 6)
+        gcs.tick(t)
+    assert lost == 6 and gcs.result is True
+    assert len(h.store.get(MissionType.MISSION)) == 3
+
+
+def test_the_same_count_after_a_stall_starts_the_upload_again() -> None:
+    """Seen with MAVSDK: it gave up at item 58 and began again with the same COUNT; the
+    vehicle took it for a repeat and asked for 58, which MAVSDK (at 0) ignored."""
+    h = Harness()
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0), now_s=0.0)
+    h.deliver(h.item(0), now_s=0.0)
+    h.deliver(h.item(1), now_s=0.0)
+    h.service.update(ITEM_TIMEOUT_S)  # item 2 does not come: a retry
+    count = M.MAVLink_mission_count_message(1, 1, 3, 0)
+    assert requests(h.deliver(count, ITEM_TIMEOUT_S)) == [0]
+    for seq in range(3):
+        out = h.deliver(h.item(seq), ITEM_TIMEOUT_S)
+    assert set(acks(out)) == {M.MAV_MISSION_ACCEPTED}
+
+
+def test_a_quiet_download_on_a_lossy_link_pushes_the_last_item_and_the_next() -> None:
+    """MAVSDK asks for an item 5 times, 0.5 s apart, and takes the one it wants whenever
+    it comes: at 25 % loss each way its own retries end one download in four."""
+    h = Harness()
+    upload(h, [h.item(i) for i in range(5)])
+    lossy_service(h)
+    answer = h.deliver(M.MAVLink_mission_request_int_message(1, 1, 1, 0), 0.0)
+    assert [m.seq for m in answer if m.get_type() == "MISSION_ITEM_INT"] == [1, 1]
+    before = len(h.sent)
+    h.service.update(PUSH_S - 0.01)
+    assert len(h.sent) == before  # not yet
+    h.service.update(PUSH_S)
+    assert [m.seq for m in h.sent[before:]] == [1, 2]
+    before = len(h.sent)
+    h.service.update(2 * PUSH_S)
+    assert [m.seq for m in h.sent[before:]] == [1, 2, 3]  # one more each time
+    h.deliver(M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_ACCEPTED, 0), 2 * PUSH_S)
+    before = len(h.sent)
+    h.service.update(5 * PUSH_S)
+    assert len(h.sent) == before  # it spoke: no more pushes
+
+
+def test_a_download_on_a_clean_link_pushes_nothing() -> None:
+    h = Harness()
+    upload(h, [h.item(0), h.item(1)])
+    h.deliver(M.MAVLink_mission_request_int_message(1, 1, 0, 0), 0.0)
+    before = len(h.sent)
+    h.service.update(10 * PUSH_S)
+    assert len(h.sent) == before
 
 
 class LossyChannel:
-    """Seeded loss, duplication and reordering, one direction."""
+    """One direction of a bad radio, as sim/link_emulator.py: seeded loss, duplication,
+    and reordering (a datagram held back past the ones behind it), on a clock."""
 
-    def __init__(self, rng, loss: float, dup: float = 0.05, reorder: float = 0.05) -> None:  # type: ignore[no-untyped-def]
+    def __init__(self, rng, loss: float, dup: float = 0.05, reorder: float = 0.05,  # type: ignore[no-untyped-def]
+                 delay_s: float = 0.005, hold_s: float = 0.02) -> None:
         self.rng, self.loss, self.dup, self.reorder = rng, loss, dup, reorder
+        self.delay_s, self.hold_s = delay_s, hold_s
+        self.now_s = 0.0
         self.queue: list = []
+        self.n = 0
 
     def put(self, msg) -> None:  # type: ignore[no-untyped-def]
-        if self.rng.random() < self.loss:
+        lost, dup, reorder, jitter = self.rng.random(4)
+        if lost < self.loss:
             return
-        copies = 2 if self.rng.random() < self.dup else 1
-        for _ in range(copies):
-            if self.queue and self.rng.random() < self.reorder:
-                self.queue.insert(len(self.queue) - 1, msg)
-            else:
-                self.queue.append(msg)
+        for copy in range(2 if dup < self.dup else 1):
+            t = self.now_s + self.delay_s * (1 + 0.4 * jitter * copy)
+            if copy == 0 and reorder < self.reorder:
+                t += self.hold_s
+            self.n += 1
+            heapq.heappush(self.queue, (t, self.n, msg))
 
-    def take(self) -> list:
-        out, self.queue = self.queue, []
+    def take(self, now_s: float) -> list:
+        self.now_s = now_s
+        out = []
+        while self.queue and self.queue[0][0] <= now_s:
+            out.append(heapq.heappop(self.queue)[2])
         return out
 
 
-def gcs_upload_over(loss: float, seed: int, count: int = 200) -> bool:
-    """Upload through a lossy link to a GCS that answers requests as MAVSDK does.
+class MavsdkUploader:
+    """MAVSDK's mission upload client, rule for rule (MAVSDK cpp/src/mavsdk/core/
+    mavlink_mission_transfer_client.cpp, UploadWorkItem): it sends an item only when
+    asked; a request beyond its cursor is ignored; a request behind it moves the cursor
+    back; each send or 0.5 s timeout counts one of 5 retries, reset only by a request
+    for the item at the cursor; an ACCEPTED ACK is success only with the cursor at the
+    end."""
 
-    The GCS sends an item only when asked, each at most 5 times; it resends COUNT
-    every 1.5 s until the first request comes; it gives up after 5 s with no request.
-    """
-    import numpy as np
+    TIMEOUT_S, RETRIES = 0.5, 5
 
+    def __init__(self, items: list, send) -> None:  # type: ignore[no-untyped-def]
+        self.items, self.send = items, send
+        self.next = 0
+        self.retries = 0
+        self.sending_count = True
+        self.result: bool | None = None
+        self.deadline_s = self.TIMEOUT_S
+        self._send_count()
+
+    def _send_count(self) -> None:
+        self.send(M.MAVLink_mission_count_message(1, 1, len(self.items), 0))
+        self.retries += 1
+
+    def receive(self, msg, now_s: float) -> None:  # type: ignore[no-untyped-def]
+        kind = msg.get_type()
+        if kind == "MISSION_ACK":
+            self.result = msg.type == M.MAV_MISSION_ACCEPTED and self.next == len(self.items)
+            return
+        if kind != "MISSION_REQUEST_INT":
+            return
+        self.sending_count = False
+        if self.next < msg.seq:
+            return  # "sequence incorrect": ignored, the timer keeps running
+        if self.next > msg.seq:
+            if self.retries >= self.RETRIES:
+                self.result = False
+                return
+        else:
+            self.retries = 0
+        self.deadline_s = now_s + self.TIMEOUT_S
+        self.next = msg.seq
+        self.send(self.items[self.next])
+        self.next += 1
+        self.retries += 1
+
+    def tick(self, now_s: float) -> None:
+        if self.result is not None or now_s < self.deadline_s:
+            return
+        if self.retries >= self.RETRIES:
+            self.result = False
+            return
+        self.deadline_s = now_s + self.TIMEOUT_S
+        if self.sending_count:
+            self._send_count()
+        else:
+            self.retries += 1
+
+
+class MavsdkDownloader:
+    """MAVSDK's mission download client (DownloadWorkItem): it asks for the item at its
+    cursor, takes only that one, and asks again after 0.5 s of silence (any item heard
+    restarts the timer), at most 5 times an item; a COUNT restarts the cursor at 0."""
+
+    TIMEOUT_S, RETRIES = 0.5, 5
+
+    def __init__(self, send) -> None:  # type: ignore[no-untyped-def]
+        self.send = send
+        self.items: list = []
+        self.next = 0
+        self.expected = -1
+        self.result: list | None = None
+        self.failed = False
+        self.retries = 1
+        self.deadline_s = self.TIMEOUT_S
+        send(M.MAVLink_mission_request_list_message(1, 1, 0))
+
+    def _request(self) -> None:
+        self.send(M.MAVLink_mission_request_int_message(1, 1, self.next, 0))
+        self.retries += 1
+
+    def receive(self, msg, now_s: float) -> None:  # type: ignore[no-untyped-def]
+        if self.result is not None or self.failed:
+            return  # done: its result went to the caller already
+        kind = msg.get_type()
+        if kind == "MISSION_COUNT":
+            self.deadline_s = now_s + self.TIMEOUT_S
+            self.next, self.retries, self.expected = 0, 0, msg.count
+            self._request()
+        elif kind == "MISSION_ITEM_INT":
+            self.deadline_s = now_s + self.TIMEOUT_S
+            if msg.seq != self.next:
+                return
+            self.items.append(msg)
+            if self.next + 1 == self.expected:
+                self.send(M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_ACCEPTED, 0))
+                self.result = self.items
+            else:
+                self.next, self.retries = msg.seq + 1, 0
+                self._request()
+
+    def tick(self, now_s: float) -> None:
+        if self.result is not None or self.failed or now_s < self.deadline_s:
+            return
+        if self.retries >= self.RETRIES:
+            self.failed = True
+            return
+        self.deadline_s = now_s + self.TIMEOUT_S
+        if self.expected < 0:
+            self.retries += 1
+            self.send(M.MAVLink_mission_request_list_message(1, 1, 0))
+        else:
+            self._request()
+
+
+def over_lossy_link(h: Harness, loss: float, seed: int, start, done, limit_s: float = 120.0):  # type: ignore[no-untyped-def]
+    """Run a MAVSDK-like client (`start(send)`) against the service through a lossy link."""
     rng = np.random.default_rng(seed)
     up, down = LossyChannel(rng, loss), LossyChannel(rng, loss)
-    h = Harness()
     h.service._send = down.put  # type: ignore[method-assign]
-    items = [h.item(i) for i in range(count)]
-    sends = [0] * count
-    t = last_request_s = count_sent_s = 0.0
-    count_msg = M.MAVLink_mission_count_message(1, 1, count, 0)
-    up.put(count_msg)
-    while t - last_request_s < 5.0:
-        if sum(sends) == 0 and t - count_sent_s >= 1.5:
-            up.put(count_msg)
-            count_sent_s = t
-        for msg in up.take():
+    client = start(up.put)
+    t = 0.0
+    while not done(client) and t < limit_s:
+        t = round(t + 0.005, 6)
+        for msg in up.take(t):
             h.deliver(msg, t)
-        for msg in down.take():
-            if msg.get_type() == "MISSION_ACK":
-                return msg.type == M.MAV_MISSION_ACCEPTED
-            last_request_s = t
-            if sends[msg.seq] >= 5:
-                return False
-            sends[msg.seq] += 1
-            up.put(items[msg.seq])
-        t += 0.02
+        for msg in down.take(t):
+            client.receive(msg, t)
+        client.tick(t)
         h.service.update(t)
-    return False
+    return client
 
 
-def test_upload_through_a_lossy_link_mostly_succeeds() -> None:
-    """At 10 % loss each way (and 5 % duplication and reordering), 20 seeded tries."""
-    done = sum(gcs_upload_over(0.10, seed) for seed in range(20))
-    assert done >= 19
+def mavsdk_upload_over(loss: float, seed: int, count: int = 200) -> bool:
+    h = Harness()
+    items = [h.item(i) for i in range(count)]
+    client = over_lossy_link(h, loss, seed, lambda send: MavsdkUploader(items, send),
+                             lambda c: c.result is not None)
+    return bool(client.result) and len(h.store.get(MissionType.MISSION)) == count
+
+
+def mavsdk_download_over(loss: float, seed: int, count: int = 200) -> bool:
+    h = Harness()
+    items = [h.item(i) for i in range(count)]
+    upload(h, items)
+    h.service.loss_estimate = loss  # as a lossy upload before it would have measured
+    client = over_lossy_link(h, loss, seed, MavsdkDownloader,
+                             lambda c: c.result is not None or c.failed)
+    got = client.result or []
+    return [(m.seq, m.x) for m in got] == [(m.seq, m.x) for m in items]
+
+
+def test_mavsdk_uploads_through_a_lossy_link() -> None:
+    """5 % duplication and reordering each way, and loss: 20 seeded tries per rate.
+
+    Before the cursor walk and the retry rules, 11/20 at 0 % loss and 0/20 at 10 %
+    (real MAVSDK through sim/link_emulator.py: 3/5 at 0 %, 1/5 at 2 %)."""
+    assert sum(mavsdk_upload_over(0.0, seed) for seed in range(20)) == 20
+    assert sum(mavsdk_upload_over(0.10, seed) for seed in range(20)) >= 18
+    assert sum(mavsdk_upload_over(0.25, seed) for seed in range(20)) >= 10
+
+
+def test_mavsdk_downloads_through_a_lossy_link() -> None:
+    """Before the vehicle pushed on silence, 13/20 at 25 % loss."""
+    assert sum(mavsdk_download_over(0.0, seed) for seed in range(20)) == 20
+    assert sum(mavsdk_download_over(0.10, seed) for seed in range(20)) == 20
+    assert sum(mavsdk_download_over(0.25, seed) for seed in range(20)) >= 16
