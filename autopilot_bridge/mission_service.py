@@ -11,7 +11,7 @@ for the GCS clients as they are, MAVSDK's above all (its mission transfer client
 an item only when asked, ignores a request beyond its cursor, moves the cursor back on
 a request behind it, and gives up after 5 sends of one item or 5 silent 0.5 s timeouts;
 a request for the item at its cursor restarts that count). The vehicle re-requests on
-its own timer (1.5 s for the first item, 250 ms after, 12 tries without progress) and
+its own timer (1.5 s for the first item, 250 ms after; 5 and 12 tries without progress) and
 each retry asks for the item before first and the wanted one twice; an item already
 accepted that arrives again means the GCS's cursor sits just after it, so the vehicle
 walks it forward item by item; an item from beyond the one expected gets the expected
@@ -50,10 +50,12 @@ from params import StateWriteError
 
 DEFAULT_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
-MAX_RETRIES = 12
-"""Re-requests without progress before the vehicle gives up. More than the spec's 5: a GCS
-counts its own budget (MAVSDK: 5 sends of one item), and the vehicle must never be the
-first to give up, or at 25 % loss each way one item in 140 would end an upload."""
+MAX_RETRIES = 5
+"""Re-requests of the first item before the vehicle gives up (the spec's 5)."""
+ITEM_MAX_RETRIES = 12
+"""Re-requests of a later item without progress. More than 5: the GCS counts its own
+budget (MAVSDK: 5 sends of one item), and the vehicle must never be the first to give
+up, or at 25 % loss each way one item in 140 would end an upload."""
 FINAL_ACK_COPIES = 4  # on a lossy link: 25 % loss leaves 1 in 256 GCSs without an answer
 MAX_ITEMS = 1000
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
@@ -332,7 +334,7 @@ class MissionService:
         up = self.upload
         if up is None or now_s < up.deadline_s:
             return
-        if up.retries >= MAX_RETRIES:
+        if up.retries >= (ITEM_MAX_RETRIES if up.items else MAX_RETRIES):
             self._end(up, MissionResult.OPERATION_CANCELLED, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
                              "Mission upload timed out: previous kept")

@@ -11,8 +11,8 @@ from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.mission_service import (
     DEFAULT_TIMEOUT_S,
     FINAL_ACK_COPIES,
+    ITEM_MAX_RETRIES,
     ITEM_TIMEOUT_S,
-    MAX_RETRIES,
     PUSH_S,
     MissionService,
 )
@@ -65,7 +65,7 @@ def test_request_is_retransmitted_on_the_specs_timeouts_then_cancelled() -> None
     h.deliver(h.item(0), now_s=2.0)
     assert h.sent[-1].seq == 1
     t = 2.0
-    for _ in range(MAX_RETRIES):
+    for _ in range(ITEM_MAX_RETRIES):
         t += ITEM_TIMEOUT_S
         before = len(h.sent)
         h.service.update(t)
