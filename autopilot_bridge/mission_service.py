@@ -6,23 +6,22 @@ through a callback. Uploads go to a staging list that replaces the stored one on
 when every item has arrived and passed its checks, so a failed or cancelled upload
 leaves the previous mission in place.
 
-Built for a bad radio (mavlink.io, mission protocol, "Timeouts and Retries"), and
-for the GCS clients as they are, MAVSDK's above all (its mission transfer client sends
-an item only when asked, ignores a request beyond its cursor, moves the cursor back on
-a request behind it, and gives up after 5 sends of one item or 5 silent 0.5 s timeouts;
-a request for the item at its cursor restarts that count). The vehicle re-requests on
-its own timer (1.5 s for the first item, 250 ms after; 5 and 12 tries without progress) and
+Built for a bad radio (mavlink.io, mission protocol, "Timeouts and Retries"), and for
+the GCS clients as they are, MAVSDK's above all (its mission transfer client sends an
+item only when asked, ignores a request beyond its cursor, moves the cursor back on a
+request behind it, and gives up after 5 sends of one item or 5 silent 0.5 s timeouts; a
+request for the item at its cursor restarts that count). The vehicle re-requests on its
+own timer (1.5 s for the first item, 250 ms after; 5 and 12 tries without progress) and
 each retry asks for the item before first and the wanted one twice; an item already
 accepted that arrives again means the GCS's cursor sits just after it, so the vehicle
 walks it forward item by item; an item from beyond the one expected gets the expected
 one re-requested once; the same COUNT during a stall starts the upload again. Requests
 go once: a late second copy moves MAVSDK's cursor back. When the service's own retry
-count says the link loses frames, the final ACK goes several times (nothing asks for
-it again), each downloaded item goes twice, and a download gone quiet is pushed on
-(the last item again and the ones after it). On a clean link nothing goes twice: a
-naive client reads a stray second ACK as the answer to its next operation. The
-estimate learns only from losses that a retry recovered, so a GCS that merely stalls
-does not count.
+count says the link loses frames, the final ACK goes several times (nothing asks for it
+again), each downloaded item goes twice, and a download gone quiet is pushed on (the
+last item again and the ones after it). On a clean link nothing goes twice: a naive
+client reads a stray second ACK as the answer to its next operation. The estimate learns
+only from losses that a retry recovered, so a GCS that merely stalls does not count.
 """
 
 from __future__ import annotations
@@ -63,7 +62,7 @@ FINAL_ACK_WINDOW_S = DEFAULT_TIMEOUT_S * (MAX_RETRIES + 1)
 """How long after an upload the last item arriving again gets the final ACK repeated."""
 PUSH_S = ITEM_TIMEOUT_S
 """On a lossy link, silence this long after a download answer has the next item pushed."""
-MAX_PUSHES = 8
+MAX_PUSHES = 8  # 2 s: a GCS that went away is let go
 LOSS_GAIN = 0.1  # weight of one request's fate in the running loss estimate
 LOSSY_ABOVE = 0.1  # estimated share of lost round trips above which answers go twice
 
@@ -80,11 +79,11 @@ class _Upload:
     rerequested: int = -1
     """The seq last re-requested because a later one came first: asked again only once."""
     asked: int = 0
+    """The seq last requested: below `len(items)` while walking the GCS's cursor forward."""
     chain: range = range(0)
+    """The items before `asked` asked for on the last retry: their answers ask nothing."""
     silent: int = 0
     """Retries in a row with no item heard at all."""
-    """The items before `asked` asked for on the last retry: their answers ask nothing."""
-    """The seq last requested: below `len(items)` while walking the GCS's cursor forward."""
 
 
 @dataclass
