@@ -11,7 +11,7 @@ from autopilot_bridge.link import open_link
 from autopilot_bridge.router import Router
 from companion.clock import SimClock, WallClock
 from companion.modes import Mode
-from companion.runtime import SLOW_WORK_LATENCY_S, Runner, build_boat
+from companion.runtime import SLOW_WORK_LATENCY_S, Boat, Runner, build_boat
 from companion.worker import LockstepWorker, ThreadWorker
 from sim.world import SimBoards, World
 from tests.sitl.sim_process import free_udp_port
@@ -72,11 +72,17 @@ def test_a_boat_whose_step_raises_holds_with_thrusters_off_and_the_other_flies_o
     runner.close()
 
 
-def test_stop_ends_a_slow_real_time_run_while_it_waits() -> None:
-    world = World(seed=1)
+def one_boat(seed: int = 1) -> tuple[World, Router, Boat]:
+    """A world with one real boat stack on it, its link sending to a port nobody reads."""
+    world = World(seed=seed)
     router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
     boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
                       WallClock(), None, system_id=1)
+    return world, router, boat
+
+
+def test_stop_ends_a_slow_real_time_run_while_it_waits() -> None:
+    world, router, boat = one_boat()
     # One tick per 10^4 wall seconds: after its first tick the loop waits, and must still
     # notice a stop() that arrives from another thread while it does.
     ticked = threading.Event()
@@ -95,10 +101,7 @@ def test_stop_ends_a_slow_real_time_run_while_it_waits() -> None:
 
 
 def test_slow_work_comes_back_on_the_loop_stamped_and_a_latency_later_in_sitl() -> None:
-    world = World(seed=1)
-    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
-    boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
-                      WallClock(), None, system_id=1)
+    world, router, boat = one_boat()
     runner = Runner(router, [boat], world.clock, speedup=0.0, plant=world)
     got: list = []
     runner.run(1.0)
@@ -115,10 +118,7 @@ def test_slow_work_comes_back_on_the_loop_stamped_and_a_latency_later_in_sitl() 
 
 
 def test_a_failing_hook_or_telemetry_update_is_counted_and_the_loop_flies_on() -> None:
-    world = World(seed=1)
-    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
-    boat = build_boat(SimBoards(world.add_boat(0.0, 0.0, 0.0)), world.clock, router,
-                      WallClock(), None, system_id=1)
+    world, router, boat = one_boat()
 
     def broken_streams(now_s: float) -> None:
         raise OverflowError("cannot convert float infinity to integer")
@@ -218,10 +218,8 @@ def test_a_gps_outage_in_auto_is_critical_in_the_heartbeat_not_active() -> None:
     from companion.modes import Mode
     from sim.sensors import SensorSpec
 
-    world = World(seed=3)
-    boat = world.add_boat(0.0, 0.0, 0.0)
-    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
-    stack = build_boat(SimBoards(boat), world.clock, router, WallClock(), None, system_id=1)
+    world, router, stack = one_boat(seed=3)
+    boat = world.boats[0]
     runner = Runner(router, [stack], world.clock, speedup=0.0, plant=world)
     ap = stack.autopilot
     runner.run(5.0)
