@@ -20,6 +20,7 @@ from companion.autopilot import Autopilot
 from companion.boards import GpsFix
 from companion.clock import unix_time_us
 from companion.modes import Mode
+from companion.navigation import GPS_STALE_S
 
 M = mavlink
 
@@ -61,10 +62,12 @@ def gps_raw_int_message(gps: GpsFix | None) -> object:
     vel = min(round(gps.speed_m_s * 100), UINT16_UNKNOWN - 1) if solved else UINT16_UNKNOWN
     cog = round(math.degrees(gps.course_rad) * 100) % 36000 if solved else UINT16_UNKNOWN
     h_acc_mm = min(round(gps.eph_m * 1000), 0xFFFFFFFF)
+    # Without a solution the receiver's held position is no position: none is claimed.
+    lat, lon, alt = (int(gps.lat_deg * 1e7), int(gps.lon_deg * 1e7), int(gps.alt_m * 1000)) \
+        if solved else (0, 0, 0)
     return M.MAVLink_gps_raw_int_message(
-        max(0, round(epoch_s * 1e6)), gps.fix_type, int(gps.lat_deg * 1e7),
-        int(gps.lon_deg * 1e7), int(gps.alt_m * 1000), hdop, UINT16_UNKNOWN, vel, cog,
-        min(gps.satellites, 254), int(gps.alt_m * 1000), h_acc_mm, 0, 0, 0, 0)
+        max(0, round(epoch_s * 1e6)), gps.fix_type, lat, lon, alt, hdop, UINT16_UNKNOWN, vel,
+        cog, min(gps.satellites, 254), alt, h_acc_mm, 0, 0, 0, 0)
 
 
 class TelemetryBuilder:
@@ -106,7 +109,8 @@ class TelemetryBuilder:
         ap = self.ap
         if ap.nav.gps is None:
             status = M.MAV_STATE_BOOT
-        elif ap.armed and ap.mode.is_autonomous and not ap.nav.fresh(ap.clock.now_s())["gps"]:
+        elif ap.armed and (ap.failsafes.triggered or (
+                ap.mode.is_autonomous and not ap.nav.fresh(ap.clock.now_s())["gps"])):
             status = M.MAV_STATE_CRITICAL
         else:
             status = M.MAV_STATE_ACTIVE if ap.armed else M.MAV_STATE_STANDBY
@@ -127,21 +131,25 @@ class TelemetryBuilder:
         if fresh["imu"] and fresh["compass"]:
             health |= M.MAV_SYS_STATUS_AHRS
         battery = ap.nav.battery
-        if battery is not None and battery.remaining_pct > 15:
+        if battery is not None:  # its charge is the battery failsafes' to judge
             health |= M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not ap.arming_failures():
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        # Each failsafe's bit: present once watched, unhealthy while its cause is.
+        watched, failing = ap.failsafes.sys_status_bits()
+        present = SENSORS | watched
+        health = (health | (watched & ~SENSORS)) & ~failing
         voltage_mv = int(battery.voltage_v * 1000) if battery else 0xFFFF
         current_ca = int(battery.current_a * 100) if battery else -1
         remaining = int(battery.remaining_pct) if battery else -1
         drop_rate_cpct, errors_comm, handler_errors = comm_errors(self.link_counters())
         return M.MAVLink_sys_status_message(
-            SENSORS, SENSORS, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
+            present, present, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
             errors_comm, handler_errors, 0, 0, 0, 0, 0, 0)
 
     def global_position_int(self) -> object | None:
         nav = self.ap.nav
-        if not nav.has_position():
+        if not nav.has_position(self.ap.clock.now_s()):
             return None
         gps = nav.gps
         assert gps is not None
@@ -160,7 +168,11 @@ class TelemetryBuilder:
                                           gyro[0], gyro[1], gyro[2])
 
     def gps_raw_int(self) -> object:
-        return gps_raw_int_message(self.ap.nav.gps)
+        """A receiver silent for GPS_STALE_S is reported as no GPS, not as its last fix."""
+        gps = self.ap.nav.gps
+        if gps is not None and self.ap.clock.now_s() - gps.time_s > GPS_STALE_S:
+            gps = None
+        return gps_raw_int_message(gps)
 
     def vfr_hud(self) -> object:
         ap = self.ap

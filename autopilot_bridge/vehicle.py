@@ -21,6 +21,7 @@ from autopilot_bridge.router import Router
 from autopilot_bridge.telemetry import Streams, TelemetryBuilder
 from companion.autopilot import Autopilot, HomeChanged, StatusText
 from companion.clock import Clock
+from companion.failsafe import GcsHeartbeatLost
 from companion.mission_executor import CurrentChanged, ItemReached
 from mission.items import NAV_WAYPOINT, MissionItem
 
@@ -53,6 +54,8 @@ class MavlinkVehicle:
                                        not self.identity.is_ardupilot, self.send,
                                        self.statustext, self._set_interval,
                                        self._request_message)
+        self.gcs_link = GcsHeartbeatLost(autopilot.params, link_clock)
+        autopilot.failsafes.register(self.gcs_link)
         router.subscribe(self.handle)
         router.subscribe_notices(lambda text: self.statustext(M.MAV_SEVERITY_WARNING, text))
 
@@ -76,6 +79,8 @@ class MavlinkVehicle:
             return  # our own frames reflected back, or a duplicate id on the network
         now = self.clock.now_s()
         self._origin = link
+        if msg.get_type() == "HEARTBEAT" and msg.type == M.MAV_TYPE_GCS:  # type: ignore[attr-defined]
+            self.gcs_link.heard()  # the GCS failsafe's clock
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
                 or self.commands.handle(msg, now)):
             return

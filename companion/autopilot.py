@@ -22,10 +22,18 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion import mixer
 from companion.boards import Boards
 from companion.clock import Clock
+from companion.failsafe import Failsafes
 from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
 from companion.limits import SPEED_MAX_M_S
-from companion.loop_rates import GUIDANCE, INNER_LOOP, SENSOR_READ, LoopRate, Schedule
+from companion.loop_rates import (
+    FAILSAFE,
+    GUIDANCE,
+    INNER_LOOP,
+    SENSOR_READ,
+    LoopRate,
+    Schedule,
+)
 from companion.manual import Sticks
 from companion.mission_executor import (
     CurrentChanged,
@@ -131,6 +139,7 @@ class Autopilot:
                                  lambda: self.home, self._on_loop_event)
         self._inner = HeadingSpeedController()
         self._motor_test: MotorTest | None = None
+        self.failsafes = Failsafes(self)
         self._tasks = self.loop_tasks()
         self._schedule = Schedule(tuple(rate for rate, _ in self._tasks))
         params.on_change(self._on_param_change)
@@ -142,8 +151,8 @@ class Autopilot:
     # ----------------------------------------------------------------- loops
     def loop_tasks(self) -> tuple[tuple[LoopRate, Callable[[], None]], ...]:
         """The loop-rate table bound to the methods that run it, in the order of a tick."""
-        return ((SENSOR_READ, self.read_sensors), (GUIDANCE, self.outer_loop),
-                (INNER_LOOP, self.inner_loop))
+        return ((SENSOR_READ, self.read_sensors), (FAILSAFE, self.failsafes.update),
+                (GUIDANCE, self.outer_loop), (INNER_LOOP, self.inner_loop))
 
     def step(self) -> None:
         """Run every loop that is due on the autopilot's clock."""
@@ -154,7 +163,7 @@ class Autopilot:
 
     def read_sensors(self) -> None:
         self.nav.update(self.boards.read())
-        if self.home is None and self.nav.has_position():
+        if self.home is None and self.nav.has_position(self.clock.now_s()):
             self.home = self.nav.position()
             self.events.append(HomeChanged(*self.home))
             self.say(Severity.INFO, "Home set to first GPS fix")
@@ -210,6 +219,7 @@ class Autopilot:
                 reasons.append(f"{sensor.upper()} data stale")
         if self.home is None:
             reasons.append("home not set")
+        reasons.extend(self.failsafes.arming_failures())
         return reasons
 
     def arm(self, force: bool = False) -> Outcome:
@@ -237,7 +247,7 @@ class Autopilot:
         return ACCEPTED
 
     def set_mode(self, mode: Mode) -> Outcome:
-        if mode.is_autonomous and not self.nav.has_position():
+        if mode.is_autonomous and not self.nav.has_position(self.clock.now_s()):
             return failed(f"{mode.name} needs a GPS position")
         if mode is Mode.AUTO and not self.executor.has_items:
             return failed("AUTO needs a mission")
@@ -278,7 +288,7 @@ class Autopilot:
 
     def go_to(self, lat_deg: float, lon_deg: float) -> Outcome:
         """GUIDED "go to": drive to the point, then keep station there."""
-        if not self.nav.has_position():
+        if not self.nav.has_position(self.clock.now_s()):
             return failed("go to needs a GPS position")
         if self.mode is not Mode.GUIDED:
             outcome = self.set_mode(Mode.GUIDED)
@@ -296,7 +306,7 @@ class Autopilot:
 
     def set_home(self, lat_deg: float | None = None, lon_deg: float | None = None) -> Outcome:
         if lat_deg is None or lon_deg is None:
-            if not self.nav.has_position():
+            if not self.nav.has_position(self.clock.now_s()):
                 return failed("no GPS position for home")
             lat_deg, lon_deg = self.nav.position()
         self.home = (lat_deg, lon_deg)
@@ -329,7 +339,8 @@ class Autopilot:
         self.executor = self._new_executor()
         self.events.append(CurrentChanged(self.executor.current))
         if self.mode is Mode.AUTO:
-            self.set_mode(Mode.LOITER if self.nav.has_position() else Mode.HOLD)
+            has_position = self.nav.has_position(self.clock.now_s())
+            self.set_mode(Mode.LOITER if has_position else Mode.HOLD)
             self.say(Severity.WARNING, "Mission changed while in AUTO: keeping station")
 
     # ------------------------------------------------------------- helpers

@@ -22,8 +22,9 @@ class LoopRate:
 SENSOR_READ = LoopRate("sensor_read", 100.0)
 INNER_LOOP = LoopRate("inner_loop", 20.0)
 GUIDANCE = LoopRate("guidance", 2.0)  # the paper's GPS rate: heading updates every 0.5 s
+FAILSAFE = LoopRate("failsafe", 10.0)  # a cause is acted on within 0.1 s of its timeout
 
-LOOP_RATES = (SENSOR_READ, GUIDANCE, INNER_LOOP)  # in the order they run within a tick
+LOOP_RATES = (SENSOR_READ, FAILSAFE, GUIDANCE, INNER_LOOP)  # in the order they run within a tick
 
 
 class Schedule:

@@ -51,7 +51,7 @@ class ModeManager:
         self.loop = None
         self.manual = ManualLoop(now_s, self.params.get("MANUAL_TIMEOUT")) \
             if mode is Mode.MANUAL else None
-        if mode is Mode.MANUAL or mode is Mode.HOLD or not self.nav.has_position():
+        if mode is Mode.MANUAL or mode is Mode.HOLD or not self.nav.has_position(now_s):
             return
         follower = TargetFollower(self.nav, self.params, self.cruise_m_s)
         lat, lon = self.nav.position()
@@ -71,6 +71,6 @@ class ModeManager:
     def setpoint(self, state: BodyState | None, now_s: float) -> Setpoint:
         if self.manual is not None:
             return self.manual.setpoint(now_s)
-        if self.loop is None or state is None:
-            return STOP
+        if self.loop is None or state is None or not self.nav.has_position(now_s):
+            return STOP  # nowhere to steer from: thrusters at zero (see `failsafe`)
         return self.loop.update(state)

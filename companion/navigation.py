@@ -392,8 +392,12 @@ class Navigation:
         return SensorAges(age(self.gps), age(self.compass), age(self.imu))
 
     def state(self, now_s: float) -> BodyState | None:
-        """The body-frame state propagated to `now_s`; None before a position and a heading."""
-        if not self.has_position() or self.compass is None or self.filter.frame is None:
+        """The body-frame state propagated to `now_s`; None before a position and a heading.
+
+        During an outage the last fix is carried on by the IMU's velocity, however old
+        (`ages` says how old): the inner loop may still brake by it. Steering to a place
+        needs `has_position(now_s)`, which a stale fix fails."""
+        if not self._has_fix() or self.compass is None or self.filter.frame is None:
             return None
         psi = self.heading_at(now_s)
         n, e = self.filter.north_east_m()
@@ -433,7 +437,14 @@ class Navigation:
         """The last compass heading (telemetry's view)."""
         return self.compass.heading_rad if self.compass else 0.0
 
-    def has_position(self) -> bool:
+    def has_position(self, now_s: float) -> bool:
+        """A position to steer by at `now_s`: the receiver's last word was a fix (2D or
+        better) and it arrived within `GPS_STALE_S`. A receiver gone silent leaves its last
+        fix behind; after `GPS_STALE_S` that is history, not a position."""
+        return self._has_fix() and now_s - self.gps.time_s <= GPS_STALE_S  # type: ignore[union-attr]
+
+    def _has_fix(self) -> bool:
+        """The receiver's last word was a fix, and the filter has one."""
         return self.gps is not None and self.gps.fix_type >= 2 and self.filter.ready
 
     def position(self) -> tuple[float, float]:
@@ -451,6 +462,6 @@ class Navigation:
         """Which sensors have delivered recently enough to be trusted."""
         a = self.ages(now_s)
         # A fix that says "no position" (an outage) is news, but not a position to steer by.
-        return {"gps": a.gps_s <= GPS_STALE_S and self.has_position(),
+        return {"gps": self.has_position(now_s),
                 "compass": a.compass_s <= COMPASS_STALE_S,
                 "imu": a.imu_s <= IMU_STALE_S}
