@@ -84,7 +84,9 @@ PARAMS = (
              "GCS failsafe: how long without a GCS heartbeat (link time) before it acts."),
     _action("FS_POS_ACTION", Action.HOLD,
             "Position failsafe: what to do with no fix, a silent receiver or poor accuracy."),
-    _timeout("FS_POS_TIMEOUT", 1.0, "Position failsafe: how long the position must be lost."),
+    _timeout("FS_POS_TIMEOUT", 5.0,
+             "Position failsafe: how long the position must be lost. The thrusters stop at "
+             "once without a position; a shorter outage (a bridge) then resumes the mission."),
     ParamDef("FS_POS_EPH_MAX", ParamType.REAL32, 8.0, 0.5, 100.0, "m",
              "Position failsafe: the worst horizontal accuracy (eph, 1 sigma) to steer by."),
     _action("FS_AHRS_ACTION", Action.HOLD,
