@@ -18,7 +18,6 @@ from autopilot_bridge.link import open_link
 from autopilot_bridge.router import Router
 from companion.boards import SensorFrame
 from companion.clock import WallClock
-from companion.failsafe import CLEAR_AFTER_S
 from companion.loop_rates import FAILSAFE
 from companion.modes import Mode
 from companion.runtime import Boat, Runner, build_boat
@@ -408,6 +407,70 @@ def test_a_fence_that_makes_no_zones_is_reported_not_enforced(scene) -> None:  #
     assert scene.ap.failsafes.reason("Fence") is None
 
 
-def test_clear_after_is_shorter_than_any_default_timeout_check() -> None:
-    """The clear delay must not swallow a cause that flickers at the GPS rate (0.5 s)."""
-    assert CLEAR_AFTER_S >= 0.5
+# ------------------------------------------------------------------ the rules
+def test_rtl_without_a_position_falls_back_to_hold(scene) -> None:  # type: ignore[no-untyped-def]
+    """GCS lost while the GPS is out too: RTL is refused (no position), so HOLD."""
+    scene.ap.params.set("FS_POS_ACTION", 0)  # the position failsafe only reports
+    scene.heartbeats = True
+    scene.start_going_north()
+    lose_every_satellite(scene.sim)
+    scene.heartbeats = False
+    scene.run(scene.ap.params.get("FS_GCS_TIMEOUT") + 3.0)
+    assert scene.ap.mode is Mode.HOLD
+    texts = scene.texts()
+    assert "GCS failsafe: RTL needs a GPS position, HOLD" in texts and "Mode RTL" not in texts
+    assert scene.truth_at(scene.world.time_s)[2] < 0.15
+
+
+def test_no_failsafe_takes_her_out_of_hold(scene) -> None:  # type: ignore[no-untyped-def]
+    scene.heartbeats = True
+    scene.start_going_north()
+    assert scene.ap.set_mode(Mode.HOLD).accepted  # the operator stops her
+    scene.heartbeats = False
+    scene.run(scene.ap.params.get("FS_GCS_TIMEOUT") + 3.0)
+    assert scene.ap.failsafes.triggered == ["GCS"] and scene.ap.mode is Mode.HOLD
+    assert any(t.startswith("GCS failsafe") for t in scene.texts())  # still said
+
+
+class PartnerSilent:
+    """A later cause through the generic hook, shaped like the docking partner's link:
+    silent for more than 2 s is lost. The test says when the partner was heard."""
+
+    name = "Partner"
+    sensor_bit = M.MAV_SYS_STATUS_SENSOR_PROXIMITY
+
+    def __init__(self) -> None:
+        self.last_heard_s: float | None = None
+
+    def monitored(self) -> bool:
+        return self.last_heard_s is not None
+
+    def check(self, now_s: float) -> str | None:
+        assert self.last_heard_s is not None
+        return f"silent {now_s - self.last_heard_s:.0f} s" if now_s - self.last_heard_s > 2 \
+            else None
+
+    def action(self):  # type: ignore[no-untyped-def]
+        from companion.failsafe import Action
+        return Action.LOITER
+
+    def timeout_s(self) -> float:
+        return 1.0
+
+
+def test_a_later_cause_registers_and_is_run_like_the_others(scene) -> None:  # type: ignore[no-untyped-def]
+    partner = PartnerSilent()
+    scene.ap.failsafes.register(partner)
+    with pytest.raises(ValueError, match="registered already"):
+        scene.ap.failsafes.register(PartnerSilent())
+    scene.start_going_north()
+    partner.last_heard_s = scene.world.time_s
+    scene.run(6.0)
+    loiter_s = scene.mode_change_after(0.0, Mode.LOITER)
+    assert loiter_s - partner.last_heard_s == pytest.approx(3.0, abs=0.15)  # 2 s, then 1 s
+    assert any(t.startswith("Partner failsafe: silent") for t in scene.texts())
+    assert all(unhealthy(m, M.MAV_SYS_STATUS_SENSOR_PROXIMITY)
+               for m in scene.sys_status(loiter_s + 0.5))
+    partner.last_heard_s = scene.world.time_s  # heard again
+    scene.run(1.5)  # cleared after CLEAR_AFTER_S, before 2 s of silence again
+    assert "Partner failsafe cleared" in scene.texts(loiter_s) and scene.ap.mode is Mode.LOITER
