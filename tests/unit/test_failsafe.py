@@ -267,6 +267,26 @@ def test_a_silent_receiver_is_no_position_after_it_goes_stale(scene) -> None:  #
     assert "GPS failsafe cleared" in scene.texts(back_s)
 
 
+def test_poor_accuracy_counts_as_lost_position_and_gps_raw_int_says_how_poor(scene) -> None:  # type: ignore[no-untyped-def]
+    scene.start_going_north()
+    cut_s = scene.world.time_s
+    spec = scene.sim.gps.spec
+    scene.sim.gps.spec = dataclasses.replace(spec, gps_sigma_m=6.0)  # multipath by a quay
+    scene.run(scene.ap.params.get("FS_POS_TIMEOUT") + 2.0)
+    hold_s = scene.mode_change_after(cut_s, Mode.HOLD)
+    assert hold_s - cut_s <= 0.5 + scene.ap.params.get("FS_POS_TIMEOUT") + FAILSAFE.period_s + 0.02
+    reaction("GPS degraded (eph above 8 m -> HOLD)", hold_s - cut_s)
+    # eph = √2 · 6 m scaled by HDOP/HDOP_ref: 8.5 m with 12 satellites, more with fewer
+    said = [t for t in scene.texts(cut_s) if t.startswith("GPS failsafe: accuracy")]
+    assert said and said[0].endswith("m > 8 m") and float(said[0].split()[3]) > 8.0
+    raw = [m for t, m in scene.heard if t >= cut_s + 0.6 and m.get_type() == "GPS_RAW_INT"]
+    assert raw and all(m.h_acc > 8000 for m in raw)  # eph, as the receiver says
+    scene.sim.gps.spec = spec
+    back_s = scene.world.time_s
+    scene.run(2.0)
+    assert "GPS failsafe cleared" in scene.texts(back_s) and scene.ap.mode is Mode.HOLD
+
+
 # --------------------------------------------------------------------- IMU/compass
 @pytest.mark.parametrize("sensor", ["compass", "imu"])
 def test_a_silent_heading_sensor_stops_her_in_hold(scene, sensor: str) -> None:  # type: ignore[no-untyped-def]
