@@ -404,7 +404,8 @@ class FenceBreach:
     """The boat (her position propagated to now) past a fence zone's margin line.
 
     Watched while FENCE_ENABLE is set and a valid fence is uploaded. Without a position
-    the fence cannot be judged, and the position failsafe speaks instead.
+    the fence cannot be judged: its last verdict stands (a breach does not clear because
+    the GPS went out), and the position failsafe speaks for the rest.
     """
 
     name = "Fence"
@@ -415,12 +416,14 @@ class FenceBreach:
         self.nav, self.params, self.missions, self.warn = nav, params, missions, warn
         self._items: list[MissionItem] | None = None
         self.fence: Fence | None = None
+        self._verdict: str | None = None
 
     def _refresh(self) -> None:
         items = self.missions.get(MissionType.FENCE)
         if items == self._items:
             return
         self._items = items
+        self._verdict = None
         try:
             self.fence = Fence.from_items(items)
         except FenceError as e:
@@ -434,12 +437,15 @@ class FenceBreach:
         return self.fence is not None
 
     def check(self, now_s: float) -> str | None:
-        state = self.nav.state(now_s)
-        if self.fence is None or state is None:
+        if self.fence is None:
             return None
+        state = self.nav.state(now_s)
+        if state is None or not self.nav.has_position(now_s):
+            return self._verdict
         lat, lon = self.nav.to_lat_lon(state.north_m, state.east_m)
         breach = self.fence.breach(lat, lon, self.params.get("FENCE_MARGIN"))
-        return None if breach is None else breach.describe()
+        self._verdict = None if breach is None else breach.describe()
+        return self._verdict
 
     def action(self) -> Action:
         return Action(self.params.get("FENCE_ACTION"))

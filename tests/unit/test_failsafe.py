@@ -494,3 +494,22 @@ def test_a_later_cause_registers_and_is_run_like_the_others(scene) -> None:  # t
     partner.last_heard_s = scene.world.time_s  # heard again
     scene.run(1.5)  # cleared after CLEAR_AFTER_S, before 2 s of silence again
     assert "Partner failsafe cleared" in scene.texts(loiter_s) and scene.ap.mode is Mode.LOITER
+
+
+def test_a_fence_breach_does_not_clear_because_the_gps_went_out(scene) -> None:  # type: ignore[no-untyped-def]
+    from mission.items import FENCE_POLYGON_VERTEX_INCLUSION
+
+    scene.ap.params.set("FENCE_MARGIN", 20.0)
+    upload_fence(scene.ap, square(0, FENCE_POLYGON_VERTEX_INCLUSION, 30.0))
+    scene.run(5.0)
+    assert scene.ap.arm().accepted and scene.ap.go_to(*ORIGIN.to_lat_lon(200.0, 0.0)).accepted
+    scene.run(20.0)  # breached at the 10 m margin line: she keeps station about there
+    assert scene.ap.mode is Mode.LOITER
+    scene.ap.params.set("FENCE_MARGIN", 25.0)  # now she stands some 15 m into the band
+    scene.run(1.0)
+    assert "Fence" in scene.ap.failsafes.triggered
+    out_s = scene.world.time_s
+    lose_every_satellite(scene.sim)
+    scene.run(8.0)
+    assert "Fence" in scene.ap.failsafes.triggered
+    assert "Fence failsafe cleared" not in scene.texts(out_s)
