@@ -1,5 +1,5 @@
-"""The GCS failsafe end to end: a pymavlink ground station flies `corral sim` over UDP,
-goes silent, and is told; the link clock there is the wall clock, as on a boat."""
+"""Failsafes end to end: a pymavlink ground station flies `corral sim` over UDP. It goes
+silent (the link clock there is the wall clock, as on a boat), or uploads a fence."""
 
 from __future__ import annotations
 
@@ -7,8 +7,10 @@ import math
 
 from autopilot_bridge.dialect import mavlink as M
 from companion.clock import WallClock
+from companion.geo import distance_bearing
 from companion.modes import Mode
 from mission.gcs_client import Gcs
+from mission.items import item
 
 TIMEOUT_S = 2.0
 
@@ -52,3 +54,27 @@ def test_a_silent_gcs_sends_her_home_and_is_told_when_it_returns(gcs: Gcs) -> No
     beating(gcs, 3.0, clock)  # the radio is back
     assert gcs.recv("STATUSTEXT", 1.0, lambda m: m.text == "GCS failsafe cleared", since=mark)
     assert gcs.heartbeat().custom_mode == Mode.RTL  # no automatic return to GUIDED
+
+
+def test_a_fence_uploaded_over_the_mission_protocol_is_enforced(gcs: Gcs) -> None:
+    """An exclusion circle 30 m ahead (radius 10 m): she stops short of it and says so."""
+    pos = gcs.recv("GLOBAL_POSITION_INT")
+    circle = [item(0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 10.0, 0, 0, 0,
+                   pos.lat + 2700, pos.lon, 0.0, mission_type=M.MAV_MISSION_TYPE_FENCE)]
+    assert gcs.upload(circle, mission_type=M.MAV_MISSION_TYPE_FENCE) == M.MAV_MISSION_ACCEPTED
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+    mark = gcs.mark()
+    assert gcs.command_int(M.MAV_CMD_DO_REPOSITION, M.MAV_FRAME_GLOBAL_INT, -1,
+                           M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan,
+                           pos.lat + 9000, pos.lon, 0.0) == M.MAV_RESULT_ACCEPTED  # 100 m on
+    said = gcs.recv("STATUSTEXT", 60.0,
+                    lambda m: m.text == "Fence failsafe: inside exclusion circle 1", since=mark)
+    assert said is not None
+    assert gcs.recv("HEARTBEAT", 3.0, lambda m: m.custom_mode == Mode.LOITER, since=mark)
+    # Keeping station short of the circle: never within its radius, by what she reports.
+    closest_m = math.inf
+    for _ in range(10):
+        p = gcs.recv("GLOBAL_POSITION_INT", 2.0)
+        closest_m = min(closest_m, distance_bearing(p.lat / 1e7, p.lon / 1e7,
+                                                    (pos.lat + 2700) / 1e7, pos.lon / 1e7)[0])
+    assert closest_m > 10.0
