@@ -118,6 +118,8 @@ class TelemetryBuilder:
         ap = self.ap
         fresh = ap.nav.fresh(ap.clock.now_s())
         health = M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        if ap.supervised is not None and not ap.supervised.outputs_ok:
+            health = 0  # the CAN bus or the thruster board is gone
         if fresh["imu"]:
             health |= M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
         if fresh["compass"]:

@@ -20,7 +20,7 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mixer
-from companion.boards import Boards
+from companion.boards import Boards, SupervisedBoards
 from companion.clock import Clock
 from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
@@ -116,6 +116,8 @@ class Autopilot:
     ) -> None:
         self.params = params
         self.boards = boards
+        self.supervised = boards if isinstance(boards, SupervisedBoards) else None
+        """The boards, when they watch their own bus (CAN): notices become STATUSTEXT."""
         self.clock = clock
         self.missions = missions
         self.home_is_item_zero = home_is_item_zero
@@ -154,6 +156,9 @@ class Autopilot:
 
     def read_sensors(self) -> None:
         self.nav.update(self.boards.read())
+        if self.supervised is not None:
+            for notice in self.supervised.notices():
+                self.say(Severity[notice.severity], notice.text)
         if self.home is None and self.nav.has_position():
             self.home = self.nav.position()
             self.events.append(HomeChanged(*self.home))

@@ -8,7 +8,7 @@ small timestamped messages with units in their names.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 
 @dataclass(frozen=True)
@@ -85,4 +85,32 @@ class Boards(Protocol):
 
     def command_thrusters(self, left: float, right: float) -> None:
         """Normalised thrust demand per thruster, -1 (full astern) .. 1 (full ahead)."""
+        ...
+
+
+@dataclass(frozen=True)
+class BoardsNotice:
+    """Something the boards want the operator told (a STATUSTEXT): a lost bus, a node gone."""
+
+    severity: str
+    """A MAV_SEVERITY name without its prefix: "CRITICAL", "WARNING", "INFO"."""
+    text: str
+
+
+@runtime_checkable
+class SupervisedBoards(Protocol):
+    """Boards that watch their own bus (the CAN boards). The autopilot relays `notices` as
+    STATUSTEXT; SYS_STATUS clears the motor-outputs health bit while `outputs_ok` is
+    False; `stale_sensors` is what a failsafe acts on (simulated boards never go stale)."""
+
+    def notices(self) -> list[BoardsNotice]:
+        """What happened since the last call (drained)."""
+        ...
+
+    @property
+    def outputs_ok(self) -> bool: ...
+
+    def stale_sensors(self) -> dict[str, bool]:
+        """Per sensor ("gps", "compass", "imu", "battery"): True when its board has gone
+        quiet for longer than its expected rate allows."""
         ...

@@ -6,9 +6,10 @@ import json
 
 from autopilot_bridge import identity
 from companion import autopilot, camera, guidance, heading_speed, mixer
+from companion.can import params as can_params
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer)
+OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer, can_params)
 
 
 def all_params() -> list[ParamDef]:

@@ -1,0 +1,59 @@
+"""Open a python-can bus by backend name, and the candump-style log of what crossed it.
+
+The backends Corral supports are a plain tuple, checked before python-can is asked, so a
+config typo is named rather than surfacing as a python-can import error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+
+BACKENDS = ("socketcan", "slcan", "gs_usb", "virtual", "udp_multicast")
+"""socketcan on a boat; slcan and gs_usb for USB adapters; virtual in tests (in one
+process); udp_multicast for SITL across processes."""
+
+DEFAULT_BITRATE = 1_000_000  # DroneCAN's usual rate
+LOG_MAX_BYTES = 50_000_000  # the bus log rolls over to a new file beyond this
+
+
+class BusError(Exception):
+    """The bus could not be opened: the message names the backend and channel."""
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    interface: str
+    channel: str
+    bitrate: int = DEFAULT_BITRATE
+
+    def __post_init__(self) -> None:
+        if self.interface not in BACKENDS:
+            raise BusError(f"CAN interface {self.interface!r}: expected one of "
+                           + ", ".join(BACKENDS))
+        if not self.channel:
+            raise BusError(f"CAN interface {self.interface}: no channel given")
+
+    def __str__(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+
+def open_bus(spec: BusSpec) -> can.BusABC:
+    """A python-can bus for `spec`; `BusError` when the adapter is absent or refuses."""
+    kwargs: dict[str, object] = {}
+    if spec.interface in ("slcan", "gs_usb"):
+        kwargs["bitrate"] = spec.bitrate  # socketcan's bitrate is set with `ip link`
+    try:
+        return can.Bus(interface=spec.interface, channel=spec.channel, **kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as e:
+        raise BusError(f"CAN bus {spec}: {e}") from None
+
+
+def open_bus_log(path: Path) -> can.io.generic.MessageWriter:
+    """A candump `-L` style log (python-can's `.log` format), rolled over by size."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix != ".log":
+        raise BusError(f"{path}: the bus log is a candump .log file")
+    return can.SizedRotatingLogger(path, max_bytes=LOG_MAX_BYTES)
