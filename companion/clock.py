@@ -53,3 +53,9 @@ def unix_time_us() -> int:
 def perf_s() -> float:
     """A high-resolution timer for benchmarks only."""
     return time.perf_counter()
+
+
+def process_cpu_s() -> float:
+    """CPU time this process has used, every thread together: for tests that check a loop
+    does not spin while it waits."""
+    return time.process_time()
