@@ -39,7 +39,8 @@ class SimRig:
 class CanRig:
     name = "can"
 
-    def __init__(self, seed: int = 1, config: CanBoardsConfig | None = None) -> None:
+    def __init__(self, seed: int = 1, config: CanBoardsConfig | None = None,
+                 log: can.Listener | None = None) -> None:
         self.world = World(seed=seed)
         self.boat = self.world.add_boat(0.0, 0.0, 0.0)
         self.channel = f"corral-test-{next(_channels)}"
@@ -49,7 +50,7 @@ class CanRig:
         self.plant = SimCanPlant(self.world, [self.nodes])
         self.spec = BusSpec("virtual", self.channel)
         self.can_boards = CanBoards(lambda: open_bus(self.spec), self.world.clock,
-                                    config or CanBoardsConfig(shared_timebase=True))
+                                    config or CanBoardsConfig(shared_timebase=True), log)
         self.boards: Boards = self.can_boards
 
     def step(self) -> None:
