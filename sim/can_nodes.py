@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import can
 import dronecan
@@ -25,9 +27,14 @@ import numpy as np
 from dronecan import transport
 
 from companion.boards import GpsFix, SensorFrame
+from companion.can.boards import CanBoards, CanBoardsConfig
+from companion.can.bus import BusSpec, open_bus, open_bus_log
 from companion.can.node import CanNode
 from companion.clock import Clock
 from sim.world import SimBoat, World
+
+if TYPE_CHECKING:
+    from companion.runtime import Boat
 
 uavcan = dronecan.uavcan
 
@@ -197,4 +204,47 @@ class SimCanPlant:
             b.publish()
 
 
-__all__ = ["Fault", "SimCanBoards", "SimCanPlant", "SimNodeIds"]
+
+
+def bus_log_path(tlog_path: Path) -> Path:
+    """The candump-style bus log beside a tlog: `flight.tlog` → `flight.can.log`."""
+    return tlog_path.with_name(tlog_path.stem + ".can.log")
+
+
+class SitlCan:
+    """SITL's CAN path: each boat's boards on a virtual bus of its own, as DroneCAN nodes,
+    and the companion's `CanBoards` on it; one bus log for all, beside the tlog."""
+
+    def __init__(self, world: World, seed: int, tlog_path: Path | None = None) -> None:
+        self.world = world
+        self.seed_seq = np.random.SeedSequence([seed, 0xCA])
+        self.log = open_bus_log(bus_log_path(tlog_path)) if tlog_path else None
+        self.sim_side: list[SimCanBoards] = []
+        self.boards: list[CanBoards] = []
+        self.plant = SimCanPlant(world, self.sim_side)
+
+    def wire(self, boat: SimBoat) -> CanBoards:
+        channel = f"corral-sitl-{id(self.world):x}-{boat.index}"
+        rng = np.random.default_rng(self.seed_seq.spawn(1)[0])
+        self.sim_side.append(SimCanBoards(
+            boat, can.Bus(interface="virtual", channel=channel), self.world.clock, rng))
+        spec = BusSpec("virtual", channel)
+        boards = CanBoards(lambda: open_bus(spec), self.world.clock,
+                           CanBoardsConfig(shared_timebase=True), self.log)
+        self.boards.append(boards)
+        return boards
+
+    def configure(self, boat: Boat) -> None:
+        """The node ids and rates from the boat's parameters, once they are loaded."""
+        board = self.boards[len(self.boards) - 1]
+        board.configure(CanBoardsConfig.from_params(boat.autopilot.params,
+                                                    shared_timebase=True))
+
+    def close(self) -> None:
+        for b in self.boards:
+            if b.node.bus is not None:
+                b.node.bus.shutdown()
+        for s in self.sim_side:
+            s.bus.shutdown()
+        if self.log is not None:
+            self.log.stop()

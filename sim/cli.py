@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save camera frames and a ground-truth log here")
     p.add_argument("--cameras", action="store_true",
                    help="render every boat's camera even when not recording")
+    p.add_argument("--can", action="store_true",
+                   help="the boats' boards as DroneCAN nodes on a virtual CAN bus, read "
+                        "through the companion's CAN driver (bus log beside --tlog)")
     return p
 
 
@@ -52,7 +55,7 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record)
+                    record_dir=args.record, can_bus=args.can)
     except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
         for link in links:
             link.close()
@@ -65,7 +68,8 @@ def main(argv: list[str]) -> int:
     ids = ", ".join(str(b.vehicle.system_id) for b in sitl.boats)
     print(f"corral sim: {args.boats} boat(s), system id(s) {ids}, on "
           f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}, "
-          f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else ""),
+          f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else "")
+          + (", boards on CAN" if args.can else ""),
           flush=True)
     try:
         sitl.run(args.duration)

@@ -29,8 +29,10 @@ class Sitl:
     def __init__(self, boats: int, links: list[Link], seed: int = 0, speedup: float = 1.0,
                  state_dir: Path | None = None, tlog_path: Path | None = None,
                  scenario: Scenario = SCENARIOS["lake"], cameras: bool = False,
-                 record_dir: Path | None = None) -> None:
-        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it."""
+                 record_dir: Path | None = None, can_bus: bool = False) -> None:
+        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
+        `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
+        so the companion reads them through its CAN driver, as on a boat."""
         if boats < 1:
             raise ValueError("need at least one boat")
         self.scenario = scenario
@@ -38,12 +40,20 @@ class Sitl:
         self.wall = WallClock()
         self.router = Router(links, self.wall, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[Boat] = []
+        self.can = None
+        if can_bus:
+            from sim.can_nodes import SitlCan  # loads the DSDL: only when asked for
+
+            self.can = SitlCan(self.world, seed, tlog_path)
         for i in range(boats):
             # Boats start in a line abreast, heading north.
             sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0)
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
-            self.boats.append(build_boat(SimBoards(sim_boat), self.world.clock, self.router,
+            boards = self.can.wire(sim_boat) if self.can else SimBoards(sim_boat)
+            self.boats.append(build_boat(boards, self.world.clock, self.router,
                                          self.wall, boat_dir, system_id=i + 1))
+            if self.can:
+                self.can.configure(self.boats[-1])
         self.contacts = ContactSensor(self.world)
         self.cameras: list[Camera] = []
         if cameras or record_dir is not None:
@@ -60,7 +70,8 @@ class Sitl:
             self.recorder = Recorder(record_dir, self.world, self.contacts, meta)
         self.frames_rendered = 0
         self.runner = Runner(self.router, self.boats, self.world.clock, speedup=speedup,
-                             plant=self.world, wall=self.wall, tick_s=self.world.spec.dt_s,
+                             plant=self.can.plant if self.can else self.world,
+                             wall=self.wall, tick_s=self.world.spec.dt_s,
                              on_tick=self._sense_and_record)
 
     @property
@@ -93,6 +104,8 @@ class Sitl:
 
     def close(self) -> None:
         self.router.close()
+        if self.can:
+            self.can.close()
         if self.recorder:
             self.recorder.close()
 
