@@ -4,16 +4,27 @@
 
     [boards]
     kind = "sim"            # "sim" (default) or "can"
-    can_channel = "can0"    # for kind = "can"
+    can_interface = "socketcan"   # for kind = "can": socketcan, slcan, gs_usb, ...
+    can_channel = "can0"
     [links]
     urls = ["udpin:0.0.0.0:14550", "/dev/ttyUSB0:57600"]
     [state]
-    dir = "/var/lib/corral"
+    dir = "/var/lib/corral"  # params.parm and missions.json
+    [log]
+    dir = "/var/log/corral"  # a tlog and a CAN bus log per run, and corral.log
+    [camera]
+    device = "/dev/video0"
+    [signing]
+    key_file = "/etc/corral/signing.key"
+
+`--check` validates the file and the hardware it names (the CAN bus and the nodes on
+it, the camera device, the links, the directories, the key file) without starting.
+Under systemd (`examples/corral.service`) the loop pings the watchdog every tick.
 
 Boards backends are found by name in `BOARDS_BACKENDS` and imported only when asked for,
 as python-can finds its interfaces: the companion never imports the simulator, yet with
 no boards configured `corral run` flies one simulated boat in real time, through the very
-runner SITL uses. The CAN boards are a later issue: asking for them is a clear error.
+runner SITL uses. The CAN boards (`companion.can`) load only when asked for.
 """
 
 from __future__ import annotations
@@ -23,15 +34,20 @@ import importlib
 import signal
 import sys
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from autopilot_bridge.link import LinkError, open_link
 from autopilot_bridge.router import Router
+from autopilot_bridge.tlog import TelemetryLog
 from companion.boards import Boards
 from companion.clock import Clock, WallClock
+from companion.run_logs import start_run
 from companion.runtime import Plant, Runner, build_boat
+from companion.sd_notify import Notifier, Watchdog, watchdog_period_s
+from params import ParamStore
 
 DEFAULT_LINK = "udpin:0.0.0.0:14550"
 DEFAULT_STATE_DIR = "state/run"
@@ -39,15 +55,23 @@ DEFAULT_STATE_DIR = "state/run"
 # name -> (module, factory): the factory takes the [boards] table and returns OpenedBoards.
 BOARDS_BACKENDS: dict[str, tuple[str, str]] = {
     "sim": ("sim.onboard", "open_simulated_boards"),
+    "can": ("companion.can.service", "open_can_boards"),
 }
-PLANNED_BACKENDS = {"can": "the CAN boards driver is not built yet"}
+PLANNED_BACKENDS: dict[str, str] = {}
 
 # The config schema: table -> key -> (type, description). Unknown keys are errors, so a
 # typo such as [link] never runs silently on the default link.
 CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
-    "boards": {"kind": (str, "boards backend"), "can_channel": (str, "CAN interface")},
+    "boards": {"kind": (str, "boards backend"), "can_channel": (str, "CAN interface"),
+               "can_interface": (str, "python-can backend"),
+               "can_bitrate": (int, "CAN bit rate, bit/s")},
     "links": {"urls": (list, "MAVLink connection strings")},
     "state": {"dir": (str, "where parameters and missions are kept")},
+    "log": {"dir": (str, "where the tlog, the CAN bus log and corral.log go"),
+            "keep_runs": (int, "runs of logs kept"),
+            "max_bytes": (int, "size at which corral.log rolls over")},
+    "camera": {"device": (str, "camera device")},
+    "signing": {"key_file": (str, "MAVLink signing key file")},
 }
 
 
@@ -63,6 +87,10 @@ class OpenedBoards:
     boards: Boards
     clock: Clock
     plant: Plant | None = None
+    configure: Callable[[ParamStore], None] | None = None
+    """Called with the boat's parameters once loaded (CAN node ids and rates)."""
+    close: Callable[[], None] | None = None
+    """Called last, after the thrusters were told to stop (closes a bus, its log)."""
 
 
 def load_config(path: Path) -> dict[str, Any]:
@@ -101,7 +129,8 @@ def check_config(config: dict[str, Any], path: Path) -> None:
         raise ConfigError(f"{path}: links.urls must be a list of strings")
 
 
-def open_boards(boards_config: dict[str, Any]) -> OpenedBoards:
+def open_boards(boards_config: dict[str, Any], bus_log: Path | None = None) -> OpenedBoards:
+    """The backend `boards.kind` names; `bus_log` is where a bus backend logs its frames."""
     kind = boards_config.get("kind", "sim")
     if kind in PLANNED_BACKENDS:
         raise ConfigError(f"boards.kind = {kind!r}: {PLANNED_BACKENDS[kind]}")
@@ -109,18 +138,31 @@ def open_boards(boards_config: dict[str, Any]) -> OpenedBoards:
         raise ConfigError(f"boards.kind = {kind!r}: expected one of "
                           + ", ".join(repr(k) for k in (*BOARDS_BACKENDS, *PLANNED_BACKENDS)))
     module, factory = BOARDS_BACKENDS[kind]
-    return getattr(importlib.import_module(module), factory)(boards_config)
+    try:
+        return getattr(importlib.import_module(module), factory)(boards_config, bus_log)
+    except ValueError as e:  # BusError and the like name their key
+        raise ConfigError(str(e)) from None
 
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral run", description=__doc__.splitlines()[0])
     p.add_argument("--config", type=Path, help="TOML file naming boards, links and state")
     p.add_argument("--link", action="append", metavar="URL", help="extra link, repeatable")
+    p.add_argument("--check", action="store_true",
+                   help="validate the config and the hardware it names, then exit")
     args = p.parse_args(argv)
     try:
         config = load_config(args.config) if args.config else {}
-        opened = open_boards(config.get("boards", {}))
-    except ConfigError as e:
+        if args.check:
+            from companion.run_check import check
+
+            return check(config, args.config)
+        check_files(config)
+        logs = start_run(Path(config["log"]["dir"]), config["log"].get("keep_runs", 20),
+                         config["log"].get("max_bytes", 10_000_000)) \
+            if "dir" in config.get("log", {}) else None
+        opened = open_boards(config.get("boards", {}), logs.bus_log if logs else None)
+    except (ConfigError, OSError) as e:
         print(f"corral run: {e}", file=sys.stderr)
         return 2
     urls = list(config.get("links", {}).get("urls", [])) + (args.link or [])
@@ -135,21 +177,48 @@ def main(argv: list[str]) -> int:
         print(f"corral run: {e}", file=sys.stderr)
         return 2
     wall = WallClock()
-    router = Router(links, wall)
+    router = Router(links, wall, TelemetryLog(logs.tlog) if logs else None)
     try:
         boat = build_boat(opened.boards, opened.clock, router, wall, state_dir)
+        if opened.configure is not None:
+            opened.configure(boat.autopilot.params)
     except (ValueError, OSError) as e:  # ParamError and MissionStoreError name their line
         router.close()
+        if opened.close is not None:
+            opened.close()
         print(f"corral run: {e}", file=sys.stderr)
         return 2
-    runner = Runner(router, [boat], opened.clock, speedup=1.0, plant=opened.plant, wall=wall)
+    notifier = Notifier()
+    watchdog = Watchdog(notifier, wall, watchdog_period_s())
+    runner = Runner(router, [boat], opened.clock, speedup=1.0, plant=opened.plant, wall=wall,
+                    on_tick=watchdog.tick)
     signal.signal(signal.SIGTERM, lambda *_: runner.stop())
     signal.signal(signal.SIGINT, lambda *_: runner.stop())
     print(f"corral run: system id {boat.vehicle.system_id}, boards "
           f"{config.get('boards', {}).get('kind', 'sim')}, on "
-          f"{', '.join(str(link.spec) for link in links)}, state in {state_dir}", flush=True)
+          f"{', '.join(str(link.spec) for link in links)}, state in {state_dir}"
+          + (f", logs in {logs.dir}" if logs else ""), flush=True)
+    notifier.notify("READY=1")
     try:
         runner.run()
     finally:
-        runner.close()
+        notifier.notify("STOPPING=1")
+        shut_down(opened, runner)
     return 0
+
+
+def shut_down(opened: OpenedBoards, runner: Runner) -> None:
+    """SIGTERM's path: thrusters to zero first, then the links and logs flushed and closed."""
+    try:
+        opened.boards.command_thrusters(0.0, 0.0)
+    finally:
+        runner.close()  # the router: the tlog is flushed and closed
+        if opened.close is not None:
+            opened.close()
+
+
+def check_files(config: dict[str, Any]) -> None:
+    """What must exist before a start: the signing key file the config names."""
+    key = config.get("signing", {}).get("key_file")
+    if key is not None and not Path(key).is_file():
+        raise ConfigError(f"signing.key_file = {key!r}: no such file")

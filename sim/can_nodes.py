@@ -92,10 +92,11 @@ class SimCanBoards:
     def receive(self) -> None:
         """Frames from the companion to every node still on the bus; the ESC timeout."""
         live = [n for n in self.nodes if self.faults[n.node_id] is not Fault.OFF_BUS]
+        ours = {n.node_id for n in self.nodes}
         now = self.clock.now_s()
         while (msg := self.bus.recv(0.0)) is not None:
-            if msg.is_error_frame:
-                continue
+            if msg.is_error_frame or msg.arbitration_id & 0x7F in ours:
+                continue  # echoes of our own frames
             for node in live:
                 node.counters.frames_rx += 1
                 transfer = node.reassembler.feed(msg, now)

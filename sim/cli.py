@@ -41,11 +41,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--can", action="store_true",
                    help="the boats' boards as DroneCAN nodes on a virtual CAN bus, read "
                         "through the companion's CAN driver (bus log beside --tlog)")
+    p.add_argument("--boards-on", metavar="INTERFACE:CHANNEL",
+                   help="no companion: one boat's boards as DroneCAN nodes on this bus, "
+                        "for `corral run` in another process (udp_multicast:239.74.163.2)")
     return p
 
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
+    if args.boards_on:
+        return boards_only(args)
     try:
         links = open_links(args.gcs or [DEFAULT_GCS])
     except LinkError as e:
@@ -75,4 +80,25 @@ def main(argv: list[str]) -> int:
         sitl.run(args.duration)
     finally:
         sitl.close()
+    return 0
+
+
+def boards_only(args: argparse.Namespace) -> int:
+    from companion.can.bus import BusError, BusSpec
+    from sim.can_boards_process import BoardsOnly
+
+    interface, _, channel = args.boards_on.partition(":")
+    try:
+        sim = BoardsOnly(BusSpec(interface, channel), args.seed, SCENARIOS[args.scenario])
+    except BusError as e:
+        print(f"corral sim: --boards-on {args.boards_on}: {e}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, lambda *_: sim.stop())
+    signal.signal(signal.SIGINT, lambda *_: sim.stop())
+    print(f"corral sim: one boat's boards on {interface}:{channel}, no companion, "
+          f"scenario {args.scenario}", flush=True)
+    try:
+        sim.run(args.duration, args.speedup or 1.0)
+    finally:
+        sim.close()
     return 0

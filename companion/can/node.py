@@ -146,6 +146,8 @@ class CanNode:
                 self.counters.error_frames += 1
                 self.on_error_frame(msg)
                 continue
+            if msg.is_extended_id and msg.arbitration_id & 0x7F == self.node_id:
+                continue  # our own frame echoed (udp_multicast loops back what it sends)
             transfer = self.reassembler.feed(msg, now)
             if transfer is not None:
                 self._dispatch(transfer)

@@ -1,0 +1,84 @@
+"""The CAN boards as a `corral run` backend, and what `corral run --check` asks of them.
+
+`[boards] kind = "can"` with `can_interface` (python-can backend: socketcan, slcan, gs_usb,
+virtual, udp_multicast), `can_channel` ("can0", "/dev/ttyACM0", ...) and, for the USB
+adapters, `can_bitrate`. Node ids and rates are parameters (`CAN_*`), applied once the
+boat's parameters are loaded.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from companion.can.boards import CanBoards, CanBoardsConfig
+from companion.can.bus import BACKENDS, DEFAULT_BITRATE, BusError, BusSpec, open_bus, open_bus_log
+from companion.clock import WallClock
+
+CHECK_LISTEN_S = 1.5  # how long --check listens for the boards' NodeStatus
+HEALTH_NAMES = {0: "ok", 1: "warning", 2: "error", 3: "critical"}  # NodeStatus.HEALTH_*
+
+
+def bus_spec(boards_config: dict[str, Any]) -> BusSpec:
+    """The bus the [boards] table names; `BusError` names the key that is wrong."""
+    interface = boards_config.get("can_interface", "socketcan")
+    channel = boards_config.get("can_channel", "can0")
+    bitrate = boards_config.get("can_bitrate", DEFAULT_BITRATE)
+    if not isinstance(bitrate, int) or not 10_000 <= bitrate <= 1_000_000:
+        raise BusError(f"boards.can_bitrate = {bitrate!r}: expected 10000..1000000 bit/s")
+    if interface not in BACKENDS:
+        raise BusError(f"boards.can_interface = {interface!r}: expected one of "
+                       + ", ".join(BACKENDS))
+    if not channel:
+        raise BusError("boards.can_channel is empty: name the adapter (can0, /dev/ttyACM0)")
+    return BusSpec(interface, channel, bitrate)
+
+
+def open_can_boards(boards_config: dict[str, Any], bus_log: Path | None = None) -> Any:
+    """`OpenedBoards` for the service: the boards on the wall clock, no plant."""
+    from companion.service import OpenedBoards
+
+    spec = bus_spec(boards_config)
+    clock = WallClock()
+    log = open_bus_log(bus_log) if bus_log else None
+    boards = CanBoards(lambda: open_bus(spec), clock, CanBoardsConfig(), log)
+
+    def configure(params: Any) -> None:
+        boards.configure(CanBoardsConfig.from_params(params))
+
+    def close() -> None:
+        boards.command_thrusters(0.0, 0.0)  # the last word on the bus: stop
+        if boards.node.bus is not None:
+            boards.node.bus.shutdown()
+        if log is not None:
+            log.stop()
+
+    return OpenedBoards(boards, clock, configure=configure, close=close)
+
+
+def check_can(boards_config: dict[str, Any]) -> tuple[list[str], list[str]]:
+    """Open the bus and listen: what is fine, and warnings. `BusError` if it will not open."""
+    spec = bus_spec(boards_config)
+    bus = open_bus(spec)  # raises with the backend's own reason
+    clock = WallClock()
+    boards = CanBoards(lambda: bus, clock, CanBoardsConfig())
+    try:
+        end = clock.now_s() + CHECK_LISTEN_S
+        while clock.now_s() < end:
+            boards.read()
+            clock.sleep_s(0.01)
+        boards.read()
+    finally:
+        bus.shutdown()
+    lines = [f"CAN bus {spec}: open"]
+    warnings = []
+    nodes = boards.monitor.nodes
+    if not nodes:
+        warnings.append(f"CAN bus {spec}: no node heard in {CHECK_LISTEN_S:g} s "
+                     "(boards powered? bitrate?)")
+    for entry in nodes.values():
+        lines.append(f"CAN node {entry.node_id}: {entry.name or '(no GetNodeInfo answer)'}, "
+                     f"health {HEALTH_NAMES.get(entry.health, entry.health)}")
+    if boards.node.counters.error_frames:
+        warnings.append(f"CAN bus {spec}: {boards.node.counters.error_frames} error frames")
+    return lines, warnings
