@@ -19,7 +19,7 @@ DEFAULT_BITRATE = 1_000_000  # DroneCAN's usual rate
 LOG_MAX_BYTES = 50_000_000  # the bus log rolls over to a new file beyond this
 
 
-class BusError(Exception):
+class BusError(ValueError):
     """The bus could not be opened: the message names the backend and channel."""
 
 

@@ -59,7 +59,11 @@ def open_can_boards(boards_config: dict[str, Any], bus_log: Path | None = None) 
 def check_can(boards_config: dict[str, Any]) -> tuple[list[str], list[str]]:
     """Open the bus and listen: what is fine, and warnings. `BusError` if it will not open."""
     spec = bus_spec(boards_config)
-    bus = open_bus(spec)  # raises with the backend's own reason
+    try:
+        bus = open_bus(spec)
+    except BusError as e:  # the backend's own reason, under the keys that chose it
+        raise BusError(f"boards.can_interface, boards.can_channel = "
+                       f"{spec.interface!r}, {spec.channel!r}: {e}") from None
     clock = WallClock()
     boards = CanBoards(lambda: bus, clock, CanBoardsConfig())
     try:
