@@ -86,3 +86,15 @@ def test_node_status_and_get_node_info_both_ways(pair) -> None:  # type: ignore[
     boards.read()
     peer.spin(0)
     assert names == ["org.corral.companion"]
+
+
+@pytest.mark.timeout(20)
+def test_a_dronecan_node_on_our_driver_waits_seconds_not_milliseconds_times_1000() -> None:
+    """pydronecan's own python-can driver multiplies the timeout by 1000 (upstream #79):
+    spinning 0.05 s would block for 50 s, and this test would time out."""
+    bus = can.Bus(interface="virtual", channel="corral-test-timeout")
+    node = Node(PythonCanDriver(bus, WallClock()), node_id=43)
+    node.spin(0.05)
+    for _ in range(200):  # and no flush_tx_buffer on a bus that lacks it (upstream #77)
+        node.broadcast(uavcan.protocol.NodeStatus(uptime_sec=1))
+    node.close()
