@@ -2,6 +2,7 @@
 
 Rows:
 * sim real-time factor, one boat with the companion in the loop (speedup 0);
+* with `--can`, the CAN driver's frames/s and SITL through the CAN path (`sim.bench_can`);
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
@@ -28,10 +29,10 @@ MISSION_ITEMS = 100
 
 
 def sim_real_time_factor(boats: int, sim_s: float, cameras: bool = False,
-                         scenario: str = "lake") -> float:
+                         scenario: str = "lake", can_bus: bool = False) -> float:
     link = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")
     sitl = Sitl(boats, [link], seed=1, speedup=0.0, cameras=cameras,
-                scenario=SCENARIOS[scenario])
+                scenario=SCENARIOS[scenario], can_bus=can_bus)
     try:
         start = perf_s()
         sitl.run(sim_s)
@@ -137,7 +138,14 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tries", type=int_in(1, 10_000), default=20,
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
+    p.add_argument("--can", action="store_true",
+                   help="only the CAN rows (sim.bench_can): driver frames/s, SITL through CAN")
     args = p.parse_args(argv)
+    if args.can:
+        from sim import bench_can
+
+        bench_can.run(min(args.sim_seconds, 30.0))
+        return 0
     if args.lossy:
         _quiet_mavsdk()
         from sim import bench_lossy
