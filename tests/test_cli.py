@@ -30,10 +30,13 @@ def test_unknown_subcommand_is_an_error() -> None:
 
 
 def test_run_refuses_boards_it_does_not_have(tmp_path: Path) -> None:
+    """No CAN adapter on this machine: a start is refused naming the keys (systemd
+    restarts the service until the adapter is there)."""
     config = tmp_path / "boat.toml"
     config.write_text('[boards]\nkind = "can"\ncan_channel = "can0"\n')
     result = corral("run", "--config", str(config))
-    assert result.returncode == 2 and "CAN boards driver is not built yet" in result.stderr
+    assert result.returncode == 2, result.stderr
+    assert "boards.can_interface, boards.can_channel = 'socketcan', 'can0'" in result.stderr
 
 
 def test_run_names_the_bad_line_of_its_config(tmp_path: Path) -> None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import can
+
 from companion.can.boards import CanBoards, CanBoardsConfig
 from companion.can.bus import BACKENDS, DEFAULT_BITRATE, BusError, BusSpec, open_bus, open_bus_log
 from companion.clock import WallClock
@@ -34,14 +36,29 @@ def bus_spec(boards_config: dict[str, Any]) -> BusSpec:
     return BusSpec(interface, channel, bitrate)
 
 
+def open_named(spec: BusSpec) -> can.BusABC:
+    """`open_bus`, its failure under the config keys that chose the bus."""
+    try:
+        return open_bus(spec)
+    except BusError as e:  # the backend's own reason
+        raise BusError(f"boards.can_interface, boards.can_channel = "
+                       f"{spec.interface!r}, {spec.channel!r}: {e}") from None
+
+
 def open_can_boards(boards_config: dict[str, Any], bus_log: Path | None = None) -> Any:
     """`OpenedBoards` for the service: the boards on the wall clock, no plant."""
     from companion.service import OpenedBoards
 
     spec = bus_spec(boards_config)
+    first = [open_named(spec)]  # at start a missing adapter is an error (systemd restarts);
+    # once running, a lost one is reopened from the loop
+
+    def opener() -> can.BusABC:
+        return first.pop() if first else open_bus(spec)
+
     clock = WallClock()
     log = open_bus_log(bus_log) if bus_log else None
-    boards = CanBoards(lambda: open_bus(spec), clock, CanBoardsConfig(), log)
+    boards = CanBoards(opener, clock, CanBoardsConfig(), log)
 
     def configure(params: Any) -> None:
         boards.configure(CanBoardsConfig.from_params(params))
@@ -59,11 +76,7 @@ def open_can_boards(boards_config: dict[str, Any], bus_log: Path | None = None) 
 def check_can(boards_config: dict[str, Any]) -> tuple[list[str], list[str]]:
     """Open the bus and listen: what is fine, and warnings. `BusError` if it will not open."""
     spec = bus_spec(boards_config)
-    try:
-        bus = open_bus(spec)
-    except BusError as e:  # the backend's own reason, under the keys that chose it
-        raise BusError(f"boards.can_interface, boards.can_channel = "
-                       f"{spec.interface!r}, {spec.channel!r}: {e}") from None
+    bus = open_named(spec)
     clock = WallClock()
     boards = CanBoards(lambda: bus, clock, CanBoardsConfig())
     try:
