@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
+import threading
 from pathlib import Path
 
 import can
@@ -67,17 +68,32 @@ def test_start_refuses_a_config_naming_the_key(tmp_path: Path, table: str, says:
     assert "Traceback" not in result.stderr
 
 
-def raw_commands(bus: can.BusABC) -> list[list[int]]:
-    """Every RawCommand our companion put on the bus since the last call, in order."""
-    out = []
-    assembler = Reassembler()
-    while (msg := bus.recv(0.0)) is not None:
-        if msg.arbitration_id & 0x7F != COMPANION_NODE or msg.arbitration_id & 0x80:
-            continue
-        t = assembler.feed(msg, 0.0)
-        if t is not None and t.data_type_id == RAW_COMMAND.default_dtid:
-            out.append([int(c) for c in t.payload.cmd])
-    return out
+class CommandTap:
+    """Every RawCommand our companion puts on the bus, read as it comes (a thread, so the
+    socket's buffer never fills with the boards' traffic and drops the last word)."""
+
+    def __init__(self, group: str) -> None:
+        self.bus = can.Bus(interface="udp_multicast", channel=group)
+        self.commands: list[list[int]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        assembler = Reassembler()
+        while not self._stop.is_set():
+            msg = self.bus.recv(0.1)
+            if msg is None or msg.arbitration_id & 0x7F != COMPANION_NODE \
+                    or msg.arbitration_id & 0x80:
+                continue
+            t = assembler.feed(msg, 0.0)
+            if t is not None and t.data_type_id == RAW_COMMAND.default_dtid:
+                self.commands.append([int(c) for c in t.payload.cmd])
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.bus.shutdown()
 
 
 def drain(notify: socket.socket) -> list[str]:
@@ -105,7 +121,7 @@ def test_flies_boards_in_another_process_and_stops_them_on_sigterm(tmp_path: Pat
            "WATCHDOG_USEC": "1000000"}
     boards = subprocess.Popen([*corral_command(), "sim", "--boards-on", f"udp_multicast:{group}"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    listener = can.Bus(interface="udp_multicast", channel=group)
+    tap = CommandTap(group)
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="all")
     run = subprocess.Popen([*corral_command(), "run", "--config", str(config)], env=env,
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -118,9 +134,7 @@ def test_flies_boards_in_another_process_and_stops_them_on_sigterm(tmp_path: Pat
         ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=10)
         assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
         WallClock().sleep_s(0.5)
-        raw_commands(listener)
-        WallClock().sleep_s(0.3)
-        assert [2457, 2457] in raw_commands(listener)  # 30 % of 8191, both thrusters
+        assert [2457, 2457] in tap.commands  # 30 % of 8191, both thrusters
         states = drain(notify)
         assert "READY=1" in states and "WATCHDOG=1" in states
     finally:
@@ -130,8 +144,9 @@ def test_flies_boards_in_another_process_and_stops_them_on_sigterm(tmp_path: Pat
         boards.wait(timeout=10)
         gcs.close()
     assert run.returncode == 0, out
-    assert raw_commands(listener)[-1] == [0, 0]  # its last word on the bus: stop
-    listener.shutdown()
+    WallClock().sleep_s(0.3)
+    tap.close()
+    assert tap.commands[-1] == [0, 0]  # its last word on the bus: stop
     assert drain(notify)[-1] == "STOPPING=1"
     notify.close()
     logs = sorted(p.name for p in (tmp_path / "logs").iterdir())
