@@ -98,10 +98,7 @@ class SimCanBoards:
             if msg.is_error_frame or msg.arbitration_id & 0x7F in ours:
                 continue  # echoes of our own frames
             for node in live:
-                node.counters.frames_rx += 1
-                transfer = node.reassembler.feed(msg, now)
-                if transfer is not None:
-                    node._dispatch(transfer)
+                node.feed(msg, now)
         if now - self.last_command_s > ESC_TIMEOUT_S:
             self.boat.hull.command = (0.0, 0.0)
 

@@ -116,16 +116,18 @@ class CanBoards:
         self._retry_s = RECONNECT_S
         self._retry_at_s = -math.inf
         self._last_s: dict[str, float] = {}
-        self.node: CanNode
-        self.configure(config)
+        self._build(config, None)
+        self._connect()
 
     def configure(self, config: CanBoardsConfig) -> None:
-        """(Re)build our node for `config`: at start, and once the parameters are loaded."""
-        old = getattr(self, "node", None)
+        """Our node rebuilt for `config` on the same bus, once the parameters are loaded
+        (the CAN parameters take effect at boot: they are reboot-required)."""
+        self._build(config, self.node.bus)
+
+    def _build(self, config: CanBoardsConfig, bus: can.BusABC | None) -> None:
         self.config = config
-        self.node = CanNode(old.bus if old else None, config.node_id, self.clock,
-                            "org.corral.companion", self.log)
-        self.node.on_error_frame = self._on_error_frame  # type: ignore[method-assign]
+        self.node = CanNode(bus, config.node_id, self.clock, "org.corral.companion", self.log,
+                            on_error_frame=self._on_error_frame)
         self.monitor = NodeMonitor(self.node, self._on_node_change)
         n = self.node
         n.subscribe(uavcan.equipment.gnss.Fix2, self._on_fix)
@@ -135,8 +137,6 @@ class CanBoards:
         n.subscribe(uavcan.equipment.esc.Status, self._on_esc_status)
         self._periods_s = {"gps": 1.0 / config.gps_rate_hz, "compass": 1.0 / config.mag_rate_hz,
                            "imu": 1.0 / config.imu_rate_hz, "battery": 1.0 / BATTERY_RATE_HZ}
-        if old is None:
-            self._connect()
 
     # ---------------------------------------------------------------- Boards
     def read(self) -> SensorFrame:

@@ -56,7 +56,9 @@ class _Pending:
 
 class CanNode:
     def __init__(self, bus: can.BusABC | None, node_id: int, clock: Clock, name: str,
-                 log: can.Listener | None = None) -> None:
+                 log: can.Listener | None = None,
+                 on_error_frame: Callable[[can.Message], None] | None = None) -> None:
+        """`log` gets every frame in and out; `on_error_frame` every error frame."""
         if not 1 <= node_id <= 127:
             raise ValueError(f"DroneCAN node id must be 1..127, not {node_id}")
         self.bus = bus
@@ -64,6 +66,7 @@ class CanNode:
         self.clock = clock
         self.name = name
         self.log = log
+        self.on_error_frame = on_error_frame
         self.health = HEALTH_OK
         self.mode = MODE_OPERATIONAL
         self.counters = NodeCounters()
@@ -138,23 +141,25 @@ class CanNode:
             if msg is None:
                 break
             taken += 1
-            self.counters.frames_rx += 1
             if self.log is not None:
                 msg.timestamp = now
                 self.log.on_message_received(msg)
-            if msg.is_error_frame:
-                self.counters.error_frames += 1
-                self.on_error_frame(msg)
-                continue
-            if msg.is_extended_id and msg.arbitration_id & 0x7F == self.node_id:
-                continue  # our own frame echoed (udp_multicast loops back what it sends)
-            transfer = self.reassembler.feed(msg, now)
-            if transfer is not None:
-                self._dispatch(transfer)
+            self.feed(msg, now)
         return taken
 
-    def on_error_frame(self, msg: can.Message) -> None:
-        """Hook for the owner (bus-off detection); counting is done already."""
+    def feed(self, msg: can.Message, now_s: float) -> None:
+        """One received frame: counted, reassembled, dispatched when a transfer completes."""
+        self.counters.frames_rx += 1
+        if msg.is_error_frame:
+            self.counters.error_frames += 1
+            if self.on_error_frame is not None:
+                self.on_error_frame(msg)
+            return
+        if msg.is_extended_id and msg.arbitration_id & 0x7F == self.node_id:
+            return  # our own frame echoed (udp_multicast loops back what it sends)
+        transfer = self.reassembler.feed(msg, now_s)
+        if transfer is not None:
+            self._dispatch(transfer)
 
     def tick(self) -> None:
         """NodeStatus when due, and the timeouts of unanswered requests."""
