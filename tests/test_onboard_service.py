@@ -15,6 +15,7 @@ import dronecan
 import pytest
 from pymavlink import mavutil
 
+from companion import service
 from companion.can.transfers import Reassembler
 from companion.clock import WallClock
 from tests.sitl.sim_process import corral_command, free_udp_port
@@ -36,7 +37,8 @@ def test_check_passes_on_the_example_config() -> None:
     assert "passed" in result.stdout
 
 
-def test_check_names_the_key_of_every_problem(tmp_path: Path) -> None:
+def test_check_names_the_key_of_every_problem(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
     config = tmp_path / "boat.toml"
     config.write_text('[boards]\nkind = "can"\ncan_interface = "socketcan"\n'
                       'can_channel = "can9"\n'
@@ -44,13 +46,13 @@ def test_check_names_the_key_of_every_problem(tmp_path: Path) -> None:
                       '[links]\nurls = ["serial:/dev/corral-no-radio:57600"]\n'
                       f'[signing]\nkey_file = "{tmp_path / "absent.key"}"\n'
                       f'[state]\ndir = "{tmp_path / "state"}"\n')
-    result = corral("run", "--config", str(config), "--check")
-    assert result.returncode == 2
-    errors = [line for line in result.stderr.splitlines() if line.startswith("error: ")]
-    assert len(errors) == 4, result.stderr
+    assert service.main(["--config", str(config), "--check"]) == 2
+    out, err = capsys.readouterr()
+    errors = [line for line in err.splitlines() if line.startswith("error: ")]
+    assert len(errors) == 4, err
     for key in ("boards.can_channel", "camera.device", "links.urls[0]", "signing.key_file"):
         assert any(key in line for line in errors), (key, errors)
-    assert "ok: state.dir" in result.stdout  # what is fine is said too
+    assert "ok: state.dir" in out  # what is fine is said too
 
 
 @pytest.mark.parametrize(("table", "says"), [
@@ -60,12 +62,13 @@ def test_check_names_the_key_of_every_problem(tmp_path: Path) -> None:
     ('[log]\ndir = 5\n', "log.dir (where the tlog"),
     ('[signing]\nkey_file = "/nonexistent/key"\n', "signing.key_file = '/nonexistent/key'"),
 ])
-def test_start_refuses_a_config_naming_the_key(tmp_path: Path, table: str, says: str) -> None:
+def test_start_refuses_a_config_naming_the_key(tmp_path: Path, table: str, says: str,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
     config = tmp_path / "boat.toml"
     config.write_text(table)
-    result = corral("run", "--config", str(config))
-    assert result.returncode == 2 and says in result.stderr, result.stderr
-    assert "Traceback" not in result.stderr
+    assert service.main(["--config", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert says in err, err
 
 
 class CommandTap:
