@@ -1,8 +1,9 @@
 """The boards seam: sensors in, thrusters out.
 
 The companion sees the boat only through `Boards`. On a boat that is the CAN
-implementation (a later issue); in SITL the simulator implements it. Readings are
-small timestamped messages with units in their names.
+implementation (`companion.can.boards`); in SITL the simulator implements it, in-process
+or as DroneCAN nodes on a CAN bus. Readings are small timestamped messages with units in
+their names.
 """
 
 from __future__ import annotations
