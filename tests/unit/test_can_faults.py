@@ -8,6 +8,8 @@ from pathlib import Path
 
 import can
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink import mavutil
 
 from autopilot_bridge.link import open_link
@@ -193,3 +195,21 @@ def test_the_bus_log_reads_back_as_every_frame_that_crossed(tmp_path: Path) -> N
     assert len(back) == counters.frames_rx + counters.frames_tx > 500
     assert sum(1 for m in back if not m.is_rx) == counters.frames_tx
     rig.close()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, (1 << 29) - 1), st.binary(min_size=0, max_size=8),
+                          st.booleans()), max_size=60))
+def test_no_sequence_of_frames_makes_the_boards_raise(frames) -> None:  # type: ignore[no-untyped-def]
+    """Whatever arrives, the node counts it and carries on; memory stays bounded."""
+    from companion.can.node import CanNode
+    from companion.can.transfers import MAX_OPEN_TRANSFERS
+    from companion.clock import SimClock
+
+    node = CanNode(None, 10, SimClock(), "org.corral.test")
+    for arbitration_id, data, extended in frames:
+        node.feed(can.Message(arbitration_id=arbitration_id if extended
+                              else arbitration_id & 0x7FF, data=data, is_extended_id=extended),
+                  0.0)
+    assert node.counters.frames_rx == len(frames)
+    assert len(node.reassembler._open) <= MAX_OPEN_TRANSFERS
