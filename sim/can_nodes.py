@@ -15,6 +15,7 @@ in place of its data), `OFF_BUS` (nothing in or out).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from enum import Enum
@@ -209,12 +210,16 @@ def bus_log_path(tlog_path: Path) -> Path:
     return tlog_path.with_name(tlog_path.stem + ".can.log")
 
 
+_instances = itertools.count()
+
+
 class SitlCan:
     """SITL's CAN path: each boat's boards on a virtual bus of its own, as DroneCAN nodes,
     and the companion's `CanBoards` on it; one bus log for all, beside the tlog."""
 
     def __init__(self, world: World, seed: int, tlog_path: Path | None = None) -> None:
         self.world = world
+        self.instance = next(_instances)
         self.seed_seq = np.random.SeedSequence([seed, 0xCA])
         self.log = open_bus_log(bus_log_path(tlog_path)) if tlog_path else None
         self.sim_side: list[SimCanBoards] = []
@@ -222,7 +227,11 @@ class SitlCan:
         self.plant = SimCanPlant(world, self.sim_side)
 
     def wire(self, boat: SimBoat) -> CanBoards:
-        channel = f"corral-sitl-{id(self.world):x}-{boat.index}"
+        # python-can's virtual channels are global to the process: a second SITL in the
+        # same process (tests) gets channels of its own; the first, `corral sim`'s, has
+        # the same names every run, so its bus log is the same every run.
+        prefix = f"sitl{self.instance}-" if self.instance else ""
+        channel = f"{prefix}boat{boat.index + 1}"
         rng = np.random.default_rng(self.seed_seq.spawn(1)[0])
         self.sim_side.append(SimCanBoards(
             boat, can.Bus(interface="virtual", channel=channel), self.world.clock, rng))

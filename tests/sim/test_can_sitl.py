@@ -8,6 +8,7 @@ nothing: judged against the in-process run of the same seed, in metres.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 from autopilot_bridge.link import open_link
 from companion.modes import Mode
@@ -42,3 +43,16 @@ def test_the_can_path_flies_the_boat_the_in_process_boards_fly() -> None:
     for (n1, e1, h1), (n2, e2, h2) in zip(can_track, direct, strict=True):
         assert math.hypot(n1 - n2, e1 - e2) < 0.05
         assert abs(math.remainder(h1 - h2, 2 * math.pi)) < math.radians(1)
+
+
+def test_the_bus_log_beside_the_tlog_is_the_same_every_run(tmp_path: Path) -> None:
+    def bus_log(name: str) -> list[str]:
+        sitl = Sitl(1, [open_link(f"udpout:127.0.0.1:{free_udp_port()}")], seed=4,
+                    speedup=0.0, can_bus=True, tlog_path=tmp_path / f"{name}.tlog")
+        sitl.run(2.0)
+        sitl.close()
+        lines = (tmp_path / f"{name}.can.log").read_text().splitlines()
+        return [line.split(" ", 2)[0] + " " + line.split(" ", 2)[2] for line in lines]
+
+    a, b = bus_log("a"), bus_log("b")  # channel names aside (two SITLs in one process)
+    assert len(a) > 1000 and a == b
