@@ -39,7 +39,7 @@ from companion.boards import (
     ImuSample,
     SensorFrame,
 )
-from companion.can.node import CanNode
+from companion.can.node import HEALTH_OK, HEALTH_WARNING, CanNode
 from companion.can.node_monitor import NodeEntry, NodeMonitor
 from companion.can.transfers import PRIORITY_HIGH
 from companion.clock import Clock
@@ -178,6 +178,9 @@ class CanBoards:
                 return
         try:
             self.node.poll()
+            # what the bus's own tools (dronecan_gui_tool) see of us: a board gone quiet
+            self.node.health = HEALTH_WARNING if any(self.stale_sensors().values()) \
+                else HEALTH_OK
             self.node.tick()
             if now - self._last_command_s >= 1.0 / self.config.esc_rate_hz - 1e-9:
                 self._send_command()

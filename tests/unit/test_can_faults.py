@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import can
+import dronecan
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -17,6 +18,7 @@ from autopilot_bridge.router import Router
 from companion.autopilot import StatusText
 from companion.can.boards import CAN_ERR_BUSOFF, CanBoards, CanBoardsConfig
 from companion.can.bus import BusSpec, open_bus, open_bus_log
+from companion.can.transfers import Reassembler
 from companion.clock import WallClock, process_cpu_s
 from companion.runtime import Boat, build_boat
 from sim.can_nodes import ESC_TIMEOUT_S, Fault
@@ -24,6 +26,7 @@ from tests.sitl.sim_process import free_udp_port
 from tests.unit.boards_rigs import CanRig, run
 
 M = mavutil.mavlink
+NODE_STATUS_DTID = dronecan.uavcan.protocol.NodeStatus.default_dtid
 
 
 @pytest.fixture
@@ -52,12 +55,26 @@ def said(boat: Boat) -> list[tuple[int, str]]:
     return [(e.severity, e.text) for e in boat.autopilot.events if isinstance(e, StatusText)]
 
 
+def companion_health(tap: can.BusABC) -> list[int]:
+    """The health our companion's NodeStatus gave, each change in order, as a bus tool reads it."""
+    assembler, seen = Reassembler(), []
+    while (msg := tap.recv(0.0)) is not None:
+        t = assembler.feed(msg, 0.0)
+        if t is not None and t.source_node_id == 10 and t.data_type_id == NODE_STATUS_DTID:
+            if not seen or seen[-1] != t.payload.health:
+                seen.append(int(t.payload.health))
+    return seen
+
+
 def test_a_silent_gnss_board_goes_stale_and_drops_the_gps_health_bit(rig: CanRig) -> None:
     boat = stack(rig)
     fly(rig, boat, 3.0)
     assert health(boat) & M.MAV_SYS_STATUS_SENSOR_GPS
+    tap = can.Bus(interface="virtual", channel=rig.channel)
     rig.nodes.set_fault(rig.nodes.gnss, Fault.SILENT)
     fly(rig, boat, 3.0)
+    assert companion_health(tap) == [0, 1]  # NodeStatus: OK, then WARNING once stale
+    tap.shutdown()
     stale = rig.can_boards.stale_sensors()
     assert stale == {"gps": True, "compass": False, "imu": False, "battery": False}
     assert not health(boat) & M.MAV_SYS_STATUS_SENSOR_GPS
