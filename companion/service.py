@@ -174,6 +174,8 @@ def main(argv: list[str]) -> int:
     except LinkError as e:
         for link in links:
             link.close()
+        if opened.close is not None:
+            opened.close()
         print(f"corral run: {e}", file=sys.stderr)
         return 2
     wall = WallClock()
