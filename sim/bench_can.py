@@ -48,7 +48,8 @@ def decode_frames_per_s(frames: list[can.Message]) -> float:
     while boards.node.poll():
         pass
     elapsed = perf_s() - start
-    assert boards.node.counters.frames_rx == len(frames), "frames lost in the bench"
+    if boards.node.counters.frames_rx != len(frames):
+        raise RuntimeError(f"{len(frames) - boards.node.counters.frames_rx} frames lost")
     sender.shutdown()
     if boards.node.bus is not None:
         boards.node.bus.shutdown()
