@@ -19,6 +19,17 @@ DEFAULT_BITRATE = 1_000_000  # DroneCAN's usual rate
 LOG_MAX_BYTES = 50_000_000  # the bus log rolls over to a new file beyond this
 
 
+SEND_TIMEOUT_S: dict[str, float] = {"slcanBus": 0.01}
+"""How long a send may wait, by python-can bus class. Zero (the rest) fails at once when
+the adapter's queue is full, as on a bus-off SocketCAN; a serial adapter's write of one
+slcan line needs a moment (pyserial's zero write timeout refuses any write that would
+block at all)."""
+
+
+def send_timeout_s(bus: can.BusABC) -> float:
+    return SEND_TIMEOUT_S.get(type(bus).__name__, 0.0)
+
+
 class BusError(ValueError):
     """The bus could not be opened: the message names the backend and channel."""
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import can
 from dronecan.driver.common import AbstractDriver, CANFrame, DriverError
 
+from companion.can.bus import send_timeout_s
 from companion.clock import Clock, unix_time_us
 
 
@@ -29,7 +30,7 @@ class PythonCanDriver(AbstractDriver):
         msg = can.Message(arbitration_id=frame.id, data=bytes(frame.data),
                           is_extended_id=frame.extended)
         try:
-            self.bus.send(msg, timeout=0.0)
+            self.bus.send(msg, timeout=send_timeout_s(self.bus))
         except can.CanError as e:
             raise DriverError(f"send failed: {e}") from e
         self._tx_hook(self._frame(msg))

@@ -16,6 +16,7 @@ import can
 import dronecan
 from dronecan import transport
 
+from companion.can.bus import send_timeout_s
 from companion.can.transfers import PRIORITY_DEFAULT, Reassembler, data_type, encode
 from companion.clock import Clock
 
@@ -115,9 +116,10 @@ class CanNode:
         if self.bus is None:
             return
         now = self.clock.now_s()
+        timeout_s = send_timeout_s(self.bus)
         for msg in frames:
             try:
-                self.bus.send(msg, timeout=0.0)
+                self.bus.send(msg, timeout=timeout_s)
             except can.CanOperationError as e:
                 if _is_tx_full(e):
                     self.counters.tx_dropped += 1
