@@ -20,7 +20,7 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mixer
-from companion.boards import Boards
+from companion.boards import Boards, SupervisedBoards
 from companion.clock import Clock
 from companion.failsafe import Failsafes
 from companion.geo import LocalFrame
@@ -124,6 +124,8 @@ class Autopilot:
     ) -> None:
         self.params = params
         self.boards = boards
+        self.supervised = boards if isinstance(boards, SupervisedBoards) else None
+        """The boards, when they watch their own bus (CAN): notices become STATUSTEXT."""
         self.clock = clock
         self.missions = missions
         self.home_is_item_zero = home_is_item_zero
@@ -163,6 +165,9 @@ class Autopilot:
 
     def read_sensors(self) -> None:
         self.nav.update(self.boards.read())
+        if self.supervised is not None:
+            for notice in self.supervised.notices():
+                self.say(Severity[notice.severity], notice.text)
         if self.home is None and self.nav.has_position(self.clock.now_s()):
             self.home = self.nav.position()
             self.events.append(HomeChanged(*self.home))

@@ -38,11 +38,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save camera frames and a ground-truth log here")
     p.add_argument("--cameras", action="store_true",
                    help="render every boat's camera even when not recording")
+    p.add_argument("--can", action="store_true",
+                   help="the boats' boards as DroneCAN nodes on a virtual CAN bus, read "
+                        "through the companion's CAN driver (bus log beside --tlog)")
+    p.add_argument("--boards-on", metavar="INTERFACE:CHANNEL",
+                   help="no companion: one boat's boards as DroneCAN nodes on this bus, "
+                        "for `corral run` in another process (udp_multicast:239.74.163.2)")
     return p
 
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
+    if args.boards_on:
+        return boards_only(args)
     try:
         links = open_links(args.gcs or [DEFAULT_GCS])
     except LinkError as e:
@@ -52,7 +60,7 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record)
+                    record_dir=args.record, can_bus=args.can)
     except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
         for link in links:
             link.close()
@@ -65,10 +73,32 @@ def main(argv: list[str]) -> int:
     ids = ", ".join(str(b.vehicle.system_id) for b in sitl.boats)
     print(f"corral sim: {args.boats} boat(s), system id(s) {ids}, on "
           f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}, "
-          f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else ""),
+          f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else "")
+          + (", boards on CAN" if args.can else ""),
           flush=True)
     try:
         sitl.run(args.duration)
     finally:
         sitl.close()
+    return 0
+
+
+def boards_only(args: argparse.Namespace) -> int:
+    from companion.can.bus import BusError, BusSpec
+    from sim.can_boards_process import BoardsOnly
+
+    interface, _, channel = args.boards_on.partition(":")
+    try:
+        sim = BoardsOnly(BusSpec(interface, channel), args.seed, SCENARIOS[args.scenario])
+    except BusError as e:
+        print(f"corral sim: --boards-on {args.boards_on}: {e}", file=sys.stderr)
+        return 2
+    signal.signal(signal.SIGTERM, lambda *_: sim.stop())
+    signal.signal(signal.SIGINT, lambda *_: sim.stop())
+    print(f"corral sim: one boat's boards on {interface}:{channel}, no companion, "
+          f"scenario {args.scenario}", flush=True)
+    try:
+        sim.run(args.duration, args.speedup or 1.0)
+    finally:
+        sim.close()
     return 0

@@ -3,6 +3,7 @@ from __future__ import annotations
 import os
 import socket
 import tty
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -103,6 +104,15 @@ def drain(router: Router, rounds: int = 50) -> int:
     return handled
 
 
+def drain_until(router: Router, done: Callable[[], bool], rounds: int = 200) -> None:
+    """Poll, waiting up to 10 ms a round for the pty, until `done()`: a loaded machine
+    may deliver the bytes after a few empty polls."""
+    for _ in range(rounds):
+        if done():
+            return
+        router.poll(0.01)
+
+
 def free_port(kind: int) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
@@ -186,7 +196,7 @@ def test_a_serial_device_unplugged_is_reported_and_reopened_when_it_returns(
     router.subscribe_notices(notices.append)
     try:
         os.write(master, heartbeat_frame())
-        drain(router, 30)
+        drain_until(router, lambda: len(heard) >= 1)
         assert heard == ["HEARTBEAT"]
 
         os.close(master)  # unplugged
@@ -201,7 +211,7 @@ def test_a_serial_device_unplugged_is_reported_and_reopened_when_it_returns(
         drain(router, 2)
         assert link.up and any("reopened" in n for n in notices)
         os.write(master, heartbeat_frame())
-        drain(router, 30)
+        drain_until(router, lambda: len(heard) >= 2)
         assert heard == ["HEARTBEAT", "HEARTBEAT"]
         router.send(heartbeat_frame())
         drain(router, 2)
