@@ -18,6 +18,7 @@ from autopilot_bridge.mission_service import MissionService
 from autopilot_bridge.modes import available_modes, mode_from_base, mode_from_custom
 from autopilot_bridge.param_service import ParamService
 from autopilot_bridge.router import Router
+from autopilot_bridge.signing import Signing, SigningConfig
 from autopilot_bridge.telemetry import Streams, TelemetryBuilder
 from companion.autopilot import Autopilot, HomeChanged, StatusText
 from companion.clock import Clock
@@ -30,7 +31,8 @@ AXIS_UNUSED = 32767  # MANUAL_CONTROL: INT16_MAX marks an axis the sender does n
 
 
 class MavlinkVehicle:
-    def __init__(self, autopilot: Autopilot, router: Router, link_clock: Clock) -> None:
+    def __init__(self, autopilot: Autopilot, router: Router, link_clock: Clock,
+                 signing: SigningConfig | None = None) -> None:
         self.ap = autopilot
         self.router = router
         self.clock = link_clock
@@ -38,6 +40,9 @@ class MavlinkVehicle:
         self.identity = Identity.from_params(autopilot.params)
         sysid = self.identity.system_id
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
+        self.signing = Signing(autopilot.params, sysid, COMPONENT_ID, link_clock,
+                               [link.spec for link in router.links],
+                               signing or SigningConfig(), self.statustext)
         self.params = ParamService(autopilot.params, sysid, COMPONENT_ID,
                                    self.identity.param_encoding_bytewise, self.send,
                                    self.statustext)
@@ -61,11 +66,16 @@ class MavlinkVehicle:
         return self.identity.system_id
 
     def send(self, msg: object) -> None:
-        self.router.send(msg.pack(self.mav))  # type: ignore[attr-defined]
+        if self.signing.active:  # signed per link: each link has its own id and sequence
+            for link in range(len(self.router.links)):
+                self.router.send(self.signing.pack(msg, link), link)
+        else:
+            self.router.send(msg.pack(self.mav))  # type: ignore[attr-defined]
         self.frames_sent += 1
 
     def send_on(self, link: int, msg: object) -> None:
-        self.router.send(msg.pack(self.mav), link)  # type: ignore[attr-defined]
+        frame = self.signing.pack(msg, link) if self.signing.active else msg.pack(self.mav)  # type: ignore[attr-defined]
+        self.router.send(frame, link)
         self.frames_sent += 1
 
     def statustext(self, severity: int, text: str) -> None:
@@ -74,6 +84,8 @@ class MavlinkVehicle:
     def handle(self, msg: object, link: int) -> None:
         if msg.get_srcSystem() == self.system_id:  # type: ignore[attr-defined]
             return  # our own frames reflected back, or a duplicate id on the network
+        if not self.signing.accept(msg, link) or self.signing.handle(msg, link):
+            return  # refused (and counted) by the signing gate, or SETUP_SIGNING
         now = self.clock.now_s()
         self._origin = link
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
@@ -104,6 +116,7 @@ class MavlinkVehicle:
             elif isinstance(ev, HomeChanged):  # GCSs redraw home at once, not at 0.2 Hz
                 self.streams.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
         self.streams.update(now)
+        self.signing.update(now)
         self.params.update(now)
         self.missions.update(now)
 

@@ -27,6 +27,7 @@ from typing import Any, Protocol
 
 from autopilot_bridge.identity import Identity
 from autopilot_bridge.router import Router
+from autopilot_bridge.signing import SigningConfig
 from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot, Severity
 from companion.boards import Boards
@@ -69,11 +70,13 @@ class Boat:
 
 
 def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
-               state_dir: Path | None, system_id: int | None = None) -> Boat:
+               state_dir: Path | None, system_id: int | None = None,
+               signing_key: Path | None = None) -> Boat:
     """Parameters and missions from `state_dir` (None: in memory), autopilot, vehicle.
 
     `system_id` is the MAVLink id when the parameter file has none (SITL's contract: boats
     1..N); a SYSID_THISMAV the GCS stored wins, which is what a boat on the water must do.
+    `signing_key` is a fixed key file; without it the key is `signing.key` in `state_dir`.
     """
     params = ParamStore(all_params(), state_dir / "params.parm" if state_dir else None)
     if system_id is not None:
@@ -81,7 +84,8 @@ def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
     missions = MissionStore(state_dir / "missions.json" if state_dir else None)
     ap = Autopilot(params, boards, clock, missions,
                    home_is_item_zero=Identity.from_params(params).is_ardupilot)
-    return Boat(ap, MavlinkVehicle(ap, router, link_clock), state_dir)
+    signing = SigningConfig.for_state_dir(state_dir, signing_key)
+    return Boat(ap, MavlinkVehicle(ap, router, link_clock, signing), state_dir)
 
 
 class Runner:

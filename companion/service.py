@@ -7,6 +7,7 @@
     can_channel = "can0"    # for kind = "can"
     [links]
     urls = ["udpin:0.0.0.0:14550", "/dev/ttyUSB0:57600"]
+    signing_key = "/etc/corral/signing.key"  # optional; else state dir's signing.key
     [state]
     dir = "/var/lib/corral"
 
@@ -46,7 +47,8 @@ PLANNED_BACKENDS = {"can": "the CAN boards driver is not built yet"}
 # typo such as [link] never runs silently on the default link.
 CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
     "boards": {"kind": (str, "boards backend"), "can_channel": (str, "CAN interface")},
-    "links": {"urls": (list, "MAVLink connection strings")},
+    "links": {"urls": (list, "MAVLink connection strings"),
+              "signing_key": (str, "MAVLink signing key file (64 hex digits or passphrase:)")},
     "state": {"dir": (str, "where parameters and missions are kept")},
 }
 
@@ -137,8 +139,10 @@ def main(argv: list[str]) -> int:
     wall = WallClock()
     router = Router(links, wall)
     try:
-        boat = build_boat(opened.boards, opened.clock, router, wall, state_dir)
-    except (ValueError, OSError) as e:  # ParamError and MissionStoreError name their line
+        key_file = config.get("links", {}).get("signing_key")
+        boat = build_boat(opened.boards, opened.clock, router, wall, state_dir,
+                          signing_key=Path(key_file) if key_file else None)
+    except (ValueError, OSError) as e:  # ParamError, MissionStoreError, SigningKeyError
         router.close()
         print(f"corral run: {e}", file=sys.stderr)
         return 2

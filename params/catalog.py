@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 
-from autopilot_bridge import identity
+from autopilot_bridge import identity, signing
 from companion import autopilot, camera, guidance, heading_speed, mixer
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer)
+OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer, signing)
 
 
 def all_params() -> list[ParamDef]:

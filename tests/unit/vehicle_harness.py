@@ -11,6 +11,7 @@ import socket
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.link import open_link
 from autopilot_bridge.router import Router
+from autopilot_bridge.signing import SigningConfig
 from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot
 from companion.clock import SimClock
@@ -23,7 +24,8 @@ GCS = (255, 190)
 
 
 class VehicleHarness:
-    def __init__(self, system_id: int = 1) -> None:
+    def __init__(self, system_id: int = 1, signing: SigningConfig | None = None,
+                 extra_params: dict[str, float] | None = None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind(("127.0.0.1", 0))
@@ -32,11 +34,13 @@ class VehicleHarness:
         self.world = World(WorldSpec(), seed=0)
         params = ParamStore(all_params())
         params.set("SYSID_THISMAV", system_id)
+        for name, value in (extra_params or {}).items():
+            params.set(name, value)
         self.autopilot = Autopilot(params, SimBoards(self.world.add_boat(0.0, 0.0, 0.0)),
                                    self.world.clock, MissionStore())
         self.clock = SimClock()
         self.router = Router([open_link(f"udpout:127.0.0.1:{port}")], self.clock)
-        self.vehicle = MavlinkVehicle(self.autopilot, self.router, self.clock)
+        self.vehicle = MavlinkVehicle(self.autopilot, self.router, self.clock, signing)
         self.gcs = M.MAVLink(None, srcSystem=GCS[0], srcComponent=GCS[1])
         self._parser = M.MAVLink(None)
         self._parser.robust_parsing = True
