@@ -25,8 +25,12 @@ The rules, from the MAVLink signing guide and what ArduPilot does, and where we 
 * **Streams.** Each (link id, system, component) is a stream whose timestamps must rise;
   a stream first seen is accepted when its timestamp is at most one minute behind ours.
   Unlike pymavlink's parser we record a stream only after its signature checks out, so a
-  forged frame with a huge timestamp cannot lock the real GCS out. The table is bounded
-  (`MAX_STREAMS`): when full, new streams are refused (only key holders can fill it).
+  forged frame with a huge timestamp cannot lock the real GCS out. A stream whose last
+  timestamp is more than the one-minute window behind ours is forgotten: any frame of it
+  would now fail the new-stream rule anyway, so forgetting opens no replay, and a GCS
+  that reconnects with a new link id (pymavlink counts them up) does not fill the table.
+  The table is bounded (`MAX_STREAMS`): when full of live streams, new ones are refused
+  (only key holders can create streams).
 * **Link ids**: the index of the link in the router, as the C library uses the channel.
 * **Outgoing**: with a key loaded every frame is signed, on every link, each link with its
   own sequence numbers and link id. MAVLink 2 receivers without a key read signed frames
@@ -71,6 +75,7 @@ SAVE_ADVANCE_TICKS = 30 * TICKS_PER_S
 RESTART_MARGIN_TICKS = 120 * TICKS_PER_S
 MAX_STREAMS = 64
 NOTICE_EVERY_S = 10.0  # at most one "ignored N unsigned" STATUSTEXT this often
+PRUNE_EVERY_S = 10.0  # how often streams out of the window are forgotten
 KEY_BYTES = 32
 SIGNATURE_BLOCK_BYTES = 13  # link id (1), timestamp (6), signature (6)
 PASSPHRASE_PREFIX = "passphrase:"
@@ -193,6 +198,7 @@ class Signing:
         self._encoders = [self._encoder(i) for i in range(len(links))]
         self._reported_total = 0
         self._next_notice_s = 0.0
+        self._next_prune_s = 0.0
 
     # ------------------------------------------------------------- state
     @property
@@ -355,9 +361,15 @@ class Signing:
 
     # -------------------------------------------------------------- upkeep
     def update(self, now_s: float) -> None:
-        """Save the timestamp when it has moved on; tell the operator about refusals."""
+        """Save the timestamp when it has moved on, forget dead streams, report refusals."""
         if self.active and self.timestamp - self._saved_ticks >= SAVE_ADVANCE_TICKS:
             self._save_timestamp()
+        if now_s >= self._next_prune_s:
+            self._next_prune_s = now_s + PRUNE_EVERY_S
+            self.timestamp = max(self.timestamp, self.now_ticks())
+            oldest = self.timestamp - NEW_STREAM_WINDOW_TICKS
+            for stream in [s for s, stamp in self.streams.items() if stamp < oldest]:
+                del self.streams[stream]
         total = self.stats.rejected_total
         if total > self._reported_total and now_s >= self._next_notice_s:
             new = total - self._reported_total

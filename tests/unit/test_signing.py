@@ -252,3 +252,19 @@ def test_a_missing_key_file_named_by_the_config_is_an_error(tmp_path: Path) -> N
     cfg = SigningConfig.for_state_dir(tmp_path, tmp_path / "absent.key")
     with pytest.raises(SigningKeyError, match=r"absent\.key"):
         Signing(ParamStore(all_params()), 1, 1, SimClock(), [], cfg, lambda s, t: None)
+
+
+def test_streams_out_of_the_window_are_forgotten_without_opening_a_replay(
+        tmp_path: Path) -> None:
+    with required(tmp_path) as h:
+        old_link = signer(KEY, UTC_TICKS, link_id=1)
+        old_arm = arm().pack(old_link)
+        assert acks(deliver_frame(h, old_arm)) == [M.MAV_RESULT_ACCEPTED]
+        for link_id in range(2, 6):  # a GCS reconnecting with a new link id each time
+            deliver_frame(h, arm(0).pack(signer(KEY, UTC_TICKS + link_id, link_id)), dt_s=1.0)
+        assert len(h.vehicle.signing.streams) == 5
+        h.clock.advance(75.0)  # past the one-minute window for every stream
+        h.vehicle.update()
+        assert h.vehicle.signing.streams == {}
+        out = deliver_frame(h, old_arm)  # forgotten, yet its frames stay refused
+        assert acks(out) == [] and h.vehicle.signing.stats.rejected["old_stream"] == 1
