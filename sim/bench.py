@@ -2,6 +2,7 @@
 
 Rows:
 * sim real-time factor, one boat with the companion in the loop (speedup 0);
+* `--soak`: the long soak (`sim.soak`), its own table;
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
@@ -137,7 +138,20 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tries", type=int_in(1, 10_000), default=20,
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
+    p.add_argument("--soak", action="store_true",
+                   help="only the soak (sim.soak): hours of several boats, GCS reconnects, "
+                   "link loss and GPS outages; memory, table sizes, heartbeat gaps")
+    p.add_argument("--soak-hours", type=finite_float(0.0, low_inclusive=False), default=2.0,
+                   help="simulated hours for --soak")
+    p.add_argument("--soak-boats", type=int_in(1, 16), default=3, help="boats for --soak")
     args = p.parse_args(argv)
+    if args.soak:
+        from sim import soak
+
+        report = soak.run(soak.SoakSpec(boats=args.soak_boats,
+                                        duration_s=args.soak_hours * 3600.0))
+        print(report.table())
+        return 0
     if args.lossy:
         _quiet_mavsdk()
         from sim import bench_lossy
