@@ -188,3 +188,43 @@ def test_run_flies_the_configured_boat_with_its_stored_system_id(tmp_path: Path)
         gcs.close()
     assert proc.returncode == 0, out
     assert "system id 7" in out
+
+
+def test_run_names_a_signing_key_file_it_cannot_use(tmp_path: Path) -> None:
+    key = tmp_path / "boat.key"
+    key.write_text("not a key\n")
+    config = tmp_path / "boat.toml"
+    config.write_text(f'[links]\nsigning_key = "{key}"\n[state]\ndir = "{tmp_path / "s"}"\n')
+    result = corral("run", "--config", str(config))
+    assert result.returncode == 2
+    assert f"{key}: expected 64 hex digits" in result.stderr
+
+
+def test_run_signs_with_the_configured_key_file(tmp_path: Path) -> None:
+    import hashlib
+
+    from pymavlink import mavutil
+
+    from tests.sitl.sim_process import free_udp_port
+
+    key = tmp_path / "boat.key"
+    key.write_text("passphrase: spill response\n")
+    port = free_udp_port()
+    config = tmp_path / "boat.toml"
+    config.write_text(f'[links]\nurls = ["udpout:127.0.0.1:{port}"]\nsigning_key = "{key}"\n'
+                      f'[state]\ndir = "{tmp_path / "s"}"\n')
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="all")
+    proc = subprocess.Popen([*corral_command(), "run", "--config", str(config)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=30)
+        assert hb is not None  # read without a key; mavutil has now switched to MAVLink 2
+        gcs.setup_signing(hashlib.sha256(b"spill response").digest(), sign_outgoing=True)
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        assert hb is not None and hb.get_signed()  # checked against the key by pymavlink
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=15)
+        gcs.close()
+    assert proc.returncode == 0, out
+    assert not (tmp_path / "s" / "signing.key").exists()  # the configured file, not the store
