@@ -121,6 +121,9 @@ class SoakReport:
     samples: list[Sample] = field(default_factory=list)
     heartbeats: dict[int, HeartbeatLog] = field(default_factory=dict)
     statustext: Counter[str] = field(default_factory=Counter)
+    """By text, digits as '#': the failsafes' trigger and clear messages land here."""
+    mode_changes: Counter[str] = field(default_factory=Counter)
+    """"AUTO->HOLD" and so on, as the GCS saw them in HEARTBEAT: the failsafes' actions."""
     acks: Counter[str] = field(default_factory=Counter)
     episodes: Counter[str] = field(default_factory=Counter)
     signing_rejected: Counter[str] = field(default_factory=Counter)
@@ -179,6 +182,8 @@ class SoakReport:
         lines.append("signing: boats refused " + (", ".join(
             f"{k} {v}" for k, v in sorted(self.signing_rejected.items())) or "nothing")
             + f"; GCS saw {self.gcs_bad_signatures} bad signatures")
+        lines.append("mode changes seen by the GCS: " + (", ".join(
+            f"{k} {v}" for k, v in sorted(self.mode_changes.items())) or "none"))
         lines.append("STATUSTEXT by text (top 15):")
         for text, n in self.statustext.most_common(15):
             lines.append(f"  {n:6d}  {text}")
@@ -301,6 +306,10 @@ class SoakGcs:
             sysid = msg.get_srcSystem()
             if kind == "HEARTBEAT":
                 self._heartbeat(sysid, now_s, excused)
+                before = self.boats.get(sysid)
+                if before is not None and before.custom_mode != msg.custom_mode:
+                    self.report.mode_changes[f"{_mode_name(before.custom_mode)}->"
+                                             f"{_mode_name(msg.custom_mode)}"] += 1
                 self.boats[sysid] = msg
             elif kind == "STATUSTEXT":
                 self.report.statustext[DIGITS.sub("#", msg.text)] += 1
@@ -336,6 +345,13 @@ class SoakGcs:
 
     def close(self) -> None:
         self.disconnect()
+
+
+def _mode_name(custom_mode: int) -> str:
+    try:
+        return Mode(custom_mode).name
+    except ValueError:
+        return str(custom_mode)
 
 
 @dataclass(frozen=True)
