@@ -71,6 +71,7 @@ OPERATOR_CHECK_S = 30.0  # how often the "operator" looks for a boat to send bac
 EXCUSE_AFTER_S = 3.0  # an episode's effect on heartbeats lasts this long after it ends
 DIGITS = re.compile(r"\d+")  # STATUSTEXT is counted by its words: "ignored # msg(s)"
 GCS_PUMP_TICKS = 5  # the GCS reads and writes its socket every this many ticks (50 ms)
+EPISODE_TEXT_WINDOW_S = 30.0  # a STATUSTEXT this soon after an episode is put down to it
 
 
 @dataclass(frozen=True)
@@ -124,6 +125,11 @@ class SoakReport:
     """By text, digits as '#': the failsafes' trigger and clear messages land here."""
     mode_changes: Counter[str] = field(default_factory=Counter)
     """"AUTO->HOLD" and so on, as the GCS saw them in HEARTBEAT: the failsafes' actions."""
+    health_changes: Counter[str] = field(default_factory=Counter)
+    """SYS_STATUS health bits as they went bad ("GPS bad") and came back ("GPS ok")."""
+    episode_texts: dict[str, Counter[str]] = field(default_factory=dict)
+    """STATUSTEXT heard during an episode of each kind or `EPISODE_TEXT_WINDOW_S` after it:
+    which failsafe each injected cause set off and cleared."""
     acks: Counter[str] = field(default_factory=Counter)
     episodes: Counter[str] = field(default_factory=Counter)
     signing_rejected: Counter[str] = field(default_factory=Counter)
@@ -184,6 +190,11 @@ class SoakReport:
             + f"; GCS saw {self.gcs_bad_signatures} bad signatures")
         lines.append("mode changes seen by the GCS: " + (", ".join(
             f"{k} {v}" for k, v in sorted(self.mode_changes.items())) or "none"))
+        lines.append("SYS_STATUS health changes: " + (", ".join(
+            f"{k} {v}" for k, v in sorted(self.health_changes.items())) or "none"))
+        for kind, texts in sorted(self.episode_texts.items()):
+            lines.append(f"STATUSTEXT during or just after {kind}: " + ", ".join(
+                f"{text!r} {n}" for text, n in texts.most_common(6)))
         lines.append("STATUSTEXT by text (top 15):")
         for text, n in self.statustext.most_common(15):
             lines.append(f"  {n:6d}  {text}")
@@ -222,6 +233,7 @@ class SoakGcs:
         self._next_check_s = OPERATOR_CHECK_S
         self.boats: dict[int, object] = {}  # system id -> its latest HEARTBEAT
         self.mission_state: dict[int, int] = {}
+        self.health: dict[int, int] = {}  # system id -> SYS_STATUS health bits present
         self.connect()
 
     @property
@@ -266,7 +278,7 @@ class SoakGcs:
         for t in self.to_vehicle.schedule(self.clock.now_s(), len(data)):
             heapq.heappush(self._air, (t, next(self._order), False, data))
 
-    def pump(self, excused: bool) -> None:
+    def pump(self, excused: bool, episodes: tuple[str, ...] = ()) -> None:
         """Read the socket into the air, release what has landed, speak if it is time."""
         now = self.clock.now_s()
         if self.sock is not None:
@@ -282,7 +294,7 @@ class SoakGcs:
         while self._air and self._air[0][0] <= now:
             _, _, up, data = heapq.heappop(self._air)
             if up:
-                self._hear(data, now, excused)
+                self._hear(data, now, excused, episodes)
             elif self.sock is not None:
                 try:
                     self.sock.sendto(data, self.vehicle_addr)
@@ -298,7 +310,8 @@ class SoakGcs:
             self._next_check_s += OPERATOR_CHECK_S
             self._send_boats_back_to_work()
 
-    def _hear(self, data: bytes, now_s: float, excused: bool) -> None:
+    def _hear(self, data: bytes, now_s: float, excused: bool,
+              episodes: tuple[str, ...]) -> None:
         assert self.mav is not None
         bad_before = self.mav.signing.badsig_count
         for msg in self.mav.parse_buffer(data) or []:
@@ -312,12 +325,30 @@ class SoakGcs:
                                              f"{_mode_name(msg.custom_mode)}"] += 1
                 self.boats[sysid] = msg
             elif kind == "STATUSTEXT":
-                self.report.statustext[DIGITS.sub("#", msg.text)] += 1
+                text = DIGITS.sub("#", msg.text)
+                self.report.statustext[text] += 1
+                for episode in episodes:
+                    self.report.episode_texts.setdefault(episode, Counter())[text] += 1
+            elif kind == "SYS_STATUS":
+                self._health(sysid, msg.onboard_control_sensors_present
+                             & msg.onboard_control_sensors_health)
             elif kind == "COMMAND_ACK":
                 self.report.acks[f"{msg.command}:{msg.result}"] += 1
             elif kind == "MISSION_CURRENT":
                 self.mission_state[sysid] = msg.mission_state
         self.report.gcs_bad_signatures += self.mav.signing.badsig_count - bad_before
+
+    def _health(self, sysid: int, healthy: int) -> None:
+        before = self.health.get(sysid)
+        self.health[sysid] = healthy
+        if before is None or before == healthy:
+            return
+        for bit, entry in M.enums["MAV_SYS_STATUS_SENSOR"].items():
+            name = entry.name.removeprefix("MAV_SYS_STATUS_")
+            if before & bit and not healthy & bit:
+                self.report.health_changes[f"{name} bad"] += 1
+            elif healthy & bit and not before & bit:
+                self.report.health_changes[f"{name} ok"] += 1
 
     def _heartbeat(self, sysid: int, now_s: float, excused: bool) -> None:
         hb = self.report.heartbeats.setdefault(sysid, HeartbeatLog())
@@ -410,6 +441,7 @@ class Soak:
         self._pending = list(self.episodes)
         self._active: list[Episode] = []
         self._excused_until_s = -math.inf
+        self._recent: list[tuple[str, float]] = []  # (kind, end) of episodes just over
         self._ticks = 0
         self._next_sample_s = 0.0
         self.runner = Runner(self.router, self.boats, clock, speedup=0.0, plant=self.world,
@@ -443,7 +475,10 @@ class Soak:
             self._end(ep)
         if self._ticks % GCS_PUMP_TICKS == 0:
             excused = bool(self._active) or now < self._excused_until_s
-            self.gcs.pump(excused)
+            self._recent = [(k, t) for k, t in self._recent
+                            if now - t <= EPISODE_TEXT_WINDOW_S]
+            kinds = tuple(sorted({e.kind for e in self._active} | {k for k, _ in self._recent}))
+            self.gcs.pump(excused, kinds)
         if now >= self._next_sample_s:
             self._next_sample_s += self.spec.sample_every_s
             self.report.samples.append(self.sample(now))
@@ -462,6 +497,7 @@ class Soak:
 
     def _end(self, ep: Episode) -> None:
         self._active.remove(ep)
+        self._recent.append((ep.kind, ep.end_s))
         self._excused_until_s = max(self._excused_until_s, ep.end_s + EXCUSE_AFTER_S)
         if ep.kind == "link_loss":
             self.gcs.lose_link(False)

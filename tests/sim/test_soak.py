@@ -25,6 +25,9 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> SoakReport:
 
 def test_every_episode_happened(report: SoakReport) -> None:
     assert report.episodes == {"link_loss": 4, "reconnect": 5, "gps_outage": 3}
+    # Each GPS outage, as the GCS saw it: SYS_STATUS's GPS health bit went and came back.
+    assert report.health_changes["SENSOR_GPS bad"] == 3
+    assert report.health_changes["SENSOR_GPS ok"] == 3
 
 
 def test_no_heartbeat_missed_outside_the_episodes(report: SoakReport) -> None:
