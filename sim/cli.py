@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from autopilot_bridge.link import LinkError
+from autopilot_bridge.signing import SigningKeyError
 from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
 from mission.store import MissionStoreError
 from params import ParamError
@@ -38,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save camera frames and a ground-truth log here")
     p.add_argument("--cameras", action="store_true",
                    help="render every boat's camera even when not recording")
+    p.add_argument("--signing-key", type=Path, metavar="FILE",
+                   help="MAVLink signing key for every boat: 64 hex digits or 'passphrase: "
+                   "TEXT' (default: each boat's signing.key in its state directory, if any)")
     return p
 
 
@@ -52,8 +56,8 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record)
-    except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
+                    record_dir=args.record, signing_key=args.signing_key)
+    except (ParamError, MissionStoreError, SigningKeyError, OSError) as e:  # names the file
         for link in links:
             link.close()
         if isinstance(e, OSError) and e.filename:

@@ -29,8 +29,9 @@ class Sitl:
     def __init__(self, boats: int, links: list[Link], seed: int = 0, speedup: float = 1.0,
                  state_dir: Path | None = None, tlog_path: Path | None = None,
                  scenario: Scenario = SCENARIOS["lake"], cameras: bool = False,
-                 record_dir: Path | None = None) -> None:
-        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it."""
+                 record_dir: Path | None = None, signing_key: Path | None = None) -> None:
+        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
+        `signing_key`: one fixed key file for every boat (else each boat's own store)."""
         if boats < 1:
             raise ValueError("need at least one boat")
         self.scenario = scenario
@@ -43,7 +44,8 @@ class Sitl:
             sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0)
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
             self.boats.append(build_boat(SimBoards(sim_boat), self.world.clock, self.router,
-                                         self.wall, boat_dir, system_id=i + 1))
+                                         self.wall, boat_dir, system_id=i + 1,
+                                         signing_key=signing_key))
         self.contacts = ContactSensor(self.world)
         self.cameras: list[Camera] = []
         if cameras or record_dir is not None:

@@ -228,3 +228,13 @@ def test_run_signs_with_the_configured_key_file(tmp_path: Path) -> None:
         gcs.close()
     assert proc.returncode == 0, out
     assert not (tmp_path / "s" / "signing.key").exists()  # the configured file, not the store
+
+
+def test_sim_names_a_signing_key_file_it_cannot_use(tmp_path: Path) -> None:
+    key = tmp_path / "fleet.key"
+    key.write_text("0123\n")
+    result = corral("sim", "--signing-key", str(key), "--state-dir", str(tmp_path / "s"),
+                    "--duration", "1")
+    assert result.returncode == 2
+    assert result.stderr.strip() == (f"corral sim: {key}: expected 64 hex digits (a 32-byte "
+                                     "key) or 'passphrase: TEXT'")
