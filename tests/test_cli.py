@@ -194,7 +194,11 @@ def test_run_names_a_signing_key_file_it_cannot_use(tmp_path: Path) -> None:
     key = tmp_path / "boat.key"
     key.write_text("not a key\n")
     config = tmp_path / "boat.toml"
-    config.write_text(f'[links]\nsigning_key = "{key}"\n[state]\ndir = "{tmp_path / "s"}"\n')
+    from tests.sitl.sim_process import free_udp_port
+
+    url = f"udpout:127.0.0.1:{free_udp_port()}"
+    config.write_text(f'[links]\nurls = ["{url}"]\nsigning_key = "{key}"\n'
+                      f'[state]\ndir = "{tmp_path / "s"}"\n')
     result = corral("run", "--config", str(config))
     assert result.returncode == 2
     assert f"{key}: expected 64 hex digits" in result.stderr
