@@ -163,7 +163,8 @@ class SigningStats:
     signed: int = 0
     unsigned: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
-    """Reason -> count: unsigned, bad_signature, replayed, old_stream, streams_full, setup."""
+    """Reason -> count: unsigned, bad_signature, replayed, old_stream, streams_full, no_key
+    (signed, but required with no key to check it), setup (a SETUP_SIGNING refused)."""
     rejected_types: Counter[str] = field(default_factory=Counter)
 
     @property
@@ -229,7 +230,7 @@ class Signing:
         try:
             return int(path.read_text(encoding="ascii").strip())
         except (OSError, ValueError, UnicodeDecodeError):
-            # Unreadable: the UTC clock alone sets the start, and the operator is told.
+            # Unreadable: the UTC clock alone sets the start, and the log says so.
             log.warning("%s: unreadable signing timestamp, starting from UTC", path)
             return None
 
@@ -290,7 +291,7 @@ class Signing:
         if self.key is None:
             # Signed by someone while we have no key: nothing to check it against. Obeyed
             # only when signing is not required, as an unsigned frame would be.
-            return "bad_signature" if self.required else None
+            return "no_key" if self.required else None
         if len(buf) < SIGNATURE_BLOCK_BYTES + 12:
             return "bad_signature"
         link_id = buf[-SIGNATURE_BLOCK_BYTES]
