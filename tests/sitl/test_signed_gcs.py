@@ -60,3 +60,35 @@ def test_signed_gcs_flies_a_mission_while_unsigned_commands_are_refused(
             assert g.mav.signing.badsig_count == 0 and g.mav.signing.goodsig_count > 10
         finally:
             g.close()
+
+
+def test_mavsdk_without_the_key_watches_a_boat_that_requires_signing_but_cannot_arm_it(
+        state_dir: Path, port: int) -> None:
+    """MAVSDK 4.x has no signing API: an unsigned listener, as `SIGN_UNSIGNED_RO` allows."""
+    from mavsdk.plugins.action import Action, ActionError, ActionResult
+    from mavsdk.plugins.param import Param
+    from mavsdk.plugins.telemetry import Telemetry
+
+    from params import ParamStore
+    from params.catalog import all_params
+    from tests.sitl.mavsdk_gcs import mavsdk_on
+    from tests.sitl.sim_process import wait_until
+
+    boat_dir = state_dir / "boat-1"
+    boat_dir.mkdir(parents=True)
+    (boat_dir / KEY_FILE).write_text(KEY.hex() + "\n")
+    ParamStore(all_params(), boat_dir / "params.parm").set("SIGN_REQUIRE", 1)
+    with SimProcess(state_dir, port) as proc, mavsdk_on(port) as m:
+        system = m.first_autopilot(15.0)
+        assert system is not None, proc.log()
+        telemetry = Telemetry(system)
+        assert wait_until(lambda: telemetry.position().latitude_deg != 0.0, 10.0)
+        assert Param(system).get_param_int("SIGN_REQUIRE") == 1  # reads are answered
+        assert wait_until(lambda: telemetry.health().is_armable, 15.0), proc.log()
+        result = None
+        try:
+            Action(system).arm()
+        except ActionError as e:
+            result = e.result
+        # Not DENIED (the boat is ready): no COMMAND_ACK ever comes, so MAVSDK times out.
+        assert result == ActionResult.TIMEOUT and not telemetry.armed()
