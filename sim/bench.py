@@ -2,11 +2,13 @@
 
 Rows:
 * sim real-time factor, one boat with the companion in the loop (speedup 0);
-* `--soak`: the long soak (`sim.soak`), its own table;
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
+
+`--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
+(`sim.bench_lossy`), and the long soak (`sim.soak`).
 """
 
 from __future__ import annotations
