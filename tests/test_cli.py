@@ -242,3 +242,11 @@ def test_sim_names_a_signing_key_file_it_cannot_use(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert result.stderr.strip() == (f"corral sim: {key}: expected 64 hex digits (a 32-byte "
                                      "key) or 'passphrase: TEXT'")
+
+
+def test_bench_soak_prints_its_table() -> None:
+    result = corral("bench", "--soak", "--soak-hours", "0.02", "--soak-boats", "1")
+    assert result.returncode == 0, result.stderr
+    assert "soak: 1 boats, 0.02 simulated h" in result.stdout
+    assert re.search(r"\| resident memory \(MB\) \| [\d.]+ \| [\d.]+ \|", result.stdout)
+    assert re.search(r"\| 1 \| \d+ \| [\d.]+ \| [\d.]+ \|", result.stdout)  # heartbeats
