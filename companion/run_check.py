@@ -29,7 +29,7 @@ def check(config: dict[str, Any], path: Path | None) -> int:
     _state(state, ok, errors)
     if "dir" in config.get("log", {}):
         _writable("log.dir", Path(config["log"]["dir"]), ok, errors)
-    key = config.get("signing", {}).get("key_file")
+    key = config.get("links", {}).get("signing_key")
     if key is not None:
         _key_file(Path(key), ok, errors)
     for line in ok:
@@ -118,9 +118,9 @@ def _key_file(key: Path, ok: list[str], errors: list[str]) -> None:
         size = key.stat().st_size
         key.open("rb").close()
     except OSError as e:
-        errors.append(f"signing.key_file = {str(key)!r}: {e.strerror}")
+        errors.append(f"links.signing_key = {str(key)!r}: {e.strerror}")
         return
     if size == 0:
-        errors.append(f"signing.key_file = {str(key)!r}: empty")
+        errors.append(f"links.signing_key = {str(key)!r}: empty")
     else:
-        ok.append(f"signing.key_file = {str(key)!r}: readable")
+        ok.append(f"links.signing_key = {str(key)!r}: readable")

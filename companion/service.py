@@ -8,14 +8,13 @@
     can_channel = "can0"
     [links]
     urls = ["udpin:0.0.0.0:14550", "/dev/ttyUSB0:57600"]
+    signing_key = "/etc/corral/signing.key"  # optional; else state dir's signing.key
     [state]
     dir = "/var/lib/corral"  # params.parm and missions.json
     [log]
     dir = "/var/log/corral"  # a tlog and a CAN bus log per run, and corral.log
     [camera]
     device = "/dev/video0"
-    [signing]
-    key_file = "/etc/corral/signing.key"
 
 `--check` validates the file and the hardware it names (the CAN bus and the nodes on
 it, the camera device, the links, the directories, the key file) without starting.
@@ -41,6 +40,7 @@ from typing import Any
 
 from autopilot_bridge.link import LinkError, open_link
 from autopilot_bridge.router import Router
+from autopilot_bridge.signing import SigningKeyError
 from autopilot_bridge.tlog import TelemetryLog
 from companion.boards import Boards
 from companion.clock import Clock, WallClock
@@ -65,13 +65,13 @@ CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
     "boards": {"kind": (str, "boards backend"), "can_channel": (str, "CAN interface"),
                "can_interface": (str, "python-can backend"),
                "can_bitrate": (int, "CAN bit rate, bit/s")},
-    "links": {"urls": (list, "MAVLink connection strings")},
+    "links": {"urls": (list, "MAVLink connection strings"),
+              "signing_key": (str, "MAVLink signing key file (64 hex digits or passphrase:)")},
     "state": {"dir": (str, "where parameters and missions are kept")},
     "log": {"dir": (str, "where the tlog, the CAN bus log and corral.log go"),
             "keep_runs": (int, "runs of logs kept"),
             "max_bytes": (int, "size at which corral.log rolls over")},
     "camera": {"device": (str, "camera device")},
-    "signing": {"key_file": (str, "MAVLink signing key file")},
 }
 
 
@@ -181,14 +181,17 @@ def main(argv: list[str]) -> int:
     wall = WallClock()
     router = Router(links, wall, TelemetryLog(logs.tlog) if logs else None)
     try:
-        boat = build_boat(opened.boards, opened.clock, router, wall, state_dir)
+        key_file = config.get("links", {}).get("signing_key")
+        boat = build_boat(opened.boards, opened.clock, router, wall, state_dir,
+                          signing_key=Path(key_file) if key_file else None)
         if opened.configure is not None:
             opened.configure(boat.autopilot.params)
-    except (ValueError, OSError) as e:  # ParamError and MissionStoreError name their line
+    except (ValueError, OSError) as e:  # ParamError, MissionStoreError, SigningKeyError
         router.close()
         if opened.close is not None:
             opened.close()
-        print(f"corral run: {e}", file=sys.stderr)
+        where = f"links.signing_key = {key_file!r}: " if isinstance(e, SigningKeyError) else ""
+        print(f"corral run: {where}{e}", file=sys.stderr)
         return 2
     notifier = Notifier()
     watchdog = Watchdog(notifier, wall, watchdog_period_s())

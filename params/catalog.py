@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 
-from autopilot_bridge import identity
+from autopilot_bridge import identity, signing
 from companion import autopilot, camera, failsafe, guidance, heading_speed, mixer
 from companion.can import params as can_params
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, camera, failsafe, guidance, heading_speed, mixer, can_params)
+OWNERS = (identity, autopilot, camera, failsafe, guidance, heading_speed, mixer, can_params,
+          signing)
 
 
 def all_params() -> list[ParamDef]:

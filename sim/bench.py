@@ -7,6 +7,9 @@ Rows:
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
+
+`--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
+(`sim.bench_lossy`), and the long soak (`sim.soak`).
 """
 
 from __future__ import annotations
@@ -140,11 +143,24 @@ def main(argv: list[str]) -> int:
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
     p.add_argument("--can", action="store_true",
                    help="only the CAN rows (sim.bench_can): driver frames/s, SITL through CAN")
+    p.add_argument("--soak", action="store_true",
+                   help="only the soak (sim.soak): hours of several boats, GCS reconnects, "
+                   "link loss and GPS outages; memory, table sizes, heartbeat gaps")
+    p.add_argument("--soak-hours", type=finite_float(0.0, low_inclusive=False), default=2.0,
+                   help="simulated hours for --soak")
+    p.add_argument("--soak-boats", type=int_in(1, 16), default=3, help="boats for --soak")
     args = p.parse_args(argv)
     if args.can:
         from sim import bench_can
 
         bench_can.run(min(args.sim_seconds, 30.0))
+        return 0
+    if args.soak:
+        from sim import soak
+
+        report = soak.run(soak.SoakSpec(boats=args.soak_boats,
+                                        duration_s=args.soak_hours * 3600.0))
+        print(report.table())
         return 0
     if args.lossy:
         _quiet_mavsdk()

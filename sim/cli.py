@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from autopilot_bridge.link import LinkError
+from autopilot_bridge.signing import SigningKeyError
 from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
 from mission.store import MissionStoreError
 from params import ParamError
@@ -44,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--boards-on", metavar="INTERFACE:CHANNEL",
                    help="no companion: one boat's boards as DroneCAN nodes on this bus, "
                         "for `corral run` in another process (udp_multicast:239.74.163.2)")
+    p.add_argument("--signing-key", type=Path, metavar="FILE",
+                   help="MAVLink signing key for every boat: 64 hex digits or 'passphrase: "
+                   "TEXT' (default: each boat's signing.key in its state directory, if any)")
     return p
 
 
@@ -60,8 +64,8 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record, can_bus=args.can)
-    except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
+                    record_dir=args.record, can_bus=args.can, signing_key=args.signing_key)
+    except (ParamError, MissionStoreError, SigningKeyError, OSError) as e:  # names the file
         for link in links:
             link.close()
         if isinstance(e, OSError) and e.filename:

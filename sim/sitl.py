@@ -29,10 +29,12 @@ class Sitl:
     def __init__(self, boats: int, links: list[Link], seed: int = 0, speedup: float = 1.0,
                  state_dir: Path | None = None, tlog_path: Path | None = None,
                  scenario: Scenario = SCENARIOS["lake"], cameras: bool = False,
-                 record_dir: Path | None = None, can_bus: bool = False) -> None:
+                 record_dir: Path | None = None, can_bus: bool = False,
+                 signing_key: Path | None = None) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
-        so the companion reads them through its CAN driver, as on a boat."""
+        so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
+        fixed key file for every boat (else each boat's own store)."""
         if boats < 1:
             raise ValueError("need at least one boat")
         self.scenario = scenario
@@ -51,7 +53,8 @@ class Sitl:
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
             boards = self.can.wire(sim_boat) if self.can else SimBoards(sim_boat)
             self.boats.append(build_boat(boards, self.world.clock, self.router,
-                                         self.wall, boat_dir, system_id=i + 1))
+                                         self.wall, boat_dir, system_id=i + 1,
+                                         signing_key=signing_key))
             if self.can:
                 self.can.configure(self.boats[-1])
         self.contacts = ContactSensor(self.world)

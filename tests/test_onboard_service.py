@@ -44,13 +44,13 @@ def test_check_names_the_key_of_every_problem(tmp_path: Path,
                       'can_channel = "can9"\n'
                       '[camera]\ndevice = "/dev/corral-no-camera"\n'
                       '[links]\nurls = ["serial:/dev/corral-no-radio:57600"]\n'
-                      f'[signing]\nkey_file = "{tmp_path / "absent.key"}"\n'
+                      f'signing_key = "{tmp_path / "absent.key"}"\n'
                       f'[state]\ndir = "{tmp_path / "state"}"\n')
     assert service.main(["--config", str(config), "--check"]) == 2
     out, err = capsys.readouterr()
     errors = [line for line in err.splitlines() if line.startswith("error: ")]
     assert len(errors) == 4, err
-    for key in ("boards.can_channel", "camera.device", "links.urls[0]", "signing.key_file"):
+    for key in ("boards.can_channel", "camera.device", "links.urls[0]", "links.signing_key"):
         assert any(key in line for line in errors), (key, errors)
     assert "ok: state.dir" in out  # what is fine is said too
 
@@ -60,7 +60,7 @@ def test_check_names_the_key_of_every_problem(tmp_path: Path,
      "boards.can_interface = 'pcan': expected one of socketcan, slcan, gs_usb"),
     ('[boards]\nkind = "can"\ncan_bitrate = 5\n', "boards.can_bitrate = 5"),
     ('[log]\ndir = 5\n', "log.dir (where the tlog"),
-    ('[signing]\nkey_file = "/nonexistent/key"\n', "signing.key_file = '/nonexistent/key'"),
+    ('[links]\nsigning_key = "/nonexistent/key"\n', "links.signing_key = '/nonexistent/key'"),
 ])
 def test_start_refuses_a_config_naming_the_key(tmp_path: Path, table: str, says: str,
                                                capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,10 +6,12 @@ config typo is named rather than surfacing as a python-can import error.
 
 from __future__ import annotations
 
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 
 import can
+from can.interfaces.udp_multicast.bus import SO_TIMESTAMPNS
 
 BACKENDS = ("socketcan", "slcan", "gs_usb", "virtual", "udp_multicast")
 """socketcan on a boat; slcan and gs_usb for USB adapters; virtual in tests (in one
@@ -57,9 +59,41 @@ def open_bus(spec: BusSpec) -> can.BusABC:
     if spec.interface in ("slcan", "gs_usb"):
         kwargs["bitrate"] = spec.bitrate  # socketcan's bitrate is set with `ip link`
     try:
-        return can.Bus(interface=spec.interface, channel=spec.channel, **kwargs)
+        bus = can.Bus(interface=spec.interface, channel=spec.channel, **kwargs)
+        if spec.interface == "udp_multicast":
+            _keep_on_loopback(bus, spec.channel)
+        return bus
     except (can.CanError, OSError, ValueError, ImportError) as e:
         raise BusError(f"CAN bus {spec}: {e}") from None
+
+
+def _keep_on_loopback(bus: can.BusABC, group: str) -> None:
+    """udp_multicast is SITL between processes on one machine, so its frames must never
+    leave it: python-can binds every interface and sends on the default route, so its
+    socket is replaced by one bound to the group, joined and sending on loopback only."""
+    inner = bus._multicast  # type: ignore[attr-defined]
+    old: socket.socket = inner._socket
+    if old.family != socket.AF_INET:
+        raise BusError(f"udp_multicast:{group}: an IPv4 group is needed (loopback only)")
+    port = old.getsockname()[1]
+    loopback = socket.inet_aton("127.0.0.1")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+        if inner.timestamp_nanosecond:
+            sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, loopback)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        sock.bind((group, port))
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                        socket.inet_aton(group) + loopback)
+    except OSError:
+        sock.close()
+        raise
+    old.close()
+    inner._socket = sock
 
 
 def open_bus_log(path: Path) -> can.io.generic.MessageWriter:

@@ -45,3 +45,26 @@ def test_an_absent_adapter_is_a_clear_error(spec: BusSpec, says: str) -> None:
 def test_an_unknown_backend_is_named_before_python_can_is_asked() -> None:
     with pytest.raises(BusError, match="'pcan': expected one of socketcan, slcan, gs_usb"):
         BusSpec("pcan", "PCAN_USBBUS1")
+
+
+def test_udp_multicast_never_leaves_this_machine() -> None:
+    """SITL across processes must not put frames on a real network: the socket is bound to
+    the group, joined on loopback and sends on loopback, yet two buses still talk."""
+    import socket
+
+    import can
+
+    group = "239.74.163.251"
+    a, b = open_bus(BusSpec("udp_multicast", group)), open_bus(BusSpec("udp_multicast", group))
+    try:
+        sock: socket.socket = a._multicast._socket  # type: ignore[attr-defined]
+        assert sock.getsockname()[0] == group
+        out_if = sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)
+        assert socket.inet_ntoa(out_if) == "127.0.0.1"
+        assert sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL) == 0
+        a.send(can.Message(arbitration_id=0x1234, data=b"boom", is_extended_id=True))
+        got = b.recv(2.0)
+        assert got is not None and bytes(got.data) == b"boom"
+    finally:
+        a.shutdown()
+        b.shutdown()
