@@ -91,8 +91,9 @@ class MavlinkVehicle:
             return  # refused (and counted) by the signing gate, or SETUP_SIGNING
         now = self.clock.now_s()
         self._origin = link
-        if msg.get_type() == "HEARTBEAT" and msg.type == M.MAV_TYPE_GCS:  # type: ignore[attr-defined]
-            self.gcs_link.heard()  # the GCS failsafe's clock
+        if (msg.get_type() == "HEARTBEAT" and msg.type == M.MAV_TYPE_GCS  # type: ignore[attr-defined]
+                and (getattr(msg, "_signed", False) or not self.signing.required)):
+            self.gcs_link.heard()  # the GCS failsafe's clock: a spoofed heartbeat is no GCS
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
                 or self.commands.handle(msg, now)):
             return

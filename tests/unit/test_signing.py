@@ -268,3 +268,17 @@ def test_streams_out_of_the_window_are_forgotten_without_opening_a_replay(
         assert h.vehicle.signing.streams == {}
         out = deliver_frame(h, old_arm)  # forgotten, yet its frames stay refused
         assert acks(out) == [] and h.vehicle.signing.stats.rejected["old_stream"] == 1
+
+
+def test_with_signing_required_only_a_signed_gcs_heartbeat_feeds_the_gcs_failsafe(
+        tmp_path: Path) -> None:
+    """An unsigned HEARTBEAT still passes the gate (as in ArduPilot), but a spoofer's must
+    not keep the GCS-lost failsafe from triggering while the real GCS is gone."""
+    with required(tmp_path) as h:
+        h.deliver(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0,
+                                              3))
+        assert h.vehicle.gcs_link.last_heard_s is None
+        mav = signer(KEY, UTC_TICKS + 5)
+        deliver_frame(h, M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID,
+                                                     0, 0, 0, 3).pack(mav))
+        assert h.vehicle.gcs_link.last_heard_s is not None
