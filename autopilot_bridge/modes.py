@@ -12,18 +12,25 @@ from __future__ import annotations
 from autopilot_bridge.dialect import mavlink
 from companion.modes import Mode
 
+# Only where the spec's definition fits a boat. POSITION_HOLD is a *manual* mode that
+# the spec reserves for multicopters ("other vehicle types must not support this
+# mode"), so LOITER, an automatic station keeping, is a non-standard mode.
 STANDARD_MODE: dict[Mode, int] = {
     Mode.MANUAL: mavlink.MAV_STANDARD_MODE_NON_STANDARD,
     Mode.HOLD: mavlink.MAV_STANDARD_MODE_NON_STANDARD,
-    Mode.LOITER: mavlink.MAV_STANDARD_MODE_POSITION_HOLD,
+    Mode.LOITER: mavlink.MAV_STANDARD_MODE_NON_STANDARD,
     Mode.AUTO: mavlink.MAV_STANDARD_MODE_MISSION,
     Mode.RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
     Mode.GUIDED: mavlink.MAV_STANDARD_MODE_NON_STANDARD,
 }
 FROM_STANDARD_MODE: dict[int, Mode] = {
-    mavlink.MAV_STANDARD_MODE_POSITION_HOLD: Mode.LOITER,
-    mavlink.MAV_STANDARD_MODE_MISSION: Mode.AUTO,
-    mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY: Mode.RTL,
+    std: mode for mode, std in STANDARD_MODE.items()
+    if std != mavlink.MAV_STANDARD_MODE_NON_STANDARD
+}
+# AVAILABLE_MODES.mode_name: the case ArduPilot Rover and QGroundControl show.
+MODE_NAMES: dict[Mode, str] = {
+    Mode.MANUAL: "Manual", Mode.HOLD: "Hold", Mode.LOITER: "Loiter",
+    Mode.AUTO: "Auto", Mode.RTL: "RTL", Mode.GUIDED: "Guided",
 }
 
 # PX4 custom-mode layout: (main, sub) → our mode.
@@ -99,6 +106,6 @@ def available_modes() -> list[mavlink.MAVLink_available_modes_message]:
     modes = list(Mode)
     return [
         mavlink.MAVLink_available_modes_message(
-            len(modes), i + 1, STANDARD_MODE[m], int(m), 0, m.name.encode())
+            len(modes), i + 1, STANDARD_MODE[m], int(m), 0, MODE_NAMES[m].encode())
         for i, m in enumerate(modes)
     ]

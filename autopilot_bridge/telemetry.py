@@ -216,7 +216,7 @@ class TelemetryBuilder:
 
     def extended_sys_state(self) -> object:
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED,
-                                                    M.MAV_LANDED_STATE_ON_GROUND)
+                                                    landed_state(self.identity, self.ap.armed))
 
     def system_time(self) -> object:
         return M.MAVLink_system_time_message(unix_time_us(), self._boot_ms())
@@ -238,6 +238,19 @@ class TelemetryBuilder:
 
 
 UINT16_MAX = 0xFFFF
+
+
+def landed_state(identity: Identity, armed: bool) -> int:
+    """EXTENDED_SYS_STATE.landed_state for a boat, which is never landed nor flying.
+
+    A generic GCS decides "flying" from this (QGC shows Pause, RTL and Go to location
+    only then): armed is under way, as PX4 rovers report it. Under the ArduPilot
+    identity QGC takes "flying" from the heartbeat instead, and ArduPilot Rover sends
+    UNDEFINED, so we do too rather than contradict the heartbeat.
+    """
+    if identity.is_ardupilot:
+        return M.MAV_LANDED_STATE_UNDEFINED
+    return M.MAV_LANDED_STATE_IN_AIR if armed else M.MAV_LANDED_STATE_ON_GROUND
 
 
 def comm_errors(stats: LinkStats) -> tuple[int, int, int]:

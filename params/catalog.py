@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 from autopilot_bridge import identity
 from companion import autopilot, camera, guidance, heading_speed, mixer
+from params.metadata import parameter_metadata_json
 from params.registry import ParamDef, check_catalog
 
 OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer)
@@ -33,19 +32,4 @@ def reference_markdown() -> str:
 
 def metadata_json() -> str:
     """The parameters in MAVLink's component-metadata parameter schema (what QGC reads)."""
-    params = []
-    for d in all_params():
-        entry: dict[str, object] = {
-            "name": d.name,
-            "type": "Int32" if d.type.value == "INT32" else "Float",
-            "shortDesc": d.description.split(".")[0].split(":")[0][:80],
-            "longDesc": d.description,
-            "default": d.default, "min": d.min, "max": d.max,
-            "rebootRequired": d.reboot_required,
-        }
-        if d.units:
-            entry["units"] = d.units
-        if d.values:
-            entry["values"] = [{"value": v, "description": label} for v, label in d.values]
-        params.append(entry)
-    return json.dumps({"version": 1, "parameters": params}, indent=1) + "\n"
+    return parameter_metadata_json(all_params())

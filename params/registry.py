@@ -67,6 +67,12 @@ class ParamDef:
     reboot_required: bool = False
     values: tuple[tuple[int, str], ...] = ()
     """For enumerations: the accepted values and their meaning."""
+    group: str = ""
+    """The group a GCS files it under; empty: derived from the name's prefix."""
+    decimal_places: int | None = None
+    """Digits a GCS shows after the point; None: as many as the declaration needs."""
+    increment: float | None = None
+    """The step of a GCS's spin box; None: the GCS's own."""
 
     def check_declaration(self) -> None:
         if not self.name or len(self.name) > NAME_MAX_LEN:

@@ -11,6 +11,7 @@ from pathlib import Path
 from pymavlink import mavutil
 
 from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.modes import MODE_NAMES
 from companion.clock import unix_time_us
 from companion.geo import distance_bearing
 from companion.modes import Mode
@@ -281,7 +282,7 @@ def test_modes_change_by_command_and_by_legacy_set_mode(gcs: Gcs) -> None:
     for _ in range(len(Mode)):
         msg = gcs.recv("AVAILABLE_MODES", 3.0)
         names.add(msg.mode_name)
-    assert names == {m.name for m in Mode}
+    assert names == set(MODE_NAMES.values())
 
 
 def test_unknown_command_is_unsupported_and_nan_is_refused(gcs: Gcs) -> None:
