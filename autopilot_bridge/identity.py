@@ -60,7 +60,8 @@ class Identity:
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+                | mavlink.MAV_PROTOCOL_CAPABILITY_FTP)  # read-only, for component metadata
         if self.param_encoding_bytewise:
             caps |= mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
         else:

@@ -12,7 +12,9 @@ import math
 from collections.abc import Callable
 
 from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
+from autopilot_bridge.component_metadata import ComponentMetadata
 from autopilot_bridge.dialect import mavlink
+from autopilot_bridge.ftp_server import FtpServer
 from autopilot_bridge.identity import COMPONENT_ID, Identity
 from autopilot_bridge.mission_service import MissionService
 from autopilot_bridge.modes import available_modes, mode_from_base, mode_from_custom
@@ -53,6 +55,8 @@ class MavlinkVehicle:
                                        not self.identity.is_ardupilot, self.send,
                                        self.statustext, self._set_interval,
                                        self._request_message)
+        self.metadata = ComponentMetadata.in_temporary_directory(autopilot.params.defs)
+        self.ftp = FtpServer(self.metadata.directory)
         router.subscribe(self.handle)
         router.subscribe_notices(lambda text: self.statustext(M.MAV_SEVERITY_WARNING, text))
 
@@ -86,6 +90,8 @@ class MavlinkVehicle:
             reply = self.telemetry.timesync_reply(msg)
             if reply is not None:
                 self.send_on(link, reply)
+        elif kind == "FILE_TRANSFER_PROTOCOL":
+            self._ftp(msg, link, now)
         elif kind == "MANUAL_CONTROL":
             # A joystick drives one boat, never "all".
             if msg.target == self.system_id:  # type: ignore[attr-defined]
@@ -151,8 +157,24 @@ class MavlinkVehicle:
                 M.MAV_SEVERITY_INFO, text[:STATUSTEXT_MAX].encode(), 0, 0))
         return True
 
+    def _ftp(self, msg: object, link: int, now_s: float) -> None:
+        """A MAVLink FTP request addressed to us: the replies go back on its link only."""
+        if msg.target_system != self.system_id or \
+                msg.target_component not in (BROADCAST, COMPONENT_ID):  # type: ignore[attr-defined]
+            return
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        for payload in self.ftp.handle(bytes(msg.payload), peer, now_s):  # type: ignore[attr-defined]
+            self.send_on(link, M.MAVLink_file_transfer_protocol_message(0, *peer, list(payload)))
+
     def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:
         """What to send for REQUEST_MESSAGE, or None when we cannot provide it."""
+        boot_ms = int(self.ap.clock.now_s() * 1000) & 0xFFFFFFFF
+        if msg_id == M.MAVLINK_MSG_ID_COMPONENT_METADATA:
+            meta = self.metadata.component_metadata(boot_ms)
+            return lambda: self.send(meta)
+        if msg_id == M.MAVLINK_MSG_ID_COMPONENT_INFORMATION:
+            info = self.metadata.component_information(boot_ms)
+            return lambda: self.send(info)
         if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = cmd.p(2)  # type: ignore[attr-defined]
             if math.isnan(index):
