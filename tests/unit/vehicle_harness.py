@@ -23,7 +23,7 @@ GCS = (255, 190)
 
 
 class VehicleHarness:
-    def __init__(self, system_id: int = 1) -> None:
+    def __init__(self, system_id: int = 1, autopilot: int = M.MAV_AUTOPILOT_GENERIC) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.sock.bind(("127.0.0.1", 0))
@@ -32,6 +32,7 @@ class VehicleHarness:
         self.world = World(WorldSpec(), seed=0)
         params = ParamStore(all_params())
         params.set("SYSID_THISMAV", system_id)
+        params.set("MAV_AUTOPILOT", autopilot)
         self.autopilot = Autopilot(params, SimBoards(self.world.add_boat(0.0, 0.0, 0.0)),
                                    self.world.clock, MissionStore())
         self.clock = SimClock()
@@ -51,6 +52,17 @@ class VehicleHarness:
         self.vehicle.handle(self.frame(msg), 0)
         self.vehicle.update()
         return self.received()
+
+    def run(self, duration_s: float) -> list:
+        """Fly the world and the autopilot in lock-step for `duration_s`; what was sent."""
+        out: list = []
+        end = self.world.time_s + duration_s
+        while self.world.time_s < end - 1e-9:
+            self.world.step()
+            self.autopilot.step()
+            self.vehicle.update()
+            out.extend(self.received())
+        return out
 
     def received(self) -> list:
         out: list = []
