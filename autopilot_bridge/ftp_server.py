@@ -42,6 +42,10 @@ SESSION_IDLE_S = 30.0
 (a GCS that vanished mid-download must not lock the others out)."""
 BURST_PACKETS = 16
 """Data packets per BurstReadFile request; the client asks again for the next burst."""
+BURST_WINDOW_S = 0.25
+"""On a link of known capacity a burst takes at most this long to send (a radio's
+buffer is not flooded; fewer packets per burst only means more requests)."""
+FRAME_BYTES = 12 + 3 + PAYLOAD_LEN  # MAVLink 2 framing + FILE_TRANSFER_PROTOCOL's fields
 MAX_FILE_BYTES = 1 << 20
 """Larger files are refused (Fail): sessions hold their file in memory."""
 
@@ -54,6 +58,13 @@ _NOT_FOUND_ERRNOS = {errno.ENOENT, errno.ELOOP, errno.ENOTDIR, errno.ENAMETOOLON
                      errno.EISDIR, errno.ENXIO}
 
 Peer = tuple[int, int]
+
+
+def burst_packets_for(link_bytes_per_s: float | None) -> int:
+    """Packets per burst on a link of this capacity (None: not a bottleneck)."""
+    if link_bytes_per_s is None:
+        return BURST_PACKETS
+    return max(1, min(BURST_PACKETS, int(BURST_WINDOW_S * link_bytes_per_s / FRAME_BYTES)))
 
 
 def mavlink_crc32(data: bytes, crc: int = 0) -> int:
@@ -189,19 +200,22 @@ class FtpServer:
         """Per peer: the last OpenFileRO request, the session it opened and the reply,
         so a retried open (its ACK was lost) gets the same session, not a second one."""
 
-    def handle(self, payload: bytes, peer: Peer, now_s: float) -> list[bytes]:
+    def handle(self, payload: bytes, peer: Peer, now_s: float,
+               burst_packets: int = BURST_PACKETS) -> list[bytes]:
+        """The replies to one request from `peer` at `now_s` (seconds, any monotonic clock)."""
         req = Request.parse(payload)
         if req.opcode in (M.MAV_FTP_OPCODE_ACK, M.MAV_FTP_OPCODE_NAK):
             return []  # a reply, not a request: answering it could start a loop
         if req.size > DATA_MAX:
             return [self._nak(req, M.MAV_FTP_ERR_INVALIDDATASIZE)]
         try:
-            return self._dispatch(req, peer, now_s)
+            return self._dispatch(req, peer, now_s, burst_packets)
         except FtpRefused as e:
             return [self._nak(req, e.error)]
 
     # ------------------------------------------------------------ operations
-    def _dispatch(self, req: Request, peer: Peer, now_s: float) -> list[bytes]:
+    def _dispatch(self, req: Request, peer: Peer, now_s: float,
+                  burst_packets: int) -> list[bytes]:
         op = req.opcode
         if op == M.MAV_FTP_OPCODE_NONE:
             return [self._ack(req)]
@@ -210,7 +224,7 @@ class FtpServer:
         if op == M.MAV_FTP_OPCODE_READFILE:
             return [self._read(req, peer, now_s)]
         if op == M.MAV_FTP_OPCODE_BURSTREADFILE:
-            return self._burst(req, peer, now_s)
+            return self._burst(req, peer, now_s, burst_packets)
         if op == M.MAV_FTP_OPCODE_TERMINATESESSION:
             self._session(req, peer, now_s)
             del self.sessions[req.session]
@@ -251,7 +265,7 @@ class FtpServer:
         data = content[req.offset:req.offset + min(want, DATA_MAX)]
         return self._ack(req, offset=req.offset, data=data)
 
-    def _burst(self, req: Request, peer: Peer, now_s: float) -> list[bytes]:
+    def _burst(self, req: Request, peer: Peer, now_s: float, packets: int) -> list[bytes]:
         """Packets from `offset` on, each with the next sequence number.
 
         The last packet of a full burst is flagged burst_complete and the client asks
@@ -263,9 +277,9 @@ class FtpServer:
         out: list[bytes] = []
         offset = req.offset
         seq = req.seq + 1
-        while offset < len(content) and len(out) < BURST_PACKETS:
+        while offset < len(content) and len(out) < packets:
             data = content[offset:offset + chunk]
-            complete = int(len(out) == BURST_PACKETS - 1 and offset + len(data) < len(content))
+            complete = int(len(out) == packets - 1 and offset + len(data) < len(content))
             out.append(reply(seq, req.session, M.MAV_FTP_OPCODE_ACK, req.opcode, offset, data,
                              complete))
             offset += len(data)

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
 from autopilot_bridge.component_metadata import ComponentMetadata
 from autopilot_bridge.dialect import mavlink
-from autopilot_bridge.ftp_server import FtpServer
+from autopilot_bridge.ftp_server import FtpServer, burst_packets_for
 from autopilot_bridge.identity import COMPONENT_ID, Identity
 from autopilot_bridge.mission_service import MissionService
 from autopilot_bridge.modes import available_modes, mode_from_base, mode_from_custom
@@ -163,7 +163,8 @@ class MavlinkVehicle:
                 msg.target_component not in (BROADCAST, COMPONENT_ID):  # type: ignore[attr-defined]
             return
         peer = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
-        for payload in self.ftp.handle(bytes(msg.payload), peer, now_s):  # type: ignore[attr-defined]
+        burst = burst_packets_for(self.router.bytes_per_s(link))
+        for payload in self.ftp.handle(bytes(msg.payload), peer, now_s, burst):  # type: ignore[attr-defined]
             self.send_on(link, M.MAVLink_file_transfer_protocol_message(0, *peer, list(payload)))
 
     def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:

@@ -13,7 +13,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, find, given, settings
 from hypothesis import strategies as st
 from pymavlink.mavftp_op import FTP_OP
 
@@ -23,10 +23,13 @@ from autopilot_bridge.ftp_server import (
     DATA_MAX,
     MAX_SESSIONS,
     SESSION_IDLE_S,
+    FtpRefused,
     FtpServer,
+    Jail,
+    burst_packets_for,
     mavlink_crc32,
 )
-from tests.unit.test_handler_fuzz import FUZZ
+from tests.unit.test_handler_fuzz import EXAMPLES, FUZZ, LONG_RUN
 
 GCS = (255, 190)
 OTHER_GCS = (254, 1)
@@ -235,41 +238,109 @@ def test_no_directory_outside_the_jail_is_listed(tree: Path, path: str) -> None:
     assert nak_error(r) == M.MAV_FTP_ERR_FILENOTFOUND
 
 
-COMPONENTS = ["..", ".", "", "secret.txt", "rootx", "root", "sub", "small.txt", "data.bin",
-              "link_out", "dirlink_out", "link_in", "passwd", "etc", "fifo", "%2e%2e", "\\..",
-              "..\x00", "\x00", "/"]
-OPCODES = [M.MAV_FTP_OPCODE_OPENFILERO, M.MAV_FTP_OPCODE_READFILE,
-           M.MAV_FTP_OPCODE_BURSTREADFILE, M.MAV_FTP_OPCODE_LISTDIRECTORY,
-           M.MAV_FTP_OPCODE_CALCFILECRC, M.MAV_FTP_OPCODE_TERMINATESESSION,
-           M.MAV_FTP_OPCODE_RESETSESSION, M.MAV_FTP_OPCODE_NONE, M.MAV_FTP_OPCODE_CREATEFILE]
+# Weighted towards what escapes a jail, as a fuzzer's dictionary is: `..`, links, the
+# sibling whose name starts like the root's, the secret's name; the rest varies the paths.
+COMPONENTS = ["..", "..", "..", "../rootx", "secret.txt", "secret.txt", "rootx", "link_out",
+              "dirlink_out", "passwd", "sub", "small.txt", "data.bin", "link_in", "fifo", ".",
+              "", "etc", "%2e%2e", "\\..", "..\x00", "/"]
+PATH_OPCODES = [M.MAV_FTP_OPCODE_OPENFILERO, M.MAV_FTP_OPCODE_CALCFILECRC,
+                M.MAV_FTP_OPCODE_LISTDIRECTORY]
+OTHER_OPCODES = [M.MAV_FTP_OPCODE_READFILE, M.MAV_FTP_OPCODE_BURSTREADFILE,
+                 M.MAV_FTP_OPCODE_TERMINATESESSION, M.MAV_FTP_OPCODE_RESETSESSION,
+                 M.MAV_FTP_OPCODE_NONE, M.MAV_FTP_OPCODE_CREATEFILE]
 OFFSETS = st.sampled_from([0, 1, 100, 3075, 3076, 3077, 0xFFFFFFFF]) | st.integers(0, 2**32 - 1)
 paths = st.builds(lambda lead, parts: "/" * lead + "/".join(parts),
-                  st.integers(0, 3), st.lists(st.sampled_from(COMPONENTS), max_size=6))
+                  st.integers(0, 3), st.lists(st.sampled_from(COMPONENTS), min_size=1,
+                                              max_size=5))
 requests = st.builds(
     lambda opcode, seq, session, offset, size, path, raw: (
-        op(opcode, seq, session, offset, size, path.encode("utf-8", "surrogatepass")[:DATA_MAX])
+        op(opcode, seq, session, offset, size, path.encode()[:DATA_MAX])
         if raw is None else raw),
-    st.sampled_from(OPCODES) | st.integers(0, 255), st.integers(0, 0xFFFF),
-    st.integers(0, 5) | st.integers(0, 255), OFFSETS,
-    st.none() | st.integers(0, 255), paths,
-    st.none() | st.none() | st.binary(max_size=260))
+    st.sampled_from(PATH_OPCODES) | st.sampled_from(OTHER_OPCODES) | st.integers(0, 255),
+    st.integers(0, 0xFFFF), st.integers(0, 4) | st.integers(0, 255), OFFSETS,
+    st.none() | st.integers(0, 255), paths, st.none() | st.none() | st.binary(max_size=260))
+scripts = st.lists(st.tuples(requests, st.sampled_from([GCS, OTHER_GCS])), max_size=25)
+path_requests = st.builds(lambda opcode, path: op(opcode, data=path.encode()[:DATA_MAX]),
+                          st.sampled_from(PATH_OPCODES), paths)
+path_scripts = st.lists(st.tuples(path_requests, st.just(GCS)), min_size=1, max_size=25)
+FUZZ_SLICE = settings(FUZZ, max_examples=EXAMPLES if LONG_RUN else 150,
+                      suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                             HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
-@settings(FUZZ, suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                       HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(st.lists(st.tuples(requests, st.sampled_from([GCS, OTHER_GCS])), max_size=25))
-def test_fuzz_finds_no_escape_and_no_crash(tree: Path, script: list) -> None:
-    server = FtpServer(tree)
+def leaks(server: FtpServer, script: list) -> str:
+    """What of the outside `script` got out of `server` ("" for nothing); asserts the
+    replies are well formed on the way."""
     secret_crc = struct.pack("<I", mavlink_crc32(SECRET))
     inside_crcs = {struct.pack("<I", mavlink_crc32(b)) for b in (INSIDE, b"hello")}
     for now_s, (payload, peer) in enumerate(script):
         for r in server.handle(payload, peer, float(now_s)):
             assert len(r) == 251
-            _, _, opcode, size, _, _, _, data = parse(r)
+            _, _, opcode, size, req, _, _, data = parse(r)
             assert opcode in (M.MAV_FTP_OPCODE_ACK, M.MAV_FTP_OPCODE_NAK) and size <= DATA_MAX
-            assert b"SECRET" not in data and b"root:" not in data
-            if len(data) == 4 and data == secret_crc:
-                assert data in inside_crcs  # only if the secret's CRC collides with a file's
-        for s in server.sessions.values():
-            assert s.content in (INSIDE, b"hello")
-    assert len(server.sessions) <= 4
+            if b"SECRET" in data or b"root:" in data:
+                return "file content"
+            if req == M.MAV_FTP_OPCODE_LISTDIRECTORY and (b"secret" in data or b"rootx" in data):
+                return "directory listing"
+            if req == M.MAV_FTP_OPCODE_CALCFILECRC and data == secret_crc \
+                    and data not in inside_crcs:
+                return "CRC"
+        if any(s.content not in (INSIDE, b"hello") for s in server.sessions.values()):
+            return "open session"
+    assert len(server.sessions) <= MAX_SESSIONS
+    return ""
+
+
+@FUZZ_SLICE
+@given(scripts)
+def test_fuzz_finds_no_escape_and_no_crash(tree: Path, script: list) -> None:
+    assert leaks(FtpServer(tree), script) == ""
+
+
+@FUZZ_SLICE
+@given(path_scripts)
+def test_fuzz_of_paths_alone_finds_no_escape(tree: Path, script: list) -> None:
+    assert leaks(FtpServer(tree), script) == ""
+
+
+class FollowsLinks(Jail):
+    """The naive jail: refuses `..` but opens the joined path, following links."""
+
+    def read(self, path: str) -> bytes:
+        target = self.root / "/".join(self.components(path))
+        if not target.is_file():  # (a FIFO would block the test)
+            raise FtpRefused(M.MAV_FTP_ERR_FILENOTFOUND)
+        return target.read_bytes()
+
+
+class PrefixCheck(Jail):
+    """The other classic: resolve, then check the *string* prefix ("root" matches "rootx")."""
+
+    def read(self, path: str) -> bytes:
+        real = os.path.realpath(self.root / path.lstrip("/"))
+        if not real.startswith(str(self.root)) or not os.path.isfile(real):
+            raise FtpRefused(M.MAV_FTP_ERR_FILENOTFOUND)
+        return Path(real).read_bytes()
+
+
+@pytest.mark.parametrize("broken", [FollowsLinks, PrefixCheck])
+def test_the_fuzz_catches_a_jail_with_a_classic_hole(tree: Path, broken: type) -> None:
+    """The fuzz's power: the paths' search finds the hole in two naive jails."""
+    def escapes(script: list) -> bool:
+        server = FtpServer(tree)
+        server.jail = broken(tree)
+        return leaks(server, script) != ""
+
+    search = settings(FUZZ, max_examples=EXAMPLES * 20, phases=[Phase.generate])  # no shrinking
+    assert find(path_scripts, escapes, settings=search)
+
+
+def test_a_slow_radio_gets_short_bursts_that_still_add_up_to_the_file(tree: Path) -> None:
+    radio_57600_baud = 57600 / 10  # bytes per second on the wire
+    packets = burst_packets_for(radio_57600_baud)
+    assert packets == 5 and burst_packets_for(None) == BURST_PACKETS
+    server = FtpServer(tree)
+    session = parse(open_ro(server, "data.bin"))[1]
+    replies = server.handle(op(M.MAV_FTP_OPCODE_BURSTREADFILE, 2, session, 0, DATA_MAX), GCS,
+                            0.0, burst_packets=packets)
+    assert len(replies) == packets and parse(replies[-1])[5] == 1  # burst_complete

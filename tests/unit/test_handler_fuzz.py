@@ -35,7 +35,7 @@ HANDLED = [M.MAVLink_command_long_message, M.MAVLink_command_int_message,
            M.MAVLink_mission_request_message, M.MAVLink_mission_clear_all_message,
            M.MAVLink_mission_set_current_message, M.MAVLink_mission_ack_message,
            M.MAVLink_set_mode_message, M.MAVLink_timesync_message,
-           M.MAVLink_manual_control_message]
+           M.MAVLink_manual_control_message, M.MAVLink_file_transfer_protocol_message]
 COMMANDS = [M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_DO_SET_MODE,
             M.MAV_CMD_DO_SET_STANDARD_MODE, M.MAV_CMD_MISSION_START,
             M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_CHANGE_SPEED,
