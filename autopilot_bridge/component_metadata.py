@@ -35,6 +35,9 @@ GENERAL_FILE = "general.json"
 PARAMETER_FILE = "parameter.json"
 PARAMETER_FILE_XZ = "parameter.json.xz"
 COMP_METADATA_TYPE_PARAMETER = 1  # MAVLink's COMP_METADATA_TYPE, absent from pymavlink 2.4.50
+# Preset 9 with a 64 KiB dictionary: the same 1.6 kB as preset 9's 64 MiB one for a file of
+# some kB, in 10 ms and a few MB instead of 200 ms and 674 MB at every boat's start.
+XZ_FILTERS = [{"id": lzma.FILTER_LZMA2, "preset": 9, "dict_size": 1 << 16}]
 
 
 def uri(name: str) -> str:
@@ -49,7 +52,7 @@ class ComponentMetadata:
     def __init__(self, defs: Iterable[ParamDef], directory: Path) -> None:
         self.directory = directory
         parameter = parameter_metadata_json(defs).encode()
-        parameter_xz = lzma.compress(parameter, preset=9)
+        parameter_xz = lzma.compress(parameter, filters=XZ_FILTERS)
         self.parameter_crc = mavlink_crc32(parameter_xz)
         general = {
             "version": 1,
