@@ -21,8 +21,10 @@ import pytest
 from pymavlink.mavftp import MAVFTP, FtpError
 
 from autopilot_bridge.dialect import mavlink as M
+from companion.clock import WallClock
 from mission.gcs_client import Gcs
 from params.catalog import all_params
+from sim.link_emulator import ImpairmentSpec, LinkEmulator
 from tests.sitl.sim_process import SimProcess
 from tests.unit.test_component_metadata import px4_crc32
 
@@ -112,3 +114,33 @@ def connect_like_qgc(gcs: Gcs, identity: int) -> None:
     assert gcs.recv("HEARTBEAT", 3.0,
                     lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
     assert gcs.recv("EXTENDED_SYS_STATE", 3.0).landed_state == expected_disarmed
+
+
+def test_metadata_download_survives_a_lossy_radio(state_dir: Path, port: int) -> None:
+    """10 % loss, duplicates and reordering both ways: pymavlink's client fills the gaps
+    (ReadFile) and retries, and both files still arrive with the CRCs announced."""
+    bad = ImpairmentSpec(loss=0.1, duplicate=0.03, reorder=0.05, delay_s=0.005,
+                         jitter_s=0.003)
+    with LinkEmulator(port, bad, bad, seed=7, clock=WallClock()) as emu, \
+            SimProcess(state_dir, emu.vehicle_port) as sim:
+        gcs = Gcs(port)
+        try:
+            assert gcs.heartbeat(15.0) is not None, sim.log()
+            meta = None
+            for _ in range(5):  # the request or its answer may be lost
+                mark = gcs.mark()
+                gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_COMPONENT_METADATA)
+                meta = gcs.recv("COMPONENT_METADATA", 1.0, since=mark)
+                if meta is not None:
+                    break
+            assert meta is not None
+            ftp = MAVFTP(gcs.conn, target_system=1, target_component=1)
+            general_bytes = mftp_get(ftp, meta.uri)
+            assert px4_crc32(general_bytes) == meta.file_crc
+            [param_type] = [t for t in json.loads(general_bytes)["metadataTypes"]
+                            if t["type"] == 1]
+            param_xz = mftp_get(ftp, param_type["uri"])
+            assert px4_crc32(param_xz) == param_type["fileCrc"]
+            assert emu.to_gcs.stats.lost > 0 and emu.to_vehicle.stats.lost > 0
+        finally:
+            gcs.close()
