@@ -85,6 +85,11 @@ class ParamDef:
             raise ParamError(f"{self.name}: missing description")
         if not self.min <= self.max:
             raise ParamError(f"{self.name}: min {self.min} > max {self.max}")
+        if self.decimal_places is not None and not 0 <= self.decimal_places <= 9:
+            raise ParamError(f"{self.name}: decimal_places {self.decimal_places} outside 0..9")
+        if self.increment is not None and not (math.isfinite(self.increment)
+                                               and self.increment > 0):
+            raise ParamError(f"{self.name}: increment {self.increment} must be a positive number")
         self.validate(self.default)
 
     def validate(self, value: float) -> float:

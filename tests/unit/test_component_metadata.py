@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 
 from autopilot_bridge.dialect import mavlink as M
+from params import ParamDef, ParamError, ParamType
+from params.metadata import parameter_metadata_json
 from tests.unit.test_ftp_server import op, parse
 from tests.unit.vehicle_harness import VehicleHarness, of_type
 
@@ -108,3 +110,18 @@ def test_ftp_to_another_system_or_component_gets_no_answer() -> None:
         assert ftp(h, request, target=(2, 1)) == []
         assert ftp(h, request, target=(1, 154)) == []
         assert len(ftp(h, request, target=(1, 0))) == 1
+
+
+def test_declared_group_places_and_increment_win_and_bad_ones_are_refused() -> None:
+    declared = ParamDef("WP_TEST", ParamType.REAL32, 0.5, 0.0, 1.0, "m", "A test value.",
+                        group="Docking", decimal_places=3, increment=0.05)
+    [entry] = json.loads(parameter_metadata_json([declared]))["parameters"]
+    assert (entry["group"], entry["decimalPlaces"], entry["increment"]) == ("Docking", 3, 0.05)
+    derived = ParamDef("ZZ_NEW", ParamType.REAL32, 0.125, 0.0, 2.5, "", "A new owner's value.")
+    [entry] = json.loads(parameter_metadata_json([derived]))["parameters"]
+    assert (entry["group"], entry["decimalPlaces"]) == ("ZZ", 3)  # an unknown prefix: itself
+    assert "increment" not in entry
+    for bad in (dict(decimal_places=-1), dict(increment=0.0), dict(increment=float("nan"))):
+        with pytest.raises(ParamError):
+            ParamDef("WP_BAD", ParamType.REAL32, 0.5, 0.0, 1.0, "", "Bad.",
+                     **bad).check_declaration()  # type: ignore[arg-type]
