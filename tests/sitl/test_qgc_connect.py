@@ -86,6 +86,10 @@ def connect_like_qgc(gcs: Gcs, identity: int) -> None:
         (meta.uri, meta.file_crc)
 
     ftp = MAVFTP(gcs.conn, target_system=1, target_component=1)
+    listing = ftp.cmd_list(["/"])
+    assert listing.error_code == FtpError.Success
+    assert sorted(e.name for e in listing.directory_listing) == [
+        "general.json", "parameter.json", "parameter.json.xz"]
     general_bytes = mftp_get(ftp, meta.uri)
     assert px4_crc32(general_bytes) == meta.file_crc
     general = json.loads(general_bytes)
