@@ -67,6 +67,12 @@ class ParamDef:
     reboot_required: bool = False
     values: tuple[tuple[int, str], ...] = ()
     """For enumerations: the accepted values and their meaning."""
+    group: str = ""
+    """The group a GCS files it under; empty: derived from the name's prefix."""
+    decimal_places: int | None = None
+    """Digits a GCS shows after the point; None: as many as the declaration needs."""
+    increment: float | None = None
+    """The step of a GCS's spin box; None: the GCS's own."""
 
     def check_declaration(self) -> None:
         if not self.name or len(self.name) > NAME_MAX_LEN:
@@ -79,6 +85,11 @@ class ParamDef:
             raise ParamError(f"{self.name}: missing description")
         if not self.min <= self.max:
             raise ParamError(f"{self.name}: min {self.min} > max {self.max}")
+        if self.decimal_places is not None and not 0 <= self.decimal_places <= 9:
+            raise ParamError(f"{self.name}: decimal_places {self.decimal_places} outside 0..9")
+        if self.increment is not None and not (math.isfinite(self.increment)
+                                               and self.increment > 0):
+            raise ParamError(f"{self.name}: increment {self.increment} must be a positive number")
         self.validate(self.default)
 
     def validate(self, value: float) -> float:
