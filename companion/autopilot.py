@@ -22,6 +22,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion import mixer
 from companion.boards import Boards
 from companion.clock import Clock
+from companion.compensator import Compensator, CompensatorGains
+from companion.disturbance import DisturbanceEstimator, Health
 from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
 from companion.limits import SPEED_MAX_M_S
@@ -130,6 +132,10 @@ class Autopilot:
         self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,
                                  lambda: self.home, self._on_loop_event)
         self._inner = HeadingSpeedController()
+        self.disturbance = DisturbanceEstimator(params)
+        self.compensator = Compensator()
+        self.disturbance_health = Health.STARTING
+        """The filter's health as the inner loop last found it (telemetry's view)."""
         self._motor_test: MotorTest | None = None
         self._tasks = self.loop_tasks()
         self._schedule = Schedule(tuple(rate for rate, _ in self._tasks))
@@ -153,7 +159,13 @@ class Autopilot:
                 task()
 
     def read_sensors(self) -> None:
-        self.nav.update(self.boards.read())
+        frame = self.boards.read()
+        self.nav.update(frame)
+        est = self.disturbance
+        for sample in frame.imu:  # taken under the thrust commanded before this read
+            est.imu(sample, self.thrust, self.nav.heading_at(sample.time_s))
+        for fix in frame.gps:
+            est.gps(fix)
         if self.home is None and self.nav.has_position():
             self.home = self.nav.position()
             self.events.append(HomeChanged(*self.home))
@@ -185,12 +197,30 @@ class Autopilot:
                     demand = STOP
                     self._inner.reset()  # resume from rest, not from an outage-long dt
                 else:
-                    demand = self._inner.update(demand, state, self._gains())
+                    demand = self._inner.update(self._compensated(demand, now), state,
+                                                self._gains())
             left, right = mixer.mix_differential(demand.surge, demand.yaw, limit)
         if not (self.armed and isinstance(self.setpoint, HeadingSpeed)):
             self._inner.reset()  # not steering: start afresh next time
         self.thrust = (left, right)
         self.boards.command_thrusters(left, right)
+
+    def _compensated(self, target: HeadingSpeed, now: float) -> HeadingSpeed:
+        """Alg. 2's inner controller on the outer loop's setpoint, while the IMU filter
+        is healthy and DIST_ENABLE is on; the outer loop's own setpoint otherwise."""
+        health = self.disturbance.health(now)
+        if health is not self.disturbance_health:
+            if health is Health.OK:
+                self.say(Severity.INFO, "Disturbance filter healthy: compensator on")
+            elif health is not Health.STARTING:
+                self.say(Severity.WARNING, f"Disturbance filter: {health.value}, "
+                                           "compensator off")
+            self.disturbance_health = health
+        gains = CompensatorGains.from_params(self.params)
+        if health is not Health.OK or not gains.enabled:
+            self.compensator.reset()
+            return target
+        return self.compensator.adjust(target, self.disturbance.disturbance_m_s2, now, gains)
 
     def _gains(self) -> HeadingSpeedGains:
         return HeadingSpeedGains.from_params(self.params)
@@ -355,6 +385,8 @@ class Autopilot:
     def _on_param_change(self, name: str, value: float) -> None:
         if name == "WP_SPEED":
             self.cruise_speed_m_s = value
+        elif name.startswith("KF_"):
+            self.disturbance.retune()
 
     def local_frame(self) -> LocalFrame | None:
         return LocalFrame(*self.home) if self.home else None

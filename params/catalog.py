@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 
 from autopilot_bridge import identity
-from companion import autopilot, camera, guidance, heading_speed, mixer
+from companion import autopilot, camera, compensator, disturbance, guidance, heading_speed, mixer
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, camera, guidance, heading_speed, mixer)
+OWNERS = (identity, autopilot, camera, compensator, disturbance, guidance, heading_speed,
+          mixer)
 
 
 def all_params() -> list[ParamDef]:

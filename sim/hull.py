@@ -62,6 +62,10 @@ class Hull:
         self.command = (0.0, 0.0)
         self.nu_dot = (0.0, 0.0, 0.0)
         """Last ν̇_r computed: ground truth for the IMU."""
+        self._still_water = (0.0, 0.0, 0.0)
+        """Surge, sway over ground and yaw rate when ν̇_r was last computed."""
+        self._relative = (0.0, 0.0)
+        """Surge and sway through the water then."""
         self._before_step = (0.0, 0.0, 0.0, 0.0)
         """Velocity east, north and the model's acceleration east, north before a step."""
         self.after_step = (0.0, 0.0, self.body.angle)
@@ -122,6 +126,8 @@ class Hull:
         x, y, n = self._thruster_tau()
         du, dv, dr = acceleration(self.spec, u, v, r, (x + ext_x, y + ext_y, n + ext_n))
         self.nu_dot = (du, dv, dr)
+        self._still_water = (vx * c + vy * s, vx * s - vy * c, r)
+        self._relative = (u, v)
         # d/dt (R ν_r + V_c) = R (ν̇_r + ω × ν_r) for a steady current; ω × ν = (−r v, r u).
         fwd, stbd = du - r * v, dv + r * u
         ax, ay = fwd * c + stbd * s, fwd * s - stbd * c  # `to_world`, inlined
@@ -129,6 +135,22 @@ class Hull:
         _set_force(body, (m * ax, m * ay))  # at the centre of gravity: no moment
         _set_torque(body, -self.m_yaw_kg_m2 * dr)  # pymunk's torque is counter-clockwise
         self._before_step = (vx, vy, ax, ay)
+
+    @property
+    def disturbance_m_s2(self) -> tuple[float, float]:
+        """Ground truth of what the environment did to the hull, body frame (fwd, stbd).
+
+        The hull's acceleration over ground as it was last applied (current, wind and
+        waves included), a = ν̇_r + ω × ν_r, minus what the thrusters alone would give
+        at the same velocity over ground ν in still air and still water,
+        M⁻¹(τ_thrust − C(ν)ν − D(ν)ν) + ω × ν. It is what a disturbance estimator should
+        find, and it is worked out only when asked for (the physics never needs it).
+        """
+        u_g, v_g, r = self._still_water
+        u_r, v_r = self._relative
+        du0, dv0, _ = acceleration(self.spec, u_g, v_g, r, self._thruster_tau())
+        return (self.nu_dot[0] - du0 - r * (v_r - v_g),
+                self.nu_dot[1] - dv0 + r * (u_r - u_g))
 
     def _thruster_tau(self) -> tuple[float, float, float]:
         """τ of the thrusters for the present command, worked out once per command."""

@@ -204,6 +204,12 @@ class ImuModel:
         """The accelerometer bias now (ground truth)."""
         return np.array(self._accel_bias)
 
+    def shift_accel_bias(self, delta_m_s2: tuple[float, float, float]) -> None:
+        """Step the accelerometer bias by `delta_m_s2` (a knock, a temperature jump): for
+        tests of how fast an estimator finds a bias it did not start with."""
+        self._accel_bias = tuple(b + d for b, d in zip(self._accel_bias, delta_m_s2,
+                                                        strict=True))  # type: ignore[assignment]
+
     @property
     def gyro_bias_rad_s(self) -> np.ndarray:
         """The gyro bias now (ground truth)."""

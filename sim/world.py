@@ -66,6 +66,13 @@ class SimBoat:
                          self.pitch_rate_rad_s)
 
     @property
+    def disturbance_m_s2(self) -> tuple[float, float]:
+        """What current, wind and waves did to the hull (fwd, stbd), beyond what the
+        thrusters alone would do at its velocity over ground: ground truth
+        (`Hull.disturbance_m_s2`)."""
+        return self.hull.disturbance_m_s2
+
+    @property
     def north_east_m(self) -> tuple[float, float]:
         p = self.hull.body.position
         return p.y, p.x

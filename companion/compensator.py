@@ -1,0 +1,98 @@
+"""Alg. 2's inner controller: lean the outer loop's setpoint against the disturbance.
+
+The outer controller (way-point guidance, station keeping, later the visual servo)
+sets θ_t whenever its input arrives; on every inner-loop tick
+
+    θ_d = θ_t − g_x D_m(x)                                                (Alg. 2)
+    ẋ_d = ṡ − g_y D_m(y)
+
+The paper's IMU axes are its image's: X across the image (to starboard), Y the other
+one of the two that "have the primary influence on the heading and speed", so here
+D_m(x) is the disturbance to starboard (it turns the bow against it: a push to
+starboard steers to port) and D_m(y) the one along the bow (a push ahead slows the
+speed asked for). g_x "normalises the output to between −1 and +1 radians": the heading
+offset is held inside ±1 rad; the speed stays inside ±SPEED_MAX_M_S.
+
+D_m passes a first-order low-pass over `DIST_TC` first. The thrusters and the hull
+cannot follow the waves' second-by-second surge and sway (the inner loop's own wave
+filter, `heading_speed.WAVE_FILTER_S`, argues the same); what is left is the gusts,
+the current's changes and the waves' drift, which they can.
+
+The paper gives no values for g_x and g_y; the defaults were chosen with
+`corral bench --disturbance` (see the README's figures).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from companion.geo import wrap_pi
+from companion.limits import SPEED_MAX_M_S
+from companion.setpoints import HeadingSpeed
+from params import ParamDef, ParamStore, ParamType
+
+PARAMS = (
+    ParamDef("DIST_ENABLE", ParamType.INT32, 1, 0, 1, "",
+             "Disturbance compensator (the paper's Alg. 2) in the inner loop of way-point "
+             "guidance and station keeping.", values=((0, "Off"), (1, "On"))),
+    ParamDef("DIST_GAIN_X", ParamType.REAL32, 0.5, 0.0, 10.0, "",
+             "g_x: heading offset (rad) per m/s/s of disturbance to starboard; sign: steer "
+             "against it. Units: rad per m/s/s."),
+    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.5, 0.0, 10.0, "s",
+             "g_y: speed offset (m/s) per m/s/s of disturbance along the bow; a push ahead "
+             "slows the speed asked for."),
+    ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",
+             "Time constant of the low-pass on the disturbance before the compensator "
+             "acts on it (0: none)."),
+)
+
+HEADING_OFFSET_MAX_RAD = 1.0  # Alg. 2: g_x D normalised to −1..+1 rad
+
+
+@dataclass(frozen=True)
+class CompensatorGains:
+    enabled: bool
+    g_x: float
+    g_y: float
+    tc_s: float
+
+    @staticmethod
+    def from_params(p: ParamStore) -> CompensatorGains:
+        return CompensatorGains(bool(p.get("DIST_ENABLE")), p.get("DIST_GAIN_X"),
+                                p.get("DIST_GAIN_Y"), p.get("DIST_TC"))
+
+
+class Compensator:
+    """INNER_CONTROLLER(θ_t, D_m); the low-passed D_m and its time are its state."""
+
+    def __init__(self) -> None:
+        self.d_lf_m_s2: tuple[float, float] | None = None
+        self._last_s: float | None = None
+
+    def reset(self) -> None:
+        self.d_lf_m_s2 = None
+        self._last_s = None
+
+    def adjust(self, target: HeadingSpeed, d_m_s2: tuple[float, float], now_s: float,
+               gains: CompensatorGains) -> HeadingSpeed:
+        """θ_d and ẋ_d from the outer loop's θ_t and ṡ and D_m (along the bow, to
+        starboard, m/s²) measured at `now_s`."""
+        d_fwd, d_stbd = self._low_passed(d_m_s2, now_s, gains.tc_s)
+        offset = max(-HEADING_OFFSET_MAX_RAD, min(HEADING_OFFSET_MAX_RAD, gains.g_x * d_stbd))
+        theta_d = wrap_pi(target.heading_rad - offset) % (2 * math.pi)   # Alg. 2
+        x_d = target.surge_m_s - gains.g_y * d_fwd                      # Alg. 2
+        return HeadingSpeed(theta_d, max(-SPEED_MAX_M_S, min(SPEED_MAX_M_S, x_d)))
+
+    def _low_passed(self, d: tuple[float, float], now_s: float,
+                    tc_s: float) -> tuple[float, float]:
+        """First-order low-pass, backward Euler: d_f += Δt / (τ + Δt) (d − d_f)."""
+        if self.d_lf_m_s2 is None or tc_s <= 0.0 or self._last_s is None:
+            self.d_lf_m_s2 = d
+        else:
+            dt = max(0.0, now_s - self._last_s)
+            k = dt / (tc_s + dt)
+            f0, f1 = self.d_lf_m_s2
+            self.d_lf_m_s2 = (f0 + k * (d[0] - f0), f1 + k * (d[1] - f1))
+        self._last_s = now_s
+        return self.d_lf_m_s2

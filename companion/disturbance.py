@@ -1,0 +1,232 @@
+"""The disturbance measurement D_m: what the thrusters did not cause, body frame, m/s².
+
+    D_m = f − g_b − a_F(ν, τ) − b_a                     (§4.3, the IMU filter's a_m)
+
+f is the accelerometer's specific force, g_b the local gravity (`companion.gravity`:
+Eq. 4 turned by the integrated rates), a_F the acceleration the commanded thrust gives
+the hull at its present velocity by the hull's model (`companion.hull_model`, the
+boat's data sheet) and b_a the accelerometer's bias; the IMU Kalman filter
+(`companion.imu_filter`) estimates D_m and b_a together with the velocity and the rates.
+What a wrong hull model leaves is in `companion.hull_model`.
+
+Health, checked every time the compensator asks (`health`), so it drops out instead
+of pushing garbage to the thrusters and comes back by itself:
+
+* stale: no IMU sample for `IMU_STALE_S`;
+* saturated: an accelerometer axis at its range (`KF_ACC_RANGE`) within the last
+  `SATURATION_HOLD_S`; such samples only predict, they do not update;
+* diverging: the normalised innovation squared of the accelerometer and gyro update,
+  averaged over `NIS_WINDOW_S`, above `KF_NIS_MAX` (its mean is 6 when the filter's
+  noises are right); healthy again below half of that;
+* starting: fewer than `KF_GRAV_N` samples at rest so far (Eq. 4 is still summing).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from enum import Enum
+
+import numpy as np
+
+from companion.boards import GpsFix, ImuSample
+from companion.gravity import Attitude, InitialGravity
+from companion.hull_model import DATA_SHEET, HullModel
+from companion.imu_filter import BA, BW, A, ImuKalman, ImuNoise, V, W
+from companion.navigation import GPS_VELOCITY_SIGMA_M_S, IMU_STALE_S
+from params import ParamDef, ParamStore, ParamType
+
+PARAMS = (
+    ParamDef("KF_ACC_NSE", ParamType.REAL32, 0.05, 0.001, 5.0, "m/s/s",
+             "IMU filter: accelerometer white noise, 1 sigma per sample (R_a)."),
+    ParamDef("KF_GYR_NSE", ParamType.REAL32, 0.0035, 0.0001, 1.0, "rad/s",
+             "IMU filter: gyro white noise, 1 sigma per sample (R_w)."),
+    ParamDef("KF_VEL_PNSE", ParamType.REAL32, 0.02, 0.0, 5.0, "m/s",
+             "IMU filter: unmodelled velocity change in one second (Q_v)."),
+    ParamDef("KF_DIST_PNSE", ParamType.REAL32, 3.0, 0.001, 50.0, "m/s/s",
+             "IMU filter: how far the disturbance acceleration may move in one second "
+             "(Q_a)."),
+    ParamDef("KF_ABIAS_PNSE", ParamType.REAL32, 0.005, 0.0, 1.0, "m/s/s",
+             "IMU filter: accelerometer bias random walk in one second (Q_ba)."),
+    ParamDef("KF_RATE_PNSE", ParamType.REAL32, 2.0, 0.001, 50.0, "rad/s",
+             "IMU filter: how far a body rate may move in one second (Q_w)."),
+    ParamDef("KF_TILT_RATE", ParamType.REAL32, 0.3, 0.001, 5.0, "rad/s",
+             "IMU filter: 1 sigma of the roll and pitch rates the waves give (Q_w of x, y)."),
+    ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.002, 0.0, 0.1, "rad/s",
+             "IMU filter: gyro bias random walk in one second (Q_bw)."),
+    ParamDef("KF_GRAV_N", ParamType.INT32, 300, 10, 10000, "",
+             "Samples at rest averaged for the initial gravity and gyro biases (Eq. 4)."),
+    ParamDef("KF_NIS_MAX", ParamType.REAL32, 30.0, 6.0, 1000.0, "",
+             "Mean normalised innovation (6 when healthy) above which the IMU filter "
+             "counts as diverging and the compensator drops out."),
+    ParamDef("KF_ACC_RANGE", ParamType.REAL32, 19.6, 2.0, 200.0, "m/s/s",
+             "Accelerometer range: a reading at it is saturated (2 g parts: 19.6)."),
+)
+
+NIS_WINDOW_S = 2.0
+SATURATION_HOLD_S = 1.0
+SATURATION_SHARE = 0.99  # a reading within 1 % of the range counts as at the range
+HISTORY_S = 0.5  # how far back a fix's latency may reach into the filter's velocity
+FLOAT_VELOCITY_SIGMA_M_S = 0.05  # v_z = 0: a floating hull does not sink or rise for long
+GYRO_BIAS_START_SIGMA_RAD_S = 0.002
+"""The gyro biases start at zero with 2 σ of the part's data sheet (0.05 °/s): the mean
+rate over a few seconds at rest in waves is further off than that (the roll and pitch
+of one wave period do not average out)."""
+
+
+class Health(Enum):
+    OK = "healthy"
+    STARTING = "starting"
+    STALE = "IMU stale"
+    SATURATED = "accelerometer saturated"
+    DIVERGING = "filter diverging"
+
+
+def noise_from_params(p: ParamStore) -> ImuNoise:
+    return ImuNoise(p.get("KF_ACC_NSE"), p.get("KF_GYR_NSE"), p.get("KF_VEL_PNSE"),
+                    p.get("KF_DIST_PNSE"), p.get("KF_ABIAS_PNSE"), p.get("KF_RATE_PNSE"),
+                    p.get("KF_TILT_RATE"), p.get("KF_GBIAS_PNSE"))
+
+
+class DisturbanceEstimator:
+    """Feeds the IMU filter from the boards' samples and the thrust in effect."""
+
+    def __init__(self, params: ParamStore, hull: HullModel = DATA_SHEET) -> None:
+        self.params = params
+        self.hull = hull
+        self.filter = ImuKalman(noise_from_params(params))
+        self.gravity = InitialGravity(int(params.get("KF_GRAV_N")))
+        self.attitude: Attitude | None = None
+        self.nis_mean = 0.0
+        self._last_s: float | None = None
+        self._saturated_s = -math.inf
+        self._diverging = False
+        self._v_gps_body: np.ndarray | None = None
+        self._history: deque[tuple[float, float, float, float]] = deque()
+        """(t, ψ, v_x, v_y) after each sample, for fixes that describe the past."""
+
+    def retune(self) -> None:
+        """The noise parameters changed: use them from the next sample on."""
+        self.filter.noise = noise_from_params(self.params)
+        self.filter._ts_s = None  # rebuild Q for the next step
+
+    @property
+    def ready(self) -> bool:
+        return self.attitude is not None
+
+    # ------------------------------------------------------------------ inputs
+    def imu(self, sample: ImuSample, thrust: tuple[float, float], heading_rad: float) -> None:
+        """One IMU sample, taken while the thrusters had demands `thrust` (left, right),
+        with the bow at `heading_rad`."""
+        f = sample.accel_m_s2
+        limit = SATURATION_SHARE * self.params.get("KF_ACC_RANGE")
+        saturated = abs(f[0]) >= limit or abs(f[1]) >= limit or abs(f[2]) >= limit
+        if saturated:
+            self._saturated_s = sample.time_s
+        last, self._last_s = self._last_s, sample.time_s
+        hist = self._history
+        if self.attitude is None:
+            hist.append((sample.time_s, heading_rad, 0.0, 0.0))
+            while len(hist) > 2 and hist[0][0] < sample.time_s - HISTORY_S:
+                hist.popleft()
+            if not saturated:
+                self.gravity.add(f, sample.gyro_rad_s)
+            if self.gravity.done:
+                self._start()
+            return
+        if last is None or sample.time_s <= last:
+            return
+        dt = sample.time_s - last
+        kf = self.filter
+        u, v, r = kf.get(V, 0), kf.get(V, 1), kf.get(W, 2)
+        left, right = thrust
+        du, dv, _ = self.hull.nu_dot(u, v, r, left, right)
+        a_fx, a_fy = du - r * v, dv + r * u  # a_F = ν̇_F + ω × ν (`HullModel.accel_m_s2`)
+        if saturated:
+            kf._set_period(dt)
+            kf.kf.predict(u=np.array([du, dv, 0.0]))
+        else:
+            gx, gy, gz = self.attitude.gravity_m_s2()
+            p, q, w = sample.gyro_rad_s
+            # y_a = f − (g + a_F), the paper's u taken off the measurement (imu_filter)
+            y = np.array([f[0] - gx - a_fx, p, f[1] - gy - a_fy, q, f[2] - gz, w])
+            nis = kf.step(dt, np.array([du, dv, 0.0]), y)
+            k = min(1.0, dt / NIS_WINDOW_S)
+            self.nis_mean += k * (min(nis, 1e6) - self.nis_mean)
+        self.attitude.integrate(kf.get(W, 0), kf.get(W, 1), kf.get(W, 2), dt)
+        hist.append((sample.time_s, heading_rad, kf.get(V, 0), kf.get(V, 1)))
+        while len(hist) > 2 and hist[0][0] < sample.time_s - HISTORY_S:
+            hist.popleft()
+
+    def gps(self, fix: GpsFix) -> None:
+        """The fix's velocity over ground, at the instant it describes, into the body frame.
+
+        The fix is late by its latency: its innovation is taken against the filter's
+        velocity then, z − v̂(t_f), and applied now, as z + v̂(now) − v̂(t_f).
+        """
+        if fix.fix_type < 2:
+            return
+        t_f = fix.time_s if fix.fix_time_s is None else fix.fix_time_s
+        vn, ve = fix.speed_m_s * math.cos(fix.course_rad), fix.speed_m_s * math.sin(fix.course_rad)
+        then = self._at(t_f)
+        if then is None:
+            return
+        _, psi, vx_then, vy_then = then
+        c, s = math.cos(psi), math.sin(psi)
+        z_x, z_y = vn * c + ve * s, -vn * s + ve * c
+        self._v_gps_body = np.array([z_x, z_y, 0.0])
+        if self.attitude is None:
+            return
+        kf = self.filter
+        z = np.array([z_x + kf.get(V, 0) - vx_then, z_y + kf.get(V, 1) - vy_then, 0.0])
+        kf.velocity(z, np.array([GPS_VELOCITY_SIGMA_M_S, GPS_VELOCITY_SIGMA_M_S,
+                                 FLOAT_VELOCITY_SIGMA_M_S]))
+
+    def _at(self, time_s: float) -> tuple[float, float, float, float] | None:
+        """The newest history entry not after `time_s` (the oldest if all are later)."""
+        hist = self._history
+        if not hist:
+            return None
+        best = hist[0]
+        for row in hist:
+            if row[0] > time_s:
+                break
+            best = row
+        return best
+
+    def _start(self) -> None:
+        """Eq. 4 is summed: gravity, the gyro biases at rest, and the filter from there."""
+        g0 = self.gravity.g0_m_s2
+        self.attitude = Attitude(g0)
+        v0 = self._v_gps_body if self._v_gps_body is not None else np.zeros(3)
+        self.filter.start(np.zeros(3), GYRO_BIAS_START_SIGMA_RAD_S, v0)
+
+    # ----------------------------------------------------------------- outputs
+    def health(self, now_s: float) -> Health:
+        if self._last_s is None or now_s - self._last_s > IMU_STALE_S:
+            return Health.STALE
+        if not self.ready:
+            return Health.STARTING
+        if now_s - self._saturated_s <= SATURATION_HOLD_S:
+            return Health.SATURATED
+        limit = self.params.get("KF_NIS_MAX")
+        if self._diverging:
+            self._diverging = self.nis_mean > 0.5 * limit
+        else:
+            self._diverging = self.nis_mean > limit
+        return Health.DIVERGING if self._diverging else Health.OK
+
+    @property
+    def disturbance_m_s2(self) -> tuple[float, float]:
+        """D_m along the bow and to starboard (0 before the filter has started)."""
+        if not self.ready:
+            return 0.0, 0.0
+        return self.filter.get(A, 0), self.filter.get(A, 1)
+
+    @property
+    def accel_bias_m_s2(self) -> tuple[float, float, float]:
+        return self.filter.get(BA, 0), self.filter.get(BA, 1), self.filter.get(BA, 2)
+
+    @property
+    def gyro_bias_rad_s(self) -> tuple[float, float, float]:
+        return self.filter.get(BW, 0), self.filter.get(BW, 1), self.filter.get(BW, 2)
