@@ -18,8 +18,12 @@ cannot follow the waves' second-by-second surge and sway (the inner loop's own w
 filter, `heading_speed.WAVE_FILTER_S`, argues the same); what is left is the gusts,
 the current's changes and the waves' drift, which they can.
 
-The paper gives no values for g_x and g_y; the defaults were chosen with
-`corral bench --disturbance` (see the README's figures).
+The paper gives no values for g_x and g_y. Measured with `corral bench --disturbance`
+(two seeds, river, RTK GPS): g_y = 0.5 or 1 s made station keeping worse (p95 radius
+1.0-2.1 m against 0.67-0.75 m off: asking for speed along the bow against a push fights
+the keeper's own braking), g_x = 1.5 left the leg's cross-track within ±15 % of off. So
+the speed term defaults to 0, the heading term to 1.5, and the compensator to off
+(DIST_ENABLE = 0) until a tuning shows it helps; the measurement runs either way.
 """
 
 from __future__ import annotations
@@ -33,13 +37,13 @@ from companion.setpoints import HeadingSpeed
 from params import ParamDef, ParamStore, ParamType
 
 PARAMS = (
-    ParamDef("DIST_ENABLE", ParamType.INT32, 1, 0, 1, "",
+    ParamDef("DIST_ENABLE", ParamType.INT32, 0, 0, 1, "",
              "Disturbance compensator (the paper's Alg. 2) in the inner loop of way-point "
              "guidance and station keeping.", values=((0, "Off"), (1, "On"))),
-    ParamDef("DIST_GAIN_X", ParamType.REAL32, 0.5, 0.0, 10.0, "",
+    ParamDef("DIST_GAIN_X", ParamType.REAL32, 1.5, 0.0, 10.0, "",
              "g_x: heading offset (rad) per m/s/s of disturbance to starboard; sign: steer "
              "against it. Units: rad per m/s/s."),
-    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.5, 0.0, 10.0, "s",
+    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.0, 0.0, 10.0, "s",
              "g_y: speed offset (m/s) per m/s/s of disturbance along the bow; a push ahead "
              "slows the speed asked for."),
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",

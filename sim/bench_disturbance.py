@@ -1,0 +1,128 @@
+"""`corral bench --disturbance`: the compensator (Alg. 2) on against off, same seeds.
+
+In-process: one boat in a `World`, its `Autopilot` stepped in lock-step, judged by the
+simulator's ground truth (no MAVLink in the way, so a 10-minute run takes seconds).
+
+* way-point leg: 60 m due north across the river's current (0.3 m/s setting east,
+  gusting wind, waves), RMS of the true cross-track error between 10 and 55 m along;
+* station keeping: LOITER for `KEEP_S` in the river; p95 of the true distance from the
+  loiter point. Run with the standard GPS (σ 1.5 m, correlated over a minute: the boat
+  holds the GPS's idea of the point, so its error bounds the figure) and with an RTK-class
+  GPS (what the loop itself does);
+* the filter's step time per IMU sample (median of the last run's samples).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.autopilot import Autopilot
+from companion.clock import perf_s
+from companion.modes import Mode
+from mission.store import MissionStore
+from params import ParamStore
+from params.catalog import all_params
+from sim.scenarios import SCENARIOS
+from sim.sensors import SensorSpec
+from sim.world import SimBoards, World, WorldSpec
+
+RTK_GPS = SensorSpec(gps_sigma_m=0.05, gps_white_m=0.02)
+LEG_M = 60.0
+KEEP_S = 600.0
+
+
+@dataclass
+class Run:
+    world: World
+    ap: Autopilot
+
+    @staticmethod
+    def start(seed: int, compensate: bool, sensors: SensorSpec = SensorSpec(),
+              scenario: str = "river") -> Run:
+        world = World(WorldSpec(environment=SCENARIOS[scenario].environment), seed=seed)
+        boat = world.add_boat(0.0, 0.0, 0.0, sensors=sensors)
+        ap = Autopilot(ParamStore(all_params(), None), SimBoards(boat), world.clock,
+                       MissionStore(None))
+        ap.params.set("DIST_ENABLE", int(compensate))
+        run = Run(world, ap)
+        run.advance(4.0)  # Eq. 4's samples at rest, a GPS fix and home
+        return run
+
+    def advance(self, duration_s: float) -> None:
+        end = self.world.time_s + duration_s
+        while self.world.time_s < end - 1e-9:
+            self.world.step()
+            self.ap.step()
+
+
+def leg_cross_track_rms_m(seed: int, compensate: bool) -> float:
+    run = Run.start(seed, compensate)
+    lat, lon = run.world.frame.to_lat_lon(LEG_M, 0.0)
+    if not (run.ap.arm().accepted and run.ap.go_to(lat, lon).accepted):
+        raise RuntimeError("the boat would not start the leg")
+    boat = run.world.boats[0]
+    off: list[float] = []
+    while run.world.time_s < 150.0:
+        run.advance(0.1)
+        north, east = boat.north_east_m
+        if 10.0 < north < LEG_M - 5.0:
+            off.append(east)
+        if north >= LEG_M - 5.0:
+            break
+    return math.sqrt(sum(e * e for e in off) / max(1, len(off)))
+
+
+def keep_station_p95_m(seed: int, compensate: bool, sensors: SensorSpec = SensorSpec(),
+                       duration_s: float = KEEP_S) -> float:
+    run = Run.start(seed, compensate, sensors)
+    if not (run.ap.arm().accepted and run.ap.set_mode(Mode.LOITER).accepted):
+        raise RuntimeError("the boat would not keep station")
+    target = run.ap.modes.loop.target  # type: ignore[union-attr]
+    point = run.world.frame.to_ne_m(target.lat_deg, target.lon_deg)  # where LOITER holds
+    boat = run.world.boats[0]
+    radii: list[float] = []
+    end = run.world.time_s + duration_s
+    while run.world.time_s < end - 1e-9:
+        run.advance(0.5)
+        radii.append(math.dist(boat.north_east_m, point))
+    return float(np.percentile(radii, 95))
+
+
+def filter_step_us(seed: int = 1, samples: int = 3000) -> float:
+    """Median time of one `DisturbanceEstimator.imu` call (one IMU sample, 100 Hz)."""
+    run = Run.start(seed, True)
+    ap = run.ap
+    times = []
+    est = ap.disturbance
+    for _ in range(samples):
+        run.world.step()
+        frame = ap.boards.read()
+        ap.nav.update(frame)
+        for sample in frame.imu:
+            t0 = perf_s()
+            est.imu(sample, ap.thrust, ap.nav.heading_at(sample.time_s))
+            times.append(perf_s() - t0)
+        for fix in frame.gps:
+            est.gps(fix)
+    return statistics.median(times) * 1e6
+
+
+def run(runs: int, keep_s: float = KEEP_S) -> None:
+    rows = []
+    legs = {c: [leg_cross_track_rms_m(s, c) for s in range(runs)] for c in (True, False)}
+    rows.append((f"RMS cross-track, {LEG_M:.0f} m leg across the river (m)", legs))
+    for label, sensors in (("GPS σ 1.5 m", SensorSpec()), ("RTK GPS", RTK_GPS)):
+        keep = {c: [keep_station_p95_m(s, c, sensors, keep_s) for s in range(runs)]
+                for c in (True, False)}
+        rows.append((f"p95 station-keeping radius, {keep_s / 60:.0f} min river, {label} (m)",
+                     keep))
+    print(f"| row ({runs} seeds each, mean) | compensator on | off | ratio on/off |")
+    print("|---|---|---|---|")
+    for label, values in rows:
+        on, off = statistics.mean(values[True]), statistics.mean(values[False])
+        print(f"| {label} | {on:.3f} | {off:.3f} | {on / off:.2f}× |")
+    print(f"| IMU filter step per sample (median µs) | {filter_step_us():.1f} | — | — |")

@@ -1,0 +1,161 @@
+"""The disturbance measurement against the simulator's true disturbance, and its health."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from companion.autopilot import StatusText
+from companion.boards import SensorFrame
+from companion.compensator import Compensator, CompensatorGains
+from companion.disturbance import Health
+from companion.hull_model import DATA_SHEET
+from companion.modes import Mode
+from companion.setpoints import HeadingSpeed
+from sim.hydrodynamics import HullSpec, acceleration, thruster_forces
+from sim.scenarios import SCENARIOS
+from tests.sim.test_autopilot_at_sea import AtSea
+
+
+def _leg(sea: AtSea, north_m: float = 60.0, east_m: float = 20.0) -> None:
+    lat, lon = sea.world.frame.to_lat_lon(north_m, east_m)
+    assert sea.ap.arm().accepted and sea.ap.go_to(lat, lon).accepted
+
+
+@pytest.mark.parametrize(("scenario", "rmse_share", "corr_min"),
+                         [("river", 0.85, 0.75), ("choppy", 0.7, 0.8)])
+def test_disturbance_estimate_tracks_the_true_disturbance_on_a_leg(
+        scenario: str, rmse_share: float, corr_min: float) -> None:
+    """100 s of a way-point leg, estimate beside truth at every 10 ms step.
+
+    Measured (seed 1), RMSE / σ of the truth / correlation: river x 0.20 / 0.26 / 0.81,
+    y 0.18 / 0.32 / 0.87; choppy x 0.15 / 0.45 / 0.95, y 0.23 / 0.38 / 0.87 (m/s²).
+    The bound: the RMSE below `rmse_share` of the truth's own σ (so the estimate explains
+    at least 1 − share² of its variance, more than a constant could) and the correlation
+    above `corr_min`, each with a margin of about 0.05 on what was measured.
+    """
+    sea = AtSea(SCENARIOS[scenario].environment, seed=1)
+    sea.run(4.0)
+    _leg(sea)
+    sea.run(10.0)  # the filter settles on the new motion
+    est, true = [], []
+    end = sea.world.time_s + 100.0
+    while sea.world.time_s < end:
+        sea.world.step()
+        sea.ap.step()
+        est.append(sea.ap.disturbance.disturbance_m_s2)
+        true.append(sea.boat.disturbance_m_s2)
+    e, t = np.array(est), np.array(true)
+    for axis in range(2):
+        rmse = float(np.sqrt(np.mean((e[:, axis] - t[:, axis]) ** 2)))
+        corr = float(np.corrcoef(e[:, axis], t[:, axis])[0, 1])
+        assert rmse < rmse_share * float(t[:, axis].std()), (axis, rmse)
+        assert corr > corr_min, (axis, corr)
+
+
+def test_finds_an_accelerometer_bias_that_appears_after_start_within_ten_seconds() -> None:
+    """Calm water, a 0.2 / −0.15 m/s² step of the bias after Eq. 4 has summed.
+
+    Measured: 0.04 / 0.03 m/s² off 10 s later; over the next two minutes within 0.1,
+    which is what the gyro's uncorrected bias (≈0.1 °/s) leaks of gravity through the
+    attitude's 5 s leak."""
+    sea = AtSea(SCENARIOS["calm"].environment, seed=2)
+    sea.run(4.0)
+    assert sea.ap.disturbance.ready
+    sea.boat.imu.shift_accel_bias((0.2, -0.15, 0.0))
+    _leg(sea, 80.0)
+    sea.run(10.0)
+    error = np.array(sea.ap.disturbance.accel_bias_m_s2[:2]) - sea.boat.imu.accel_bias_m_s2[:2]
+    assert np.all(np.abs(error) < 0.06), error
+    for _ in range(12):
+        sea.run(10.0)
+        error = (np.array(sea.ap.disturbance.accel_bias_m_s2[:2])
+                 - sea.boat.imu.accel_bias_m_s2[:2])
+        assert np.all(np.abs(error) < 0.12), error
+
+
+def test_companion_hull_model_describes_the_simulated_hull() -> None:
+    """The data sheet the companion carries gives the simulator's ν̇ (a transcription
+    check: the physics is the simulator's own)."""
+    rng = np.random.default_rng(0)
+    spec = HullSpec()
+    for _ in range(200):
+        u, v, r = rng.uniform(-1.2, 1.2), rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6)
+        left, right = rng.uniform(-1, 1, 2)
+        want = acceleration(spec, u, v, r, thruster_forces(left, right, spec))
+        got = DATA_SHEET.nu_dot(u, v, r, left, right)
+        assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_inner_controller_is_algorithm_2() -> None:
+    """θ_d = θ_t − g_x D(starboard), ẋ_d = ṡ − g_y D(ahead), by hand; ±1 rad at most."""
+    gains = CompensatorGains(True, g_x=1.0, g_y=0.5, tc_s=0.0)
+    out = Compensator().adjust(HeadingSpeed(0.5, 1.0), (0.2, 0.4), 0.0, gains)
+    assert out.heading_rad == pytest.approx(0.1)
+    assert out.surge_m_s == pytest.approx(0.9)
+    out = Compensator().adjust(HeadingSpeed(0.5, 1.0), (0.0, -3.0), 0.0, gains)
+    assert out.heading_rad == pytest.approx(1.5)  # offset held at 1 rad
+
+
+class FaultyBoards:
+    """The simulator's boards with a fault injected into what they deliver."""
+
+    def __init__(self, boards: object) -> None:
+        self.boards = boards
+        self.drop_imu = False
+        self.accel_offset = (0.0, 0.0, 0.0)
+        self.alternate = False
+        """Flip the offset's sign every sample (vibration far above the noise modelled)."""
+        self._sign = 1.0
+
+    def read(self) -> SensorFrame:
+        frame: SensorFrame = self.boards.read()  # type: ignore[attr-defined]
+        if self.drop_imu:
+            frame.imu = []
+        elif self.accel_offset != (0.0, 0.0, 0.0):
+            imu = []
+            for s in frame.imu:
+                self._sign = -self._sign if self.alternate else 1.0
+                imu.append(replace(s, accel_m_s2=tuple(a + self._sign * d for a, d in zip(
+                    s.accel_m_s2, self.accel_offset, strict=True))))
+            frame.imu = imu
+        return frame
+
+    def command_thrusters(self, left: float, right: float) -> None:
+        self.boards.command_thrusters(left, right)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize(("fault", "health"), [
+    ("stale", Health.STALE), ("saturated", Health.SATURATED),
+    ("vibration", Health.DIVERGING)])
+def test_compensator_drops_out_on_a_bad_imu_and_comes_back(fault: str, health: Health) -> None:
+    sea = AtSea(SCENARIOS["river"].environment, seed=3)
+    faulty = FaultyBoards(sea.ap.boards)
+    sea.ap.boards = faulty  # type: ignore[assignment]
+    ap = sea.ap
+    ap.params.set("DIST_ENABLE", 1)
+    sea.run(4.0)
+    assert ap.arm().accepted and ap.set_mode(Mode.LOITER).accepted
+    sea.run(5.0)
+    assert ap.disturbance_health is Health.OK
+    ap.events.clear()
+    if fault == "stale":
+        faulty.drop_imu = True
+    elif fault == "saturated":
+        faulty.accel_offset = (25.0, 0.0, 0.0)  # beyond a 2 g part's range
+    else:  # vibration of ±2 m/s² sample to sample: 40 σ of the noise the filter expects
+        faulty.accel_offset, faulty.alternate = (2.0, -2.0, 0.0), True
+    sea.run(0.5)
+    assert ap.disturbance_health is health
+    assert ap.compensator.d_lf_m_s2 is None  # dropped out: nothing passed to the thrusters
+    texts = [e.text for e in ap.events if isinstance(e, StatusText)]
+    assert any(health.value in t and "compensator off" in t for t in texts), texts
+    faulty.drop_imu, faulty.accel_offset = False, (0.0, 0.0, 0.0)
+    sea.run(15.0)
+    assert ap.disturbance_health is Health.OK
+    assert any("compensator on" in e.text for e in ap.events if isinstance(e, StatusText))
+    assert ap.compensator.d_lf_m_s2 is not None
+    assert math.isfinite(ap.disturbance.disturbance_m_s2[0])
