@@ -19,6 +19,7 @@ from autopilot_bridge.router import LinkStats
 from companion.autopilot import Autopilot
 from companion.boards import GpsFix
 from companion.clock import unix_time_us
+from companion.disturbance import HEALTH_CODE, Health
 from companion.modes import Mode
 
 M = mavlink
@@ -37,6 +38,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_CURRENT_MODE: 1.0,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,  # the disturbance values, one name in turn
 }
 
 SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -91,7 +93,9 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
             M.MAVLINK_MSG_ID_CURRENT_MODE: self.current_mode,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.identity.autopilot_version,
+            M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self.named_value_float,
         }
+        self._named_next = 0
 
     def knows(self, msg_id: int) -> bool:
         return msg_id in self._builders
@@ -131,6 +135,11 @@ class TelemetryBuilder:
             health |= M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not ap.arming_failures():
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        disturbance = ap.disturbance.health(ap.clock.now_s())
+        if disturbance is Health.SATURATED:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        elif disturbance is Health.DIVERGING:
+            health &= ~M.MAV_SYS_STATUS_AHRS
         voltage_mv = int(battery.voltage_v * 1000) if battery else 0xFFFF
         current_ca = int(battery.current_a * 100) if battery else -1
         remaining = int(battery.remaining_pct) if battery else -1
@@ -138,6 +147,19 @@ class TelemetryBuilder:
         return M.MAVLink_sys_status_message(
             SENSORS, SENSORS, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
             errors_comm, handler_errors, 0, 0, 0, 0, 0, 0)
+
+    NAMED_VALUES = ("DIST_X", "DIST_Y", "DIST_HLTH")
+    """The disturbance estimate along the bow and to starboard (m/s²) and the IMU
+    filter's health (`companion.disturbance.HEALTH_CODE`), one name per message in turn."""
+
+    def named_value_float(self) -> object:
+        ap = self.ap
+        name = self.NAMED_VALUES[self._named_next]
+        self._named_next = (self._named_next + 1) % len(self.NAMED_VALUES)
+        d_x, d_y = ap.disturbance.disturbance_m_s2
+        value = {"DIST_X": d_x, "DIST_Y": d_y,
+                 "DIST_HLTH": float(HEALTH_CODE[ap.disturbance.health(ap.clock.now_s())])}[name]
+        return M.MAVLink_named_value_float_message(self._boot_ms(), name.encode(), value)
 
     def global_position_int(self) -> object | None:
         nav = self.ap.nav

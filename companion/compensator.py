@@ -49,6 +49,9 @@ PARAMS = (
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",
              "Time constant of the low-pass on the disturbance before the compensator "
              "acts on it (0: none)."),
+    ParamDef("DIST_HP_TC", ParamType.REAL32, 20.0, 0.0, 600.0, "s",
+             "Time constant of the high-pass on the disturbance: what stays steady longer "
+             "is left to the outer loops' integrals (0: none)."),
 )
 
 HEADING_OFFSET_MAX_RAD = 1.0  # Alg. 2: g_x D normalised to −1..+1 rad
@@ -60,11 +63,12 @@ class CompensatorGains:
     g_x: float
     g_y: float
     tc_s: float
+    hp_tc_s: float = 0.0
 
     @staticmethod
     def from_params(p: ParamStore) -> CompensatorGains:
         return CompensatorGains(bool(p.get("DIST_ENABLE")), p.get("DIST_GAIN_X"),
-                                p.get("DIST_GAIN_Y"), p.get("DIST_TC"))
+                                p.get("DIST_GAIN_Y"), p.get("DIST_TC"), p.get("DIST_HP_TC"))
 
 
 class Compensator:
@@ -72,31 +76,45 @@ class Compensator:
 
     def __init__(self) -> None:
         self.d_lf_m_s2: tuple[float, float] | None = None
+        self.d_slow_m_s2: tuple[float, float] | None = None
+        """What the high-pass takes away: D_m low-passed over DIST_HP_TC."""
         self._last_s: float | None = None
 
     def reset(self) -> None:
         self.d_lf_m_s2 = None
+        self.d_slow_m_s2 = None
         self._last_s = None
 
     def adjust(self, target: HeadingSpeed, d_m_s2: tuple[float, float], now_s: float,
                gains: CompensatorGains) -> HeadingSpeed:
         """θ_d and ẋ_d from the outer loop's θ_t and ṡ and D_m (along the bow, to
         starboard, m/s²) measured at `now_s`."""
-        d_fwd, d_stbd = self._low_passed(d_m_s2, now_s, gains.tc_s)
+        d_fwd, d_stbd = self._band_passed(d_m_s2, now_s, gains)
         offset = max(-HEADING_OFFSET_MAX_RAD, min(HEADING_OFFSET_MAX_RAD, gains.g_x * d_stbd))
         theta_d = wrap_pi(target.heading_rad - offset) % (2 * math.pi)   # Alg. 2
         x_d = target.surge_m_s - gains.g_y * d_fwd                      # Alg. 2
         return HeadingSpeed(theta_d, max(-SPEED_MAX_M_S, min(SPEED_MAX_M_S, x_d)))
 
-    def _low_passed(self, d: tuple[float, float], now_s: float,
-                    tc_s: float) -> tuple[float, float]:
-        """First-order low-pass, backward Euler: d_f += Δt / (τ + Δt) (d − d_f)."""
-        if self.d_lf_m_s2 is None or tc_s <= 0.0 or self._last_s is None:
-            self.d_lf_m_s2 = d
-        else:
-            dt = max(0.0, now_s - self._last_s)
-            k = dt / (tc_s + dt)
-            f0, f1 = self.d_lf_m_s2
-            self.d_lf_m_s2 = (f0 + k * (d[0] - f0), f1 + k * (d[1] - f1))
+    def _band_passed(self, d: tuple[float, float], now_s: float,
+                     gains: CompensatorGains) -> tuple[float, float]:
+        """D_m low-passed over DIST_TC, less its low-pass over DIST_HP_TC (each first
+        order, backward Euler: d_f += Δt / (τ + Δt) (d − d_f)); the slow part starts
+        at zero, so a push already there when the compensator starts is leant on at
+        once and handed over to the outer loops' integrals over DIST_HP_TC."""
+        dt = 0.0 if self._last_s is None else max(0.0, now_s - self._last_s)
         self._last_s = now_s
-        return self.d_lf_m_s2
+        self.d_lf_m_s2 = _first_order(self.d_lf_m_s2, d, dt, gains.tc_s)
+        if gains.hp_tc_s <= 0.0:
+            return self.d_lf_m_s2
+        self.d_slow_m_s2 = _first_order(self.d_slow_m_s2 or (0.0, 0.0), self.d_lf_m_s2, dt,
+                                        gains.hp_tc_s)
+        return (self.d_lf_m_s2[0] - self.d_slow_m_s2[0],
+                self.d_lf_m_s2[1] - self.d_slow_m_s2[1])
+
+
+def _first_order(state: tuple[float, float] | None, d: tuple[float, float], dt_s: float,
+                 tc_s: float) -> tuple[float, float]:
+    if state is None or tc_s <= 0.0:
+        return d
+    k = dt_s / (tc_s + dt_s)
+    return state[0] + k * (d[0] - state[0]), state[1] + k * (d[1] - state[1])

@@ -82,6 +82,11 @@ class Health(Enum):
     DIVERGING = "filter diverging"
 
 
+HEALTH_CODE = {Health.OK: 0, Health.STARTING: 1, Health.STALE: 2, Health.SATURATED: 3,
+               Health.DIVERGING: 4}
+"""The health as one number (telemetry's NAMED_VALUE_FLOAT "DIST_HLTH")."""
+
+
 def noise_from_params(p: ParamStore) -> ImuNoise:
     return ImuNoise(p.get("KF_ACC_NSE"), p.get("KF_GYR_NSE"), p.get("KF_VEL_PNSE"),
                     p.get("KF_DIST_PNSE"), p.get("KF_ABIAS_PNSE"), p.get("KF_RATE_PNSE"),

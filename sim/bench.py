@@ -2,6 +2,7 @@
 
 Rows:
 * sim real-time factor, one boat with the companion in the loop (speedup 0);
+* `--disturbance`: the compensator on against off (`sim.bench_disturbance`);
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
@@ -137,7 +138,18 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tries", type=int_in(1, 10_000), default=20,
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
+    p.add_argument("--disturbance", action="store_true",
+                   help="only the disturbance-compensator rows (sim.bench_disturbance)")
+    p.add_argument("--runs", type=int_in(1, 1000), default=20,
+                   help="seeds per compensator on/off cell")
+    p.add_argument("--keep-seconds", type=finite_float(0.0, low_inclusive=False),
+                   default=600.0, help="simulated station-keeping time per run")
     args = p.parse_args(argv)
+    if args.disturbance:
+        from sim import bench_disturbance
+
+        bench_disturbance.run(args.runs, args.keep_seconds)
+        return 0
     if args.lossy:
         _quiet_mavsdk()
         from sim import bench_lossy

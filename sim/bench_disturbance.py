@@ -59,8 +59,9 @@ class Run:
             self.ap.step()
 
 
-def leg_cross_track_rms_m(seed: int, compensate: bool) -> float:
-    run = Run.start(seed, compensate)
+def leg_cross_track_rms_m(seed: int, compensate: bool,
+                          sensors: SensorSpec = SensorSpec()) -> float:
+    run = Run.start(seed, compensate, sensors)
     lat, lon = run.world.frame.to_lat_lon(LEG_M, 0.0)
     if not (run.ap.arm().accepted and run.ap.go_to(lat, lon).accepted):
         raise RuntimeError("the boat would not start the leg")
@@ -113,12 +114,15 @@ def filter_step_us(seed: int = 1, samples: int = 3000) -> float:
 
 def run(runs: int, keep_s: float = KEEP_S) -> None:
     rows = []
-    legs = {c: [leg_cross_track_rms_m(s, c) for s in range(runs)] for c in (True, False)}
-    rows.append((f"RMS cross-track, {LEG_M:.0f} m leg across the river (m)", legs))
+    for label, sensors in (("GPS σ 1.5 m", SensorSpec()), ("RTK GPS", RTK_GPS)):
+        legs = {c: [leg_cross_track_rms_m(s, c, sensors) for s in range(runs)]
+                for c in (True, False)}
+        rows.append((f"RMS cross-track, {LEG_M:.0f} m leg across the river, {label} (m)",
+                     legs))
     for label, sensors in (("GPS σ 1.5 m", SensorSpec()), ("RTK GPS", RTK_GPS)):
         keep = {c: [keep_station_p95_m(s, c, sensors, keep_s) for s in range(runs)]
                 for c in (True, False)}
-        rows.append((f"p95 station-keeping radius, {keep_s / 60:.0f} min river, {label} (m)",
+        rows.append((f"p95 station-keeping radius, {keep_s / 60:g} min river, {label} (m)",
                      keep))
     print(f"| row ({runs} seeds each, mean) | compensator on | off | ratio on/off |")
     print("|---|---|---|---|")
