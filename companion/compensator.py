@@ -40,16 +40,16 @@ PARAMS = (
     ParamDef("DIST_ENABLE", ParamType.INT32, 0, 0, 1, "",
              "Disturbance compensator (the paper's Alg. 2) in the inner loop of way-point "
              "guidance and station keeping.", values=((0, "Off"), (1, "On"))),
-    ParamDef("DIST_GAIN_X", ParamType.REAL32, 1.5, 0.0, 10.0, "",
+    ParamDef("DIST_GAIN_X", ParamType.REAL32, 0.4, 0.0, 10.0, "",
              "g_x: heading offset (rad) per m/s/s of disturbance to starboard; sign: steer "
              "against it. Units: rad per m/s/s."),
-    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.0, 0.0, 10.0, "s",
+    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.3, 0.0, 10.0, "s",
              "g_y: speed offset (m/s) per m/s/s of disturbance along the bow; a push ahead "
              "slows the speed asked for."),
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",
              "Time constant of the low-pass on the disturbance before the compensator "
              "acts on it (0: none)."),
-    ParamDef("DIST_HP_TC", ParamType.REAL32, 20.0, 0.0, 600.0, "s",
+    ParamDef("DIST_HP_TC", ParamType.REAL32, 5.0, 0.0, 600.0, "s",
              "Time constant of the high-pass on the disturbance: what stays steady longer "
              "is left to the outer loops' integrals (0: none)."),
 )

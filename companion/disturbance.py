@@ -63,6 +63,11 @@ PARAMS = (
              "Accelerometer range: a reading at it is saturated (2 g parts: 19.6)."),
 )
 
+FILTER_PERIOD_S = 0.01
+"""T_s: how often the filter steps, on the mean of the samples since its last step (R / n).
+Every 100 Hz sample: at the paper's 50 ms (Table 1's sampling time) the step costs a
+fifth, but the estimate lags the waves by 25-50 ms more and, measured in the river
+(seed 1), the correlation along the bow fell from 0.81 to 0.70."""
 NIS_WINDOW_S = 2.0
 SATURATION_HOLD_S = 1.0
 SATURATION_SHARE = 0.99  # a reading within 1 % of the range counts as at the range
@@ -109,11 +114,16 @@ class DisturbanceEstimator:
         self._v_gps_body: np.ndarray | None = None
         self._history: deque[tuple[float, float, float, float]] = deque()
         """(t, ψ, v_x, v_y) after each sample, for fixes that describe the past."""
+        self._window = [0.0] * 9
+        """Sums over the samples since the last step: n, f − a_F (3), gyro (3), ν̇_F (2)."""
+        self._window_saturated = False
+        self._step_s = 0.0
 
     def retune(self) -> None:
         """The noise parameters changed: use them from the next sample on."""
         self.filter.noise = noise_from_params(self.params)
         self.filter._ts_s = None  # rebuild Q for the next step
+        self.filter._r_by_samples.clear()
 
     @property
     def ready(self) -> bool:
@@ -141,27 +151,55 @@ class DisturbanceEstimator:
             return
         if last is None or sample.time_s <= last:
             return
-        dt = sample.time_s - last
         kf = self.filter
         u, v, r = kf.get(V, 0), kf.get(V, 1), kf.get(W, 2)
         left, right = thrust
         du, dv, _ = self.hull.nu_dot(u, v, r, left, right)
-        a_fx, a_fy = du - r * v, dv + r * u  # a_F = ν̇_F + ω × ν (`HullModel.accel_m_s2`)
-        if saturated:
+        # a_F = ν̇_F + ω × ν (`HullModel.accel_m_s2`), and y_a = f − (g + a_F) once g is
+        # known: the paper's u taken off the measurement (see `imu_filter`)
+        w = self._window
+        w[0] += 1.0
+        w[1] += f[0] - (du - r * v)
+        w[2] += f[1] - (dv + r * u)
+        w[3] += f[2]
+        g = sample.gyro_rad_s
+        w[4] += g[0]
+        w[5] += g[1]
+        w[6] += g[2]
+        w[7] += du
+        w[8] += dv
+        self._window_saturated = self._window_saturated or saturated
+        dt = sample.time_s - self._step_s
+        if dt < FILTER_PERIOD_S - 1e-9:
+            return
+        self._step(dt, heading_rad, sample.time_s)
+
+    def _step(self, dt: float, heading_rad: float, time_s: float) -> None:
+        """One filter step over the window's samples, at the paper's T_s (their means,
+        with R / n: the mean of n samples of white noise)."""
+        w = self._window
+        n = w[0]
+        kf = self.filter
+        nu_dot_f = np.array([w[7] / n, w[8] / n, 0.0])
+        assert self.attitude is not None
+        if self._window_saturated:
             kf._set_period(dt)
-            kf.kf.predict(u=np.array([du, dv, 0.0]))
+            kf.kf.predict(u=nu_dot_f)
         else:
             gx, gy, gz = self.attitude.gravity_m_s2()
-            p, q, w = sample.gyro_rad_s
-            # y_a = f − (g + a_F), the paper's u taken off the measurement (imu_filter)
-            y = np.array([f[0] - gx - a_fx, p, f[1] - gy - a_fy, q, f[2] - gz, w])
-            nis = kf.step(dt, np.array([du, dv, 0.0]), y)
+            y = np.array([w[1] / n - gx, w[4] / n, w[2] / n - gy, w[5] / n,
+                          w[3] / n - gz, w[6] / n])
+            nis = kf.step(dt, nu_dot_f, y, int(n))
             k = min(1.0, dt / NIS_WINDOW_S)
             self.nis_mean += k * (min(nis, 1e6) - self.nis_mean)
         self.attitude.integrate(kf.get(W, 0), kf.get(W, 1), kf.get(W, 2), dt)
-        hist.append((sample.time_s, heading_rad, kf.get(V, 0), kf.get(V, 1)))
-        while len(hist) > 2 and hist[0][0] < sample.time_s - HISTORY_S:
+        hist = self._history
+        hist.append((time_s, heading_rad, kf.get(V, 0), kf.get(V, 1)))
+        while len(hist) > 2 and hist[0][0] < time_s - HISTORY_S:
             hist.popleft()
+        self._window = [0.0] * 9
+        self._window_saturated = False
+        self._step_s = time_s
 
     def gps(self, fix: GpsFix) -> None:
         """The fix's velocity over ground, at the instant it describes, into the body frame.
@@ -204,6 +242,7 @@ class DisturbanceEstimator:
         g0 = self.gravity.g0_m_s2
         self.attitude = Attitude(g0)
         v0 = self._v_gps_body if self._v_gps_body is not None else np.zeros(3)
+        self._step_s = self._last_s if self._last_s is not None else 0.0
         self.filter.start(np.zeros(3), GYRO_BIAS_START_SIGMA_RAD_S, v0)
 
     # ----------------------------------------------------------------- outputs

@@ -124,6 +124,7 @@ class ImuKalman:
         kf.x = np.zeros(AXES * STATES)
         kf.P = np.diag([1.0, 1.0, 0.05**2, 0.1**2, 0.01**2] * AXES)
         self._ts_s: float | None = None
+        self._r_by_samples: dict[int, np.ndarray] = {}
 
     def _set_period(self, ts_s: float) -> None:
         """Φ, G and Q for a sample period T_s (rebuilt only when it changes)."""
@@ -142,9 +143,10 @@ class ImuKalman:
               n.gyro_bias_walk_rad_s] for rate in (q_tilt, q_tilt, n.rate_walk_rad_s)]
         kf.Q = np.diag(np.array(q).ravel() ** 2) * ts_s
 
-    def step(self, ts_s: float, nu_dot_f: np.ndarray, y: np.ndarray) -> float:
+    def step(self, ts_s: float, nu_dot_f: np.ndarray, y: np.ndarray, samples: int = 1) -> float:
         """One sample: predict over T_s with the thrusters' ν̇_F (3,) and update with
-        y = [y_ax, ω_x, y_ay, ω_y, y_az, ω_z] (accelerations less g and a_F).
+        y = [y_ax, ω_x, y_ay, ω_y, y_az, ω_z] (accelerations less g and a_F), the mean
+        of `samples` readings (R / samples).
 
         Returns the normalised innovation squared yᵀ S⁻¹ y of this update (6 degrees
         of freedom), for the health monitor.
@@ -152,8 +154,16 @@ class ImuKalman:
         self._set_period(ts_s)
         kf = self.kf
         kf.predict(u=nu_dot_f)                    # Eq. 8
-        kf.update(y)                              # Eq. 9
+        kf.update(y, R=self._r(samples))          # Eq. 9
         return float(kf.y @ kf.SI @ kf.y)
+
+    def _r(self, samples: int) -> np.ndarray:
+        r = self._r_by_samples.get(samples)
+        if r is None:
+            n = self.noise
+            r = self._r_by_samples[samples] = np.diag(
+                [n.accel_m_s2**2, n.gyro_rad_s**2] * AXES) / samples
+        return r
 
     def velocity(self, v_body_m_s: np.ndarray, sigma_m_s: np.ndarray) -> None:
         """The velocity over ground in the body frame (3,), with its 1 σ per axis."""

@@ -9,7 +9,8 @@ simulator's ground truth (no MAVLink in the way, so a 10-minute run takes second
   loiter point. Run with the standard GPS (σ 1.5 m, correlated over a minute: the boat
   holds the GPS's idea of the point, so its error bounds the figure) and with an RTK-class
   GPS (what the loop itself does);
-* the filter's step time per IMU sample (median of the last run's samples).
+* the filter's step time per IMU sample (median over 30 s of samples), beside filterpy's
+  own bare predict + update on the same 15 states, measured in the same run.
 """
 
 from __future__ import annotations
@@ -112,6 +113,23 @@ def filter_step_us(seed: int = 1, samples: int = 3000) -> float:
     return statistics.median(times) * 1e6
 
 
+def bare_filterpy_step_us(steps: int = 3000) -> float:
+    """Median of filterpy's own predict + update on the same 15 states and 6 readings,
+    nothing around it: the yardstick for `filter_step_us` on a machine as loaded."""
+    from companion.imu_filter import ImuKalman, ImuNoise
+
+    kf = ImuKalman(ImuNoise(0.05, 0.0035, 0.02, 3.0, 0.005, 2.0, 0.3, 0.0002))
+    kf._set_period(0.01)
+    u, y = np.zeros(3), np.zeros(6)
+    times = []
+    for _ in range(steps):
+        t0 = perf_s()
+        kf.kf.predict(u=u)
+        kf.kf.update(y)
+        times.append(perf_s() - t0)
+    return statistics.median(times) * 1e6
+
+
 def run(runs: int, keep_s: float = KEEP_S) -> None:
     rows = []
     for label, sensors in (("GPS σ 1.5 m", SensorSpec()), ("RTK GPS", RTK_GPS)):
@@ -130,3 +148,5 @@ def run(runs: int, keep_s: float = KEEP_S) -> None:
         on, off = statistics.mean(values[True]), statistics.mean(values[False])
         print(f"| {label} | {on:.3f} | {off:.3f} | {on / off:.2f}× |")
     print(f"| IMU filter step per sample (median µs) | {filter_step_us():.1f} | — | — |")
+    print(f"| filterpy's bare 15-state predict + update (median µs) "
+          f"| {bare_filterpy_step_us():.1f} | — | — |")
