@@ -55,7 +55,7 @@ PARAMS = (
     ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.002, 0.0, 0.1, "rad/s",
              "IMU filter: gyro bias random walk in one second (Q_bw)."),
     ParamDef("KF_GRAV_N", ParamType.INT32, 300, 10, 10000, "",
-             "Samples at rest averaged for the initial gravity and gyro biases (Eq. 4)."),
+             "Samples at rest averaged for the initial gravity (Eq. 4): 3 s at 100 Hz."),
     ParamDef("KF_NIS_MAX", ParamType.REAL32, 30.0, 6.0, 1000.0, "",
              "Mean normalised innovation (6 when healthy) above which the IMU filter "
              "counts as diverging and the compensator drops out."),
@@ -145,7 +145,7 @@ class DisturbanceEstimator:
             while len(hist) > 2 and hist[0][0] < sample.time_s - HISTORY_S:
                 hist.popleft()
             if not saturated:
-                self.gravity.add(f, sample.gyro_rad_s)
+                self.gravity.add(f)
             if self.gravity.done:
                 self._start()
             return
@@ -238,7 +238,7 @@ class DisturbanceEstimator:
         return best
 
     def _start(self) -> None:
-        """Eq. 4 is summed: gravity, the gyro biases at rest, and the filter from there."""
+        """Eq. 4 is summed: the attitude at rest, and the filter from there."""
         g0 = self.gravity.g0_m_s2
         self.attitude = Attitude(g0)
         v0 = self._v_gps_body if self._v_gps_body is not None else np.zeros(3)

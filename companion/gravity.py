@@ -31,35 +31,26 @@ so their tilt passes with 5-10° of phase, while a bias error b leaves only b τ
 
 
 class InitialGravity:
-    """Eq. 4: the mean of the first N accelerometer samples (and of the gyro's, which
-    at rest is its bias)."""
+    """Eq. 4: the mean of the first N accelerometer samples."""
 
     def __init__(self, samples: int) -> None:
         self.samples = samples
         self._n = 0
         self._accel = [0.0, 0.0, 0.0]
-        self._gyro = [0.0, 0.0, 0.0]
 
     @property
     def done(self) -> bool:
         return self._n >= self.samples
 
-    def add(self, accel_m_s2: tuple[float, float, float],
-            gyro_rad_s: tuple[float, float, float]) -> None:
+    def add(self, accel_m_s2: tuple[float, float, float]) -> None:
         self._n += 1
         for i in range(3):
             self._accel[i] += accel_m_s2[i]
-            self._gyro[i] += gyro_rad_s[i]
 
     @property
     def g0_m_s2(self) -> tuple[float, float, float]:
         n = max(1, self._n)
         return self._accel[0] / n, self._accel[1] / n, self._accel[2] / n
-
-    @property
-    def gyro_mean_rad_s(self) -> tuple[float, float, float]:
-        n = max(1, self._n)
-        return self._gyro[0] / n, self._gyro[1] / n, self._gyro[2] / n
 
 
 class Attitude:

@@ -33,13 +33,19 @@ Where this departs from the paper, and why:
   only ω + b_ω (H_m's rows). The GPS's velocity over ground, turned into the body frame,
   measures v_x and v_y (with v_z = 0 for a floating hull), which pins a_m to what
   the velocity does and leaves b_am the rest; `velocity` applies it at the instant the
-  fix describes. The gyro biases are found while the boat lies at rest, where ω = 0
-  (`start`): the rate sensors' counterpart of Eq. 4's initial gravity, for roll and
-  pitch only (a boat at rest in a river still yaws with the wind; the yaw gyro's
-  bias starts from the data sheet's zero and is not observed). After that, roll and
-  pitch rates are not random walks but return to zero, ω(k+1) = e^(−T_s/τ_ω) ω(k)
+  fix describes. The gyro biases start from the data sheet's zero (`start`; the mean
+  rate over Eq. 4's window at rest was tried, as the rate sensors' counterpart of the
+  initial gravity, and is worse: in the river the hull yaws with the wind and rolls
+  with the waves at rest, 0.007-0.06 rad/s, where the biases are 0.001). The yaw
+  gyro's bias is not observed (the compass is the navigation's). Roll and pitch rates
+  are not random walks but return to zero, ω(k+1) = e^(−T_s/τ_ω) ω(k)
   (a floating hull rights itself, `RATE_RESTORE_S`), so what the gyro holds for
-  longer than that is bias and the filter keeps finding it.
+  longer than that is bias. That makes them observable, but slowly: against rates of
+  σ 0.3 rad/s (`KF_TILT_RATE`, what the simulated waves need for a consistent NIS) the
+  bias's time constant is some 10³ s, and in tens of minutes they have not converged
+  (measured: 0.002 rad/s off after two minutes of calm water). What that costs is a
+  tilt of b τ (`companion.gravity`), steady in the body frame, which the accelerometer
+  bias takes up.
 
 Noises are per second of the random walks (Q = q² T_s) and per sample (R); all come from
 parameters (`companion.disturbance`).
