@@ -2,7 +2,8 @@
 
 DIR/meta.json      scenario, seed, origin, boats, camera
 DIR/truth.jsonl    every 0.1 s: each boat's true pose, speed, roll/pitch, thrust and GPS
-                   error; the current and the wind; hull contacts
+                   error, disturbance and IMU biases (the estimates are in the tlog);
+                   the current and the wind; hull contacts
 DIR/frames.jsonl   one line per frame: time, boat, file, and each target's ground truth
 DIR/boat-N/*.png   the frames themselves
 """
@@ -49,6 +50,9 @@ class Recorder:
                 "vel_ne_m_s": [body.velocity.y, body.velocity.x],
                 "roll_rad": b.roll_rad, "pitch_rad": b.pitch_rad,
                 "thrust": list(b.hull.command), "gps_error_ne_m": b.gps.error_ne_m.tolist(),
+                "disturbance_m_s2": list(b.disturbance_m_s2),
+                "accel_bias_m_s2": b.imu.accel_bias_m_s2.tolist(),
+                "gyro_bias_rad_s": b.imu.gyro_bias_rad_s.tolist(),
             })
         new = self.contacts.events[self._contacts_seen:]
         self._contacts_seen = len(self.contacts.events)
