@@ -209,14 +209,15 @@ class Autopilot:
         """Alg. 2's inner controller on the outer loop's setpoint, while the IMU filter
         is healthy and DIST_ENABLE is on; the outer loop's own setpoint otherwise."""
         health = self.disturbance.health(now)
+        gains = CompensatorGains.from_params(self.params)
         if health is not self.disturbance_health:
             if health is Health.OK:
-                self.say(Severity.INFO, "Disturbance filter healthy: compensator on")
+                self.say(Severity.INFO, "Disturbance filter healthy"
+                         + (": compensator on" if gains.enabled else ""))
             elif health is not Health.STARTING:
-                self.say(Severity.WARNING, f"Disturbance filter: {health.value}, "
-                                           "compensator off")
+                self.say(Severity.WARNING, f"Disturbance filter: {health.value}"
+                         + (", compensator off" if gains.enabled else ""))
             self.disturbance_health = health
-        gains = CompensatorGains.from_params(self.params)
         if health is not Health.OK or not gains.enabled:
             self.compensator.reset()
             return target
