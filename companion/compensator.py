@@ -18,12 +18,19 @@ cannot follow the waves' second-by-second surge and sway (the inner loop's own w
 filter, `heading_speed.WAVE_FILTER_S`, argues the same); what is left is the gusts,
 the current's changes and the waves' drift, which they can.
 
-The paper gives no values for g_x and g_y. Measured with `corral bench --disturbance`
-(two seeds, river, RTK GPS): g_y = 0.5 or 1 s made station keeping worse (p95 radius
-1.0-2.1 m against 0.67-0.75 m off: asking for speed along the bow against a push fights
-the keeper's own braking), g_x = 1.5 left the leg's cross-track within ±15 % of off. So
-the speed term defaults to 0, the heading term to 1.5, and the compensator to off
-(DIST_ENABLE = 0) until a tuning shows it helps; the measurement runs either way.
+The paper gives no values for g_x and g_y. What was measured (river, RTK-class GPS so
+that the GPS's own error does not hide the loop's; `corral bench --disturbance`):
+
+* g_y = 0.5-1 s without the high-pass: station keeping worse (p95 1.0-2.1 m against
+  0.67-0.93 m off, 3 seeds): asking for speed along the bow against the current's
+  steady push drives her past the point, since the speed PI makes the speed good;
+* with the high-pass (DIST_HP_TC 5 s) g_y = 0.3 is neutral (0.97×), and g_x = 0.4
+  is neutral on the leg (1.03×);
+* the defaults together, 5 seeds, 5 min: leg 1.17×, station keeping 1.20× (worse).
+
+So it stays off by default (DIST_ENABLE = 0): Alg. 2's feed-through does not beat the
+outer loops' integrals here, and the ≤ 0.6× the issue aims at is not reached. The
+measurement itself runs either way (telemetry, health).
 """
 
 from __future__ import annotations

@@ -118,9 +118,11 @@ class DisturbanceEstimator:
         """Sums over the samples since the last step: n, f − a_F (3), gyro (3), ν̇_F (2)."""
         self._window_saturated = False
         self._step_s = 0.0
+        self._accel_limit_m_s2 = SATURATION_SHARE * params.get("KF_ACC_RANGE")
 
     def retune(self) -> None:
-        """The noise parameters changed: use them from the next sample on."""
+        """The filter's parameters changed: use them from the next sample on."""
+        self._accel_limit_m_s2 = SATURATION_SHARE * self.params.get("KF_ACC_RANGE")
         self.filter.noise = noise_from_params(self.params)
         self.filter._ts_s = None  # rebuild Q for the next step
         self.filter._r_by_samples.clear()
@@ -134,7 +136,7 @@ class DisturbanceEstimator:
         """One IMU sample, taken while the thrusters had demands `thrust` (left, right),
         with the bow at `heading_rad`."""
         f = sample.accel_m_s2
-        limit = SATURATION_SHARE * self.params.get("KF_ACC_RANGE")
+        limit = self._accel_limit_m_s2
         saturated = abs(f[0]) >= limit or abs(f[1]) >= limit or abs(f[2]) >= limit
         if saturated:
             self._saturated_s = sample.time_s
@@ -183,8 +185,7 @@ class DisturbanceEstimator:
         nu_dot_f = np.array([w[7] / n, w[8] / n, 0.0])
         assert self.attitude is not None
         if self._window_saturated:
-            kf._set_period(dt)
-            kf.kf.predict(u=nu_dot_f)
+            kf.predict(dt, nu_dot_f)
         else:
             gx, gy, gz = self.attitude.gravity_m_s2()
             y = np.array([w[1] / n - gx, w[4] / n, w[2] / n - gy, w[5] / n,

@@ -128,6 +128,7 @@ class ImuKalman:
         kf.H = _block_diag(H_M)
         kf.R = np.diag([noise.accel_m_s2**2, noise.gyro_rad_s**2] * AXES)
         kf.x = np.zeros(AXES * STATES)
+        self._x: list[float] = kf.x.tolist()
         kf.P = np.diag([1.0, 1.0, 0.05**2, 0.1**2, 0.01**2] * AXES)
         self._ts_s: float | None = None
         self._r_by_samples: dict[int, np.ndarray] = {}
@@ -161,7 +162,14 @@ class ImuKalman:
         kf = self.kf
         kf.predict(u=nu_dot_f)                    # Eq. 8
         kf.update(y, R=self._r(samples))          # Eq. 9
+        self._x = kf.x.tolist()
         return float(kf.y @ kf.SI @ kf.y)
+
+    def predict(self, ts_s: float, nu_dot_f: np.ndarray) -> None:
+        """Only Eq. 8 (a sample not to be trusted)."""
+        self._set_period(ts_s)
+        self.kf.predict(u=nu_dot_f)
+        self._x = self.kf.x.tolist()
 
     def _r(self, samples: int) -> np.ndarray:
         r = self._r_by_samples.get(samples)
@@ -174,6 +182,7 @@ class ImuKalman:
     def velocity(self, v_body_m_s: np.ndarray, sigma_m_s: np.ndarray) -> None:
         """The velocity over ground in the body frame (3,), with its 1 σ per axis."""
         self.kf.update(v_body_m_s, R=np.diag(sigma_m_s**2), H=H_VELOCITY)
+        self._x = self.kf.x.tolist()
 
     def start(self, gyro_bias_rad_s: np.ndarray, gyro_bias_sigma_rad_s: float,
               velocity_m_s: np.ndarray) -> None:
@@ -186,9 +195,10 @@ class ImuKalman:
                 x[m * STATES + BW] = gyro_bias_rad_s[m]
                 self.kf.P[m * STATES + BW, m * STATES + BW] = gyro_bias_sigma_rad_s**2
         self.kf.x = x
+        self._x = x.tolist()
 
     def get(self, state: int, axis: int) -> float:
-        return float(self.kf.x[axis * STATES + state])
+        return self._x[axis * STATES + state]  # plain floats, refreshed after each change
 
     def sigma(self, state: int, axis: int) -> float:
         i = axis * STATES + state

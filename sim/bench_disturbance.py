@@ -94,23 +94,36 @@ def keep_station_p95_m(seed: int, compensate: bool, sensors: SensorSpec = Sensor
     return float(np.percentile(radii, 95))
 
 
-def filter_step_us(seed: int = 1, samples: int = 3000) -> float:
-    """Median time of one `DisturbanceEstimator.imu` call (one IMU sample, 100 Hz)."""
+def filter_step_us(seed: int = 1, samples: int = 3000) -> tuple[float, float]:
+    """Median time of one `DisturbanceEstimator.imu` call (one IMU sample, 100 Hz): in the
+    loop, between world steps, and replayed back to back from what the loop saw (warm
+    caches, as filterpy's bare figure is measured)."""
+    from companion.disturbance import DisturbanceEstimator
+
     run = Run.start(seed, True)
     ap = run.ap
     times = []
     est = ap.disturbance
+    seen: list[tuple[object, ...]] = []
     for _ in range(samples):
         run.world.step()
         frame = ap.boards.read()
         ap.nav.update(frame)
         for sample in frame.imu:
+            heading = ap.nav.heading_at(sample.time_s)
             t0 = perf_s()
-            est.imu(sample, ap.thrust, ap.nav.heading_at(sample.time_s))
+            est.imu(sample, ap.thrust, heading)
             times.append(perf_s() - t0)
+            seen.append((sample, ap.thrust, heading))
         for fix in frame.gps:
             est.gps(fix)
-    return statistics.median(times) * 1e6
+    replay = DisturbanceEstimator(ap.params)
+    warm = []
+    for sample, thrust, heading in seen:
+        t0 = perf_s()
+        replay.imu(sample, thrust, heading)  # type: ignore[arg-type]
+        warm.append(perf_s() - t0)
+    return statistics.median(times) * 1e6, statistics.median(warm[500:]) * 1e6
 
 
 def bare_filterpy_step_us(steps: int = 3000) -> float:
@@ -147,6 +160,9 @@ def run(runs: int, keep_s: float = KEEP_S) -> None:
     for label, values in rows:
         on, off = statistics.mean(values[True]), statistics.mean(values[False])
         print(f"| {label} | {on:.3f} | {off:.3f} | {on / off:.2f}× |")
-    print(f"| IMU filter step per sample (median µs) | {filter_step_us():.1f} | — | — |")
+    in_loop_us, replayed_us = filter_step_us()
+    print(f"| IMU filter step per sample, in the loop (median µs) | {in_loop_us:.1f} | — | — |")
+    print(f"| IMU filter step per sample, replayed back to back (median µs) "
+          f"| {replayed_us:.1f} | — | — |")
     print(f"| filterpy's bare 15-state predict + update (median µs) "
           f"| {bare_filterpy_step_us():.1f} | — | — |")
