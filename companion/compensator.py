@@ -28,6 +28,14 @@ that the GPS's own error does not hide the loop's; `corral bench --disturbance`)
   is neutral on the leg (1.03×);
 * the defaults together, 5 seeds, 5 min: leg 1.17×, station keeping 1.20× (worse).
 
+* the speed adjustment put into the speed loop's feed-forward only (the PI holding
+  ṡ), g_y = 1 s: station keeping 1.44× (no high-pass) and 1.54× (5 s), 3 seeds.
+
+Why, most likely: along the bow in the river the estimate's error over 1 s (0.15-0.19
+m/s² RMS) is larger than the disturbance's own variation over 1 s (σ 0.10), so leaning
+on it adds more than it takes away; to starboard (error 0.11-0.15 against σ 0.29) it
+is better, and the heading term is the neutral one.
+
 So it stays off by default (DIST_ENABLE = 0): Alg. 2's feed-through does not beat the
 outer loops' integrals here, and the ≤ 0.6× the issue aims at is not reached. The
 measurement itself runs either way (telemetry, health).
