@@ -19,6 +19,7 @@ from autopilot_bridge.router import LinkStats
 from companion.autopilot import Autopilot
 from companion.boards import GpsFix
 from companion.clock import unix_time_us
+from companion.disturbance import HEALTH_CODE, Health
 from companion.modes import Mode
 from companion.navigation import GPS_STALE_S
 
@@ -38,6 +39,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_CURRENT_MODE: 1.0,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,  # the disturbance values, one name in turn
 }
 
 SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -94,7 +96,9 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
             M.MAVLINK_MSG_ID_CURRENT_MODE: self.current_mode,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.identity.autopilot_version,
+            M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self.named_value_float,
         }
+        self._named_next = 0
 
     def knows(self, msg_id: int) -> bool:
         return msg_id in self._builders
@@ -137,6 +141,11 @@ class TelemetryBuilder:
             health |= M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not ap.arming_failures():
             health |= M.MAV_SYS_STATUS_PREARM_CHECK
+        disturbance = ap.disturbance.health(ap.clock.now_s())
+        if disturbance is Health.SATURATED:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        elif disturbance is Health.DIVERGING:
+            health &= ~M.MAV_SYS_STATUS_AHRS
         # Each failsafe's bit: present once watched, unhealthy while its cause is.
         watched, failing = ap.failsafes.sys_status_bits()
         present = SENSORS | watched
@@ -148,6 +157,19 @@ class TelemetryBuilder:
         return M.MAVLink_sys_status_message(
             present, present, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
             errors_comm, handler_errors, 0, 0, 0, 0, 0, 0)
+
+    NAMED_VALUES = ("DIST_X", "DIST_Y", "DIST_HLTH")
+    """The disturbance estimate along the bow and to starboard (m/s²) and the IMU
+    filter's health (`companion.disturbance.HEALTH_CODE`), one name per message in turn."""
+
+    def named_value_float(self) -> object:
+        ap = self.ap
+        name = self.NAMED_VALUES[self._named_next]
+        self._named_next = (self._named_next + 1) % len(self.NAMED_VALUES)
+        d_x, d_y = ap.disturbance.disturbance_m_s2
+        value = {"DIST_X": d_x, "DIST_Y": d_y,
+                 "DIST_HLTH": float(HEALTH_CODE[ap.disturbance.health(ap.clock.now_s())])}[name]
+        return M.MAVLink_named_value_float_message(self._boot_ms(), name.encode(), value)
 
     def global_position_int(self) -> object | None:
         nav = self.ap.nav

@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 from autopilot_bridge import identity, signing
-from companion import autopilot, camera, failsafe, guidance, heading_speed, mixer
+from companion import (
+    autopilot,
+    camera,
+    compensator,
+    disturbance,
+    failsafe,
+    guidance,
+    heading_speed,
+    mixer,
+)
 from companion.can import params as can_params
 from params.metadata import parameter_metadata_json
 from params.registry import ParamDef, check_catalog
 
-OWNERS = (identity, autopilot, camera, failsafe, guidance, heading_speed, mixer, can_params,
-          signing)
+OWNERS = (identity, autopilot, camera, compensator, disturbance, failsafe, guidance,
+          heading_speed, mixer, can_params, signing)
 
 
 def all_params() -> list[ParamDef]:

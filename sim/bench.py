@@ -3,6 +3,7 @@
 Rows:
 * sim real-time factor, one boat with the companion in the loop (speedup 0);
 * with `--can`, the CAN driver's frames/s and SITL through the CAN path (`sim.bench_can`);
+* `--disturbance`: the compensator on against off (`sim.bench_disturbance`);
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
@@ -149,6 +150,12 @@ def main(argv: list[str]) -> int:
     p.add_argument("--soak-hours", type=finite_float(0.0, low_inclusive=False), default=2.0,
                    help="simulated hours for --soak")
     p.add_argument("--soak-boats", type=int_in(1, 16), default=3, help="boats for --soak")
+    p.add_argument("--disturbance", action="store_true",
+                   help="only the disturbance-compensator rows (sim.bench_disturbance)")
+    p.add_argument("--runs", type=int_in(1, 1000), default=20,
+                   help="seeds per compensator on/off cell")
+    p.add_argument("--keep-seconds", type=finite_float(0.0, low_inclusive=False),
+                   default=600.0, help="simulated station-keeping time per run")
     args = p.parse_args(argv)
     if args.can:
         from sim import bench_can
@@ -161,6 +168,11 @@ def main(argv: list[str]) -> int:
         report = soak.run(soak.SoakSpec(boats=args.soak_boats,
                                         duration_s=args.soak_hours * 3600.0))
         print(report.table())
+        return 0
+    if args.disturbance:
+        from sim import bench_disturbance
+
+        bench_disturbance.run(args.runs, args.keep_seconds)
         return 0
     if args.lossy:
         _quiet_mavsdk()
