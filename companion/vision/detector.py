@@ -1,0 +1,218 @@
+"""Detection: find the reference artwork in a frame by features and a robust homography.
+
+The paper's detector (Sec. 4.1): FAST keypoints (Rosten and Drummond 2006), SIFT
+descriptors (Lowe 2004), and PROSAC (Chum and Matas 2005) over matches ordered by
+quality. "Feature independence" means any keypoint/descriptor pair fits the same
+pipeline: ORB stands beside SIFT behind one `Detector` interface.
+
+Speed (the issue's ≥ 20 Hz on one core) comes from looking only where the target can be:
+1. a search window: the caller's (around the tracker's or the last position) or,
+   with none, the hull-coloured blobs of the frame, then the whole frame;
+2. a pyramid level chosen from the target's apparent size (its range): each window
+   is resampled so the target is about `WORKING_HEIGHT_PX` tall, which is also where
+   the reference's scales are, and which lets a 20 px marker at 8 m be matched at all;
+3. a bounded keypoint budget: the `KEYPOINT_BUDGET` strongest corners per window.
+
+Descriptors are upright (angle 0): the artwork is painted level on the hull and the
+boat rolls a few degrees, well inside a SIFT bin; orientation assignment would only add
+ambiguity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import cv2
+import numpy as np
+
+from companion.vision.hull import ORANGE, Box, HueBand, blobs, grow, hull_box
+from companion.vision.reference import ReferenceImage
+
+REFERENCE_SCALES = (1.5, 1.0, 0.7, 0.5, 0.35, 0.25)
+"""The reference's artwork (96 px high in SITL) resampled to cover 24–144 px targets."""
+WORKING_HEIGHT_PX = 90.0
+"""A window is resampled so the hull in it is about this tall (inside the reference's span)."""
+ZOOMS = (0.25, 0.5, 1.0, 2.0, 3.0)
+"""The pyramid levels a window may be resampled to (3× reaches a 20 px hull at 8 m)."""
+KEYPOINT_BUDGET = 400
+FAST_THRESHOLD = 8
+"""Low: the artwork's blobs are soft, and sensor noise is σ ≈ 3 grey levels."""
+SIFT_SIZE_PX = 5.0
+"""The descriptor's support at the working scale (measured best of 5–10 px on the marker)."""
+RATIO = 0.8
+"""Lowe's ratio test: best over second-best descriptor distance."""
+MIN_INLIERS = 8
+REPROJECTION_PX = 3.0
+"""PROSAC's inlier threshold, in working-scale pixels."""
+MAX_PROPOSALS = 4
+
+
+@dataclass(frozen=True)
+class Detection:
+    quad_px: np.ndarray
+    """The reference's corners in the frame: top-left, top-right, bottom-right, bottom-left."""
+    box_px: Box
+    """The whole target's box: the hull-coloured region around the artwork (else the quad's)."""
+    inliers: int
+    matches: int
+
+    @property
+    def centroid_px(self) -> tuple[float, float]:
+        x0, y0, x1, y1 = self.box_px
+        return ((x0 + x1) / 2, (y0 + y1) / 2)
+
+
+class Detector(Protocol):
+    name: str
+
+    def detect(self, image_bgr: np.ndarray, window: Box | None = None,
+               zoom: float | None = None) -> Detection | None:
+        """The target in `window` (None: wherever it is) at pyramid level `zoom` (None: from
+        the window's size), or None when it is not seen."""
+        ...
+
+
+class FeatureDetector:
+    """Keypoints, descriptors, the ratio test, PROSAC: shared by SIFT and ORB."""
+
+    name = "features"
+    norm = cv2.NORM_L2
+
+    def __init__(self, reference: ReferenceImage, band: HueBand = ORANGE,
+                 budget: int = KEYPOINT_BUDGET) -> None:
+        self.reference = reference
+        self.band = band
+        self.budget = budget
+        self._matcher = cv2.BFMatcher(self.norm)
+        pts, descs = [], []
+        for s in REFERENCE_SCALES:
+            level = cv2.resize(reference.gray, None, fx=s, fy=s,
+                               interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+            kps, d = self.features(level)
+            if d is None:
+                continue
+            pts.append(np.float32([kp.pt for kp in kps]) / s)  # in the artwork's pixels
+            descs.append(d)
+        if not descs:
+            raise ValueError(f"reference {reference.name}: no features found in it")
+        self._ref_pts = np.concatenate(pts)
+        self._ref_desc = np.concatenate(descs)
+
+    def features(self, gray: np.ndarray) -> tuple[list[cv2.KeyPoint], np.ndarray | None]:
+        raise NotImplementedError
+
+    def detect(self, image_bgr: np.ndarray, window: Box | None = None,
+               zoom: float | None = None) -> Detection | None:
+        h, w = image_bgr.shape[:2]
+        gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
+        if window is not None:
+            tries = [(window, zoom)]
+        else:  # hull-coloured blobs first, each at its own level; then the whole frame
+            tries = [(grow(b, 0.3, w, h), None)
+                     for b in blobs(self.band.mask(image_bgr))[:MAX_PROPOSALS]]
+            tries.append(((0, 0, w, h), 1.0))
+        for box, z in tries:
+            found = self._detect_in(image_bgr, gray, box, z)
+            if found is not None:
+                return found
+        return None
+
+    def _detect_in(self, image_bgr: np.ndarray, gray: np.ndarray, window: Box,
+                   zoom: float | None) -> Detection | None:
+        x0, y0, x1, y1 = window
+        if x1 - x0 < 8 or y1 - y0 < 8:
+            return None
+        if zoom is None:
+            zoom = level_for(y1 - y0)
+        roi = gray[y0:y1, x0:x1]
+        if zoom != 1.0:
+            roi = cv2.resize(roi, None, fx=zoom, fy=zoom,
+                             interpolation=cv2.INTER_AREA if zoom < 1 else cv2.INTER_LINEAR)
+        kps, desc = self.features(roi)
+        if desc is None or len(kps) < MIN_INLIERS:
+            return None
+        pairs = self._matcher.knnMatch(desc, self._ref_desc, k=2)
+        good = [(p[0].distance / max(p[1].distance, 1e-6), p[0]) for p in pairs
+                if len(p) == 2 and p[0].distance < RATIO * p[1].distance]
+        if len(good) < MIN_INLIERS:
+            return None
+        good.sort(key=lambda g: g[0])  # PROSAC samples the best-ranked matches first
+        src = self._ref_pts[[m.trainIdx for _, m in good]]
+        dst = np.float32([kps[m.queryIdx].pt for _, m in good]) / zoom + np.float32([x0, y0])
+        H, mask = cv2.findHomography(src, dst, cv2.USAC_PROSAC, REPROJECTION_PX / zoom)
+        if H is None or mask is None or int(mask.sum()) < MIN_INLIERS:
+            return None
+        quad = cv2.perspectiveTransform(self.reference.corners_px[None], H)[0]
+        if not plausible(quad):
+            return None
+        qx0, qy0 = np.floor(quad.min(axis=0)).astype(int)
+        qx1, qy1 = np.ceil(quad.max(axis=0)).astype(int)
+        h, w = image_bgr.shape[:2]
+        marker_box = (max(0, int(qx0)), max(0, int(qy0)), min(w, int(qx1)), min(h, int(qy1)))
+        if marker_box[0] >= marker_box[2] or marker_box[1] >= marker_box[3]:
+            return None
+        box = hull_box(image_bgr, marker_box, self.band) or marker_box
+        return Detection(quad, box, int(mask.sum()), len(good))
+
+
+def level_for(window_height_px: float) -> float:
+    """The pyramid level that brings a target filling `window_height_px` to the working size."""
+    want = WORKING_HEIGHT_PX / max(window_height_px / 1.6, 1.0)  # the window is grown 30 % a side
+    return min(ZOOMS, key=lambda z: abs(math.log(z / want)))
+
+
+def plausible(quad: np.ndarray) -> bool:
+    """A homography of a flat board seen from in front: convex, not folded, not a sliver."""
+    if not cv2.isContourConvex(quad.astype(np.float32).reshape(-1, 1, 2)):
+        return False
+    sides = np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)
+    if sides.min() < 4.0:
+        return False
+    # opposite sides of a board seen within ±75° of square-on differ by less than 5×
+    return bool(max(sides[0] / sides[2], sides[2] / sides[0],
+                    sides[1] / sides[3], sides[3] / sides[1]) < 5.0)
+
+
+class FastSiftDetector(FeatureDetector):
+    """The paper's detector: FAST corners described by SIFT, matched by L2 distance."""
+
+    name = "fast+sift"
+    norm = cv2.NORM_L2
+
+    def __init__(self, reference: ReferenceImage, band: HueBand = ORANGE,
+                 budget: int = KEYPOINT_BUDGET) -> None:
+        self._fast = cv2.FastFeatureDetector_create(FAST_THRESHOLD, nonmaxSuppression=True)
+        self._sift = cv2.SIFT_create()
+        super().__init__(reference, band, budget)
+
+    def features(self, gray: np.ndarray) -> tuple[list[cv2.KeyPoint], np.ndarray | None]:
+        corners = sorted(self._fast.detect(gray), key=lambda k: -k.response)[:self.budget]
+        kps = [cv2.KeyPoint(k.pt[0], k.pt[1], SIFT_SIZE_PX, 0.0, k.response) for k in corners]
+        if not kps:
+            return [], None
+        kps, desc = self._sift.compute(gray, kps)
+        return list(kps), desc
+
+
+class OrbDetector(FeatureDetector):
+    """The fast alternative: ORB (oriented FAST, rotated BRIEF), matched by Hamming distance."""
+
+    name = "orb"
+    norm = cv2.NORM_HAMMING
+
+    def __init__(self, reference: ReferenceImage, band: HueBand = ORANGE,
+                 budget: int = KEYPOINT_BUDGET) -> None:
+        # One pyramid level (ours is chosen from range) and a small patch: the artwork's
+        # image may be only 40 px high after resampling.
+        self._orb = cv2.ORB_create(nfeatures=budget, nlevels=1, edgeThreshold=11,
+                                   patchSize=11, fastThreshold=FAST_THRESHOLD)
+        super().__init__(reference, band, budget)
+
+    def features(self, gray: np.ndarray) -> tuple[list[cv2.KeyPoint], np.ndarray | None]:
+        kps, desc = self._orb.detectAndCompute(gray, None)
+        return list(kps), desc
+
+
+DETECTORS: dict[str, type[FeatureDetector]] = {"fast+sift": FastSiftDetector, "orb": OrbDetector}

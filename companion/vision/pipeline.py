@@ -1,0 +1,166 @@
+"""The vision pipeline: frames in, a `TargetReport` out, the detector off the control loop.
+
+Each control tick `step()` takes the newest frame, if any, and:
+1. tracks on it (Switch A's TRACK: about a millisecond, in the loop);
+2. when the worker is free, submits the detector on it through the runtime
+   (`Runner.submit`): on a boat a thread, with its real latency; in SITL the
+   `LockstepWorker`, with a profiled latency on the simulated clock;
+3. when a detection comes back (stamped with its frame's capture time) hands it to
+   Switch A, which starts, confirms or corrects the track.
+
+What the controller reads is `report`: found or lost, pixel centroid and box, range from
+the scale table, bearing from the camera model, and the capture time its age is counted
+from. On request (`request_snapshot`) the next frame is written as a JPEG with the
+detector's box in white and the tracker's in red, as in the paper's Fig. 10.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from companion.camera import CameraConfig
+from companion.frames import Frame, FrameSource
+from companion.vision.bearing import camera_bearing_rad
+from companion.vision.detector import Detection, Detector
+from companion.vision.hull import Box
+from companion.vision.scale_table import ScaleTable
+from companion.vision.switch import State, SwitchA
+from companion.vision.tracker import TrackResult
+from companion.worker import Stamped
+
+log = logging.getLogger(__name__)
+
+Submit = Callable[[Callable[[], Any], float, Callable[[Stamped], None]], bool]
+"""`Runner.submit`: a job, the capture time of its input, and where its result goes."""
+
+WHITE, RED = (255, 255, 255), (0, 0, 255)
+
+
+@dataclass(frozen=True)
+class TargetReport:
+    """What the controller gets about the target, as of the frame captured at `capture_s`."""
+
+    found: bool
+    capture_s: float
+    centroid_px: tuple[float, float] | None = None
+    box_px: Box | None = None
+    range_m: float | None = None
+    bearing_rad: float | None = None
+    """Clockwise from the camera's (the bow's) axis."""
+    source: str = ""
+    """"detector" or "tracker": which of Switch A's two gave it."""
+    confidence: float = 0.0
+
+    def age_s(self, now_s: float) -> float:
+        """How old the measurement is at `now_s` (control clock)."""
+        return now_s - self.capture_s
+
+
+NOT_YET = TargetReport(False, float("-inf"))
+
+
+class VisionPipeline:
+    def __init__(self, source: FrameSource, detector: Detector, camera: CameraConfig,
+                 table: ScaleTable, submit: Submit, snapshot_dir: Path | None = None,
+                 switch: SwitchA | None = None) -> None:
+        self.source = source
+        self.detector = detector
+        self.camera = camera
+        self.table = table
+        self.submit = submit
+        self.snapshot_dir = snapshot_dir
+        self.switch = switch or SwitchA()
+        self.report = NOT_YET
+        self.frame: Frame | None = None
+        self.detection: tuple[Detection, float] | None = None
+        """The last detection and its frame's capture time (drawn white in a snapshot)."""
+        self.frames = self.detections = self.detector_runs = 0
+        self._in_flight = False
+        self._snapshot_wanted = False
+        self.snapshots: list[Path] = []
+
+    def step(self) -> None:
+        frame = self.source.read()
+        if frame is None:
+            return
+        self.frame = frame
+        self.frames += 1
+        tracked = self.switch.on_frame(frame.image_bgr)
+        if tracked is not None:
+            self._report_track(tracked, frame.capture_s)
+        if not self._in_flight:
+            search = self.switch.search(frame.image_bgr.shape)
+            job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px)
+            if self.submit(job, frame.capture_s, functools.partial(self._on_detection, frame)):
+                self._in_flight = True
+                self.detector_runs += 1
+        if self._snapshot_wanted:
+            self._snapshot_wanted = False
+            self.save_snapshot()
+
+    def _on_detection(self, frame: Frame, result: Stamped) -> None:
+        self._in_flight = False
+        found: Detection | None = result.value if result.ok else None
+        if found is not None:
+            self.detections += 1
+            self.detection = (found, frame.capture_s)
+        newest = self.frame if self.frame is not None else frame
+        was_tracking = self.switch.state is State.TRACK
+        tracked = self.switch.on_detection(found, frame.image_bgr, newest.image_bgr)
+        if tracked is not None:
+            self._report_track(tracked, newest.capture_s,
+                               "tracker" if was_tracking or newest is not frame else "detector")
+
+    def _report_track(self, tracked: TrackResult, capture_s: float,
+                      source: str = "tracker") -> None:
+        if tracked.lost:
+            self.report = TargetReport(False, capture_s, source=source)
+            return
+        box = tracked.box_px
+        u, v = tracked.centroid_px
+        height_px = box[3] - box[1]
+        self.report = TargetReport(
+            True, capture_s, (u, v), box,
+            self.table.range_for(height_px) if height_px > 0 else None,
+            camera_bearing_rad(u, self.camera), source, tracked.confidence)
+
+    def request_snapshot(self) -> None:
+        """Write the next frame, annotated, as a JPEG in `snapshot_dir`."""
+        self._snapshot_wanted = True
+
+    def annotated(self) -> np.ndarray | None:
+        """The newest frame with the detector's box (white) and the tracker's (red)."""
+        if self.frame is None:
+            return None
+        image = self.frame.image_bgr.copy()
+        if self.detection is not None:
+            found, _ = self.detection
+            cv2.polylines(image, [found.quad_px.astype(np.int32).reshape(-1, 1, 2)], True,
+                          WHITE, 1, cv2.LINE_AA)
+            x0, y0, x1, y1 = found.box_px
+            cv2.rectangle(image, (x0, y0), (x1 - 1, y1 - 1), WHITE, 2)
+        if self.report.found and self.report.box_px is not None \
+                and self.report.source == "tracker":
+            x0, y0, x1, y1 = self.report.box_px
+            cv2.rectangle(image, (x0, y0), (x1 - 1, y1 - 1), RED, 2)
+        return image
+
+    def save_snapshot(self) -> Path | None:
+        image = self.annotated()
+        if image is None or self.snapshot_dir is None or self.frame is None:
+            return None
+        self.snapshot_dir.mkdir(parents=True, exist_ok=True)
+        path = self.snapshot_dir / f"vision-{round(self.frame.capture_s * 1000):09d}ms.jpg"
+        if not cv2.imwrite(str(path), image):
+            log.warning("could not write %s", path)
+            return None
+        self.snapshots.append(path)
+        return path

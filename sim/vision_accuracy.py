@@ -1,0 +1,178 @@
+"""Vision accuracy against the simulator's ground truth, by range bin.
+
+Views are staged (`sim.vision_cli.staged_frame`): the target at a range drawn in each
+bin, a bearing across the field of view and an approach angle all round, in a named sea
+state. On each view:
+- the detector runs on the whole frame (no prior), and is judged by the intersection
+  over union of its box with the true box (≥ 0.5 is a hit, the usual object-detection
+  rule); a view counts towards recall when the target's artwork faces the camera within
+  60° (bow-on the hull carries none, so no artwork detector can see it);
+- the tracker starts on the true box and follows the target over `TRACK_FRAMES`
+  frames while both boats move; each frame is judged the same way;
+- centroid error is against the projected true centre (px), range error against the
+  true range (%), for hits only; range is judged only for boxes the frame does not cut
+  (below about 1 m the waterline is under the frame's bottom edge).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from companion.vision.detector import Detector
+from companion.vision.hull import Box
+from companion.vision.scale_table import ScaleTable
+from companion.vision.tracker import HueTracker
+from sim.camera import CameraSpec, TargetTruth
+from sim.vision_cli import staged_frame
+from sim.world import SimBoards
+
+RANGE_BINS_M = ((0.5, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 8.0))
+SCENARIOS = ("calm", "river", "choppy")
+TRACK_FRAMES = 5
+HIT_IOU = 0.5
+ARTWORK_FACING_COS = 0.5
+"""cos 60°: the artwork's face must look at the camera within 60° to count as visible."""
+
+
+def iou(a: Box, b: Box) -> float:
+    ix = max(0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def artwork_faces_camera(approach_rad: float) -> bool:
+    """Seen from `approach_rad` (0 astern, π bow-on): a side (|sin|) or the transom (cos)."""
+    return max(abs(math.sin(approach_rad)), math.cos(approach_rad)) >= ARTWORK_FACING_COS
+
+
+def cut_by_frame(box: Box, spec: CameraSpec) -> bool:
+    return box[1] <= 0 or box[3] >= spec.height_px
+
+
+@dataclass
+class BinScore:
+    """Counts and errors for one range bin."""
+
+    detect_found: int = 0
+    detect_hits: int = 0
+    detect_visible: int = 0
+    track_reported: int = 0
+    track_hits: int = 0
+    track_visible: int = 0
+    centroid_err_px: list[float] = field(default_factory=list)
+    range_err_pct: list[float] = field(default_factory=list)
+
+    @property
+    def detect_precision(self) -> float:
+        return self.detect_hits / self.detect_found if self.detect_found else math.nan
+
+    @property
+    def detect_recall(self) -> float:
+        return self.detect_hits / self.detect_visible if self.detect_visible else math.nan
+
+    @property
+    def track_precision(self) -> float:
+        return self.track_hits / self.track_reported if self.track_reported else math.nan
+
+    @property
+    def track_recall(self) -> float:
+        return self.track_hits / self.track_visible if self.track_visible else math.nan
+
+    @property
+    def centroid_median_px(self) -> float:
+        return statistics.median(self.centroid_err_px) if self.centroid_err_px else math.nan
+
+    @property
+    def range_median_pct(self) -> float:
+        return statistics.median(self.range_err_pct) if self.range_err_pct else math.nan
+
+
+def _errors(score: BinScore, box: Box, truth: TargetTruth, table: ScaleTable,
+            spec: CameraSpec) -> None:
+    cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    score.centroid_err_px.append(math.hypot(cx - truth.centroid_px[0],
+                                            cy - truth.centroid_px[1]))
+    if not cut_by_frame(box, spec):
+        r = table.range_for(box[3] - box[1])
+        score.range_err_pct.append(100.0 * abs(r - truth.range_m) / truth.range_m)
+
+
+def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
+             scenarios: Sequence[str] = SCENARIOS, seed: int = 7,
+             spec: CameraSpec = CameraSpec(),
+             bins: Sequence[tuple[float, float]] = RANGE_BINS_M) -> dict[tuple[float, float],
+                                                                         BinScore]:
+    """Scores by range bin over every scenario; the views are drawn from `seed`."""
+    rng = np.random.default_rng(seed)
+    half_fov = math.radians(spec.hfov_deg) / 2
+    scores = {b: BinScore() for b in bins}
+    for scenario in scenarios:
+        for lo, hi in bins:
+            score = scores[(lo, hi)]
+            for _ in range(views_per_bin):
+                r = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+                # across the field of view, keeping the hull's centre inside it
+                bearing = float(rng.uniform(-0.8, 0.8)) * half_fov
+                approach = float(rng.uniform(-math.pi, math.pi))
+                if r < 1.0:  # nearer than 1 m only a broadside fits in front of the lens
+                    approach = math.copysign(float(rng.uniform(0.35, 0.65)) * math.pi, approach)
+                _score_view(detector, table, score, r, bearing, approach, scenario,
+                            int(rng.integers(1 << 30)), rng, spec)
+    return scores
+
+
+def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float,
+                bearing: float, approach: float, scenario: str, seed: int,
+                rng: np.random.Generator, spec: CameraSpec) -> None:
+    stage = staged_frame(r, bearing, approach, scenario, seed, spec)
+    frame, truth, world, camera = stage.frame, stage.truth, stage.world, stage.camera
+    if truth is None:
+        return
+    found = detector.detect(frame.image)
+    if found is not None:
+        score.detect_found += 1
+    if artwork_faces_camera(approach):
+        score.detect_visible += 1
+    if found is not None and iou(found.box_px, truth.bbox_px) >= HIT_IOU:
+        score.detect_hits += 1
+        _errors(score, found.box_px, truth, table, spec)
+    # The tracker from the true box, over frames in which both boats move.
+    tracker = HueTracker()
+    if not tracker.start(frame.image, truth.bbox_px):
+        return
+    SimBoards(world.boats[1]).command_thrusters(*rng.uniform(-0.4, 0.6, 2))
+    SimBoards(world.boats[0]).command_thrusters(*rng.uniform(-0.2, 0.3, 2))
+    for _ in range(TRACK_FRAMES):
+        while True:
+            world.step()
+            if camera.due():
+                break
+        frame = camera.render()
+        truth = next((t for t in frame.targets if t.boat_index == 1), None)
+        result = tracker.update(frame.image) if tracker.tracking else None
+        if truth is not None:
+            score.track_visible += 1
+        if result is None or result.lost:
+            continue
+        score.track_reported += 1
+        if truth is not None and iou(result.box_px, truth.bbox_px) >= HIT_IOU:
+            score.track_hits += 1
+            _errors(score, result.box_px, truth, table, spec)
+
+
+def format_table(title: str, scores: dict[tuple[float, float], BinScore]) -> str:
+    lines = [title, "| range m | det P | det R | trk P | trk R | centroid px (median) | "
+             "range err % (median) | n |", "|---|---|---|---|---|---|---|---|"]
+    for (lo, hi), s in scores.items():
+        lines.append(f"| {lo:g}–{hi:g} | {s.detect_precision:.2f} | {s.detect_recall:.2f} | "
+                     f"{s.track_precision:.2f} | {s.track_recall:.2f} | "
+                     f"{s.centroid_median_px:.1f} | {s.range_median_pct:.1f} | "
+                     f"{s.detect_visible}/{s.track_visible} |")
+    return "\n".join(lines)
