@@ -109,6 +109,7 @@ class CommandService:
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._capabilities,
             M.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
             M.MAV_CMD_GET_HOME_POSITION: self._get_home,
+            M.MAV_CMD_IMAGE_START_CAPTURE: self._image_capture,
         }
 
     def handle(self, msg: object, now_s: float) -> bool:
@@ -277,4 +278,11 @@ class CommandService:
     def _get_home(self, cmd: Command) -> Outcome:
         if not self._provide(M.MAVLINK_MSG_ID_HOME_POSITION, cmd):
             return Outcome(False, "home not set", failed=True)
+        return Outcome(True)
+
+    def _image_capture(self, cmd: Command) -> Outcome:
+        """One annotated JPEG of the camera's next frame, into the vision snapshot folder."""
+        if self.ap.vision is None or self.ap.vision.snapshot_dir is None:
+            raise CommandRefused(M.MAV_RESULT_UNSUPPORTED, "no camera snapshots here")
+        self.ap.vision.request_snapshot()
         return Outcome(True)

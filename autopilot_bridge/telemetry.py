@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import Identity
+from autopilot_bridge.landing_target import landing_target_message
 from autopilot_bridge.modes import STANDARD_MODE, base_mode_flags
 from autopilot_bridge.router import LinkStats
 from companion.autopilot import Autopilot
@@ -91,6 +92,8 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_SYSTEM_TIME: self.system_time,
             M.MAVLINK_MSG_ID_CURRENT_MODE: self.current_mode,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.identity.autopilot_version,
+            # Not streamed by default: a GCS asks for it with SET_MESSAGE_INTERVAL.
+            M.MAVLINK_MSG_ID_LANDING_TARGET: lambda: landing_target_message(self.ap.vision),
         }
 
     def knows(self, msg_id: int) -> bool:

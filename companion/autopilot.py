@@ -16,6 +16,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -43,6 +44,9 @@ from companion.target_loops import Arrived, OuterLoopEvent
 from mission.items import MissionItem, MissionType
 from mission.store import MissionStore
 from params import ParamDef, ParamStore, ParamType
+
+if TYPE_CHECKING:
+    from companion.vision.pipeline import VisionPipeline
 
 PARAMS = (
     ParamDef("ARMING_CHECK", ParamType.INT32, 1, 0, 1, "",
@@ -125,6 +129,8 @@ class Autopilot:
         self.events: deque[AutopilotEvent] = deque()
         self.thrust: tuple[float, float] = (0.0, 0.0)
         self.setpoint: Setpoint = STOP
+        self.vision: VisionPipeline | None = None
+        """The camera's target pipeline (`companion.vision`), when the boat has one."""
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
         self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,

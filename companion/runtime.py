@@ -31,6 +31,7 @@ from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot, Severity
 from companion.boards import Boards
 from companion.clock import Clock, WallClock
+from companion.loop_timing import LoopTiming
 from companion.modes import Mode
 from companion.worker import LockstepWorker, Stamped, ThreadWorker, Worker
 from mission.store import MissionStore
@@ -117,6 +118,8 @@ class Runner:
             LockstepWorker(clock, SLOW_WORK_LATENCY_S) if plant is not None
             else ThreadWorker(clock))
         self._on_result: dict[int, Callable[[Stamped], None]] = {}
+        self.timing = LoopTiming()
+        """When each tick started on the wall clock: the loop's own rate."""
         self._submitted = self._delivered = 0  # results come back in submission order
         self._stop = False
         self._quiet_until_s = -math.inf
@@ -132,6 +135,7 @@ class Runner:
 
     def step(self) -> None:
         """One tick of control: the plant, then every boat."""
+        self.timing.tick(self.wall.now_s())
         if self.plant is not None:
             self.plant.step()
         for result in self.worker.results():

@@ -9,6 +9,9 @@
     urls = ["udpin:0.0.0.0:14550", "/dev/ttyUSB0:57600"]
     [state]
     dir = "/var/lib/corral"
+    [camera]                # optional: the vision pipeline (companion.vision)
+    device = "0"            # V4L2 index, a path, or a GStreamer pipeline string
+    reference = "target.png"
 
 Boards backends are found by name in `BOARDS_BACKENDS` and imported only when asked for,
 as python-can finds its interfaces: the companion never imports the simulator, yet with
@@ -30,8 +33,10 @@ from typing import Any
 from autopilot_bridge.link import LinkError, open_link
 from autopilot_bridge.router import Router
 from companion.boards import Boards
+from companion.camera import CameraConfig
 from companion.clock import Clock, WallClock
 from companion.runtime import Plant, Runner, build_boat
+from companion.vision.pipeline import open_vision
 
 DEFAULT_LINK = "udpin:0.0.0.0:14550"
 DEFAULT_STATE_DIR = "state/run"
@@ -48,6 +53,11 @@ CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
     "boards": {"kind": (str, "boards backend"), "can_channel": (str, "CAN interface")},
     "links": {"urls": (list, "MAVLink connection strings")},
     "state": {"dir": (str, "where parameters and missions are kept")},
+    "camera": {"device": (str, "V4L2 index, device or file path, or GStreamer pipeline"),
+               "api": (str, "VideoCapture backend: any, v4l2, gstreamer, ffmpeg"),
+               "reference": (str, "photo of the target's artwork"),
+               "detector": (str, "fast+sift (the paper's) or orb"),
+               "scale_table": (str, "scale table file (corral vision calibrate)")},
 }
 
 
@@ -143,6 +153,16 @@ def main(argv: list[str]) -> int:
         print(f"corral run: {e}", file=sys.stderr)
         return 2
     runner = Runner(router, [boat], opened.clock, speedup=1.0, plant=opened.plant, wall=wall)
+    if "camera" in config:
+        try:
+            boat.autopilot.vision = vision = open_vision(
+                config["camera"], CameraConfig.from_params(boat.autopilot.params),
+                opened.clock, runner.submit, state_dir / "vision")
+        except (ValueError, RuntimeError) as e:  # CameraError, ReferenceError, ScaleTableError
+            runner.close()
+            print(f"corral run: {e}", file=sys.stderr)
+            return 2
+        runner.on_tick = vision.step
     signal.signal(signal.SIGTERM, lambda *_: runner.stop())
     signal.signal(signal.SIGINT, lambda *_: runner.stop())
     print(f"corral run: system id {boat.vehicle.system_id}, boards "

@@ -137,7 +137,16 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tries", type=int_in(1, 10_000), default=20,
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
+    p.add_argument("--vision", action="store_true",
+                   help="only the vision rows (sim.bench_vision): detectors, tracker, loop rate")
+    p.add_argument("--vision-table", action="store_true",
+                   help="with --vision, also the accuracy table by range")
     args = p.parse_args(argv)
+    if args.vision:
+        from sim import bench_vision
+
+        bench_vision.run(table=args.vision_table)
+        return 0
     if args.lossy:
         _quiet_mavsdk()
         from sim import bench_lossy

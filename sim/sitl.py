@@ -15,9 +15,11 @@ from autopilot_bridge.router import Router
 from autopilot_bridge.tlog import TelemetryLog
 from companion.camera import CameraConfig
 from companion.clock import WallClock
-from companion.runtime import Boat, Runner, build_boat
-from sim.camera import Camera, CameraSpec
+from companion.runtime import SLOW_WORK_LATENCY_S, Boat, Runner, build_boat
+from companion.worker import LockstepWorker, ThreadWorker
+from sim.camera import Camera, CameraSpec, marker_image
 from sim.fleet import ContactSensor
+from sim.frame_source import SimFrameSource
 from sim.recorder import Recorder
 from sim.scenarios import SCENARIOS, Scenario
 from sim.world import SimBoards, World, WorldSpec
@@ -29,8 +31,16 @@ class Sitl:
     def __init__(self, boats: int, links: list[Link], seed: int = 0, speedup: float = 1.0,
                  state_dir: Path | None = None, tlog_path: Path | None = None,
                  scenario: Scenario = SCENARIOS["lake"], cameras: bool = False,
-                 record_dir: Path | None = None) -> None:
-        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it."""
+                 record_dir: Path | None = None, vision: bool = False,
+                 detector_latency_s: float | None = SLOW_WORK_LATENCY_S,
+                 track_latency_s: float = 0.0) -> None:
+        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
+
+        `vision` (implies cameras) runs the companion's vision on each boat's frames,
+        looking for the next boat (boat i for boat i + 1's marker, the last for the
+        first's). The detector's results come `detector_latency_s` of simulated time after
+        its frame (the paper's 1 s, or a current board's 0.3 s), or at None after its real
+        run time on a worker thread; tracker reports `track_latency_s` after theirs."""
         if boats < 1:
             raise ValueError("need at least one boat")
         self.scenario = scenario
@@ -46,7 +56,7 @@ class Sitl:
                                          self.wall, boat_dir, system_id=i + 1))
         self.contacts = ContactSensor(self.world)
         self.cameras: list[Camera] = []
-        if cameras or record_dir is not None:
+        if cameras or vision or record_dir is not None:
             for sim_boat, b in zip(self.world.boats, self.boats, strict=True):
                 spec = camera_spec(CameraConfig.from_params(b.autopilot.params))
                 self.cameras.append(Camera(self.world, sim_boat, spec, scenario.image_noise_px))
@@ -59,9 +69,17 @@ class Sitl:
                     "camera": self.cameras[0].spec.__dict__ if self.cameras else None}
             self.recorder = Recorder(record_dir, self.world, self.contacts, meta)
         self.frames_rendered = 0
+        worker = None
+        if vision and detector_latency_s is None:
+            worker = ThreadWorker(self.world.clock, depth=boats)
+        elif vision:  # one detection in flight per boat, as if each had its own computer
+            worker = LockstepWorker(self.world.clock, detector_latency_s, depth=boats)
         self.runner = Runner(self.router, self.boats, self.world.clock, speedup=speedup,
                              plant=self.world, wall=self.wall, tick_s=self.world.spec.dt_s,
-                             on_tick=self._sense_and_record)
+                             on_tick=self._sense_and_record, worker=worker)
+        self.frame_sources: list[SimFrameSource] = []
+        if vision:
+            self._start_vision(state_dir, track_latency_s)
 
     @property
     def speedup(self) -> float:
@@ -74,13 +92,37 @@ class Sitl:
         """One lock-step tick: physics, every autopilot, then cameras and the recorder."""
         self.runner.step()
 
+    def _start_vision(self, state_dir: Path | None, track_latency_s: float) -> None:
+        from companion.vision.detector import FastSiftDetector
+        from companion.vision.pipeline import VisionPipeline
+        from companion.vision.reference import ReferenceImage
+        from companion.vision.scale_table import DEFAULT_TABLE, ScaleTable
+
+        table = ScaleTable.load(DEFAULT_TABLE)
+        n = len(self.boats)
+        for i, boat in enumerate(self.boats):
+            source = SimFrameSource()
+            self.frame_sources.append(source)
+            target = (i + 1) % n
+            reference = ReferenceImage.from_array(marker_image(target), f"boat {target} marker")
+            snapshots = state_dir / f"boat-{i + 1}" / "vision" if state_dir else None
+            boat.autopilot.vision = VisionPipeline(
+                source, FastSiftDetector(reference), CameraConfig.from_params(
+                    boat.autopilot.params), table, self.runner.submit, self.world.clock,
+                snapshots, track_latency_s=track_latency_s)
+
     def _sense_and_record(self) -> None:
-        for camera in self.cameras:
+        for i, camera in enumerate(self.cameras):
             if camera.due():
                 frame = camera.render()
                 self.frames_rendered += 1
+                if self.frame_sources:
+                    self.frame_sources[i].push(frame)
                 if self.recorder:
                     self.recorder.frame(frame)
+        for boat in self.boats:
+            if boat.autopilot.vision is not None:
+                boat.autopilot.vision.step()
         if self.recorder:
             self.recorder.tick()
 
@@ -92,6 +134,7 @@ class Sitl:
         self.runner.run(duration_s)
 
     def close(self) -> None:
+        self.runner.worker.close()
         self.router.close()
         if self.recorder:
             self.recorder.close()

@@ -28,7 +28,7 @@ from companion.vision.hull import Box
 from companion.vision.scale_table import ScaleTable
 from companion.vision.tracker import HueTracker
 from sim.camera import CameraSpec, TargetTruth
-from sim.vision_cli import staged_frame
+from sim.vision_cli import DEFAULT_SPEC, staged_frame
 from sim.world import SimBoards
 
 RANGE_BINS_M = ((0.5, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 8.0))
@@ -67,6 +67,8 @@ class BinScore:
     track_hits: int = 0
     track_visible: int = 0
     centroid_err_px: list[float] = field(default_factory=list)
+    centroid_err_rel: list[float] = field(default_factory=list)
+    """Centroid error over the true box's width."""
     range_err_pct: list[float] = field(default_factory=list)
 
     @property
@@ -90,6 +92,10 @@ class BinScore:
         return statistics.median(self.centroid_err_px) if self.centroid_err_px else math.nan
 
     @property
+    def centroid_median_rel(self) -> float:
+        return statistics.median(self.centroid_err_rel) if self.centroid_err_rel else math.nan
+
+    @property
     def range_median_pct(self) -> float:
         return statistics.median(self.range_err_pct) if self.range_err_pct else math.nan
 
@@ -97,8 +103,9 @@ class BinScore:
 def _errors(score: BinScore, box: Box, truth: TargetTruth, table: ScaleTable,
             spec: CameraSpec) -> None:
     cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
-    score.centroid_err_px.append(math.hypot(cx - truth.centroid_px[0],
-                                            cy - truth.centroid_px[1]))
+    err_px = math.hypot(cx - truth.centroid_px[0], cy - truth.centroid_px[1])
+    score.centroid_err_px.append(err_px)
+    score.centroid_err_rel.append(err_px / max(1, truth.bbox_px[2] - truth.bbox_px[0]))
     if not cut_by_frame(box, spec):
         r = table.range_for(box[3] - box[1])
         score.range_err_pct.append(100.0 * abs(r - truth.range_m) / truth.range_m)
@@ -106,10 +113,13 @@ def _errors(score: BinScore, box: Box, truth: TargetTruth, table: ScaleTable,
 
 def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
              scenarios: Sequence[str] = SCENARIOS, seed: int = 7,
-             spec: CameraSpec = CameraSpec(),
-             bins: Sequence[tuple[float, float]] = RANGE_BINS_M) -> dict[tuple[float, float],
-                                                                         BinScore]:
-    """Scores by range bin over every scenario; the views are drawn from `seed`."""
+             spec: CameraSpec = DEFAULT_SPEC,
+             bins: Sequence[tuple[float, float]] = RANGE_BINS_M,
+             decoy: Detector | None = None) -> dict[tuple[float, float], BinScore]:
+    """Scores by range bin over every scenario; the views are drawn from `seed`.
+
+    `decoy` is the same detector built for another boat's artwork: whatever it finds on
+    these frames is a false detection, counted against precision."""
     rng = np.random.default_rng(seed)
     half_fov = math.radians(spec.hfov_deg) / 2
     scores = {b: BinScore() for b in bins}
@@ -124,13 +134,13 @@ def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
                 if r < 1.0:  # nearer than 1 m only a broadside fits in front of the lens
                     approach = math.copysign(float(rng.uniform(0.35, 0.65)) * math.pi, approach)
                 _score_view(detector, table, score, r, bearing, approach, scenario,
-                            int(rng.integers(1 << 30)), rng, spec)
+                            int(rng.integers(1 << 30)), rng, spec, decoy)
     return scores
 
 
 def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float,
                 bearing: float, approach: float, scenario: str, seed: int,
-                rng: np.random.Generator, spec: CameraSpec) -> None:
+                rng: np.random.Generator, spec: CameraSpec, decoy: Detector | None) -> None:
     stage = staged_frame(r, bearing, approach, scenario, seed, spec)
     frame, truth, world, camera = stage.frame, stage.truth, stage.world, stage.camera
     if truth is None:
@@ -138,6 +148,8 @@ def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float
     found = detector.detect(frame.image)
     if found is not None:
         score.detect_found += 1
+    if decoy is not None and decoy.detect(frame.image) is not None:
+        score.detect_found += 1  # never a hit: that boat is not in the picture
     if artwork_faces_camera(approach):
         score.detect_visible += 1
     if found is not None and iou(found.box_px, truth.bbox_px) >= HIT_IOU:
@@ -169,10 +181,12 @@ def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float
 
 def format_table(title: str, scores: dict[tuple[float, float], BinScore]) -> str:
     lines = [title, "| range m | det P | det R | trk P | trk R | centroid px (median) | "
-             "range err % (median) | n |", "|---|---|---|---|---|---|---|---|"]
+             "centroid / box width | range err % (median) | views / track frames |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for (lo, hi), s in scores.items():
         lines.append(f"| {lo:g}–{hi:g} | {s.detect_precision:.2f} | {s.detect_recall:.2f} | "
                      f"{s.track_precision:.2f} | {s.track_recall:.2f} | "
-                     f"{s.centroid_median_px:.1f} | {s.range_median_pct:.1f} | "
+                     f"{s.centroid_median_px:.1f} | {s.centroid_median_rel:.2f} | "
+                     f"{s.range_median_pct:.1f} | "
                      f"{s.detect_visible}/{s.track_visible} |")
     return "\n".join(lines)

@@ -28,6 +28,7 @@ from sim.camera import Camera, CameraFrame, CameraSpec, TargetTruth, marker_imag
 from sim.scenarios import SCENARIOS
 from sim.world import World, WorldSpec
 
+DEFAULT_SPEC = CameraSpec()
 CALIBRATION_RANGES_M = tuple(float(r) for r in np.geomspace(0.6, 10.0, 18))
 
 
@@ -41,7 +42,7 @@ class Stage:
 
 
 def staged_frame(range_m: float, bearing_rad: float, approach_rad: float,
-                 scenario: str = "calm", seed: int = 0, spec: CameraSpec = CameraSpec(),
+                 scenario: str = "calm", seed: int = 0, spec: CameraSpec = DEFAULT_SPEC,
                  settle_steps: int = 20) -> Stage:
     """Our boat at the origin heading north; the target `range_m` from the lens at
     `bearing_rad` (clockwise), heading so we see it from `approach_rad` (0: from astern,
@@ -77,7 +78,7 @@ def calibration_views(views: int, rng: np.random.Generator,
             yield r, float(rng.uniform(-half, half)), float(rng.uniform(-math.pi, math.pi))
 
 
-def calibrate(views: int = 8, seed: int = 0, spec: CameraSpec = CameraSpec()) -> ScaleTable:
+def calibrate(views: int = 8, seed: int = 0, spec: CameraSpec = DEFAULT_SPEC) -> ScaleTable:
     rng = np.random.default_rng(seed)
     by_range: dict[float, list[float]] = {}
     for r, bearing, approach in calibration_views(views, rng, spec.hfov_deg):

@@ -60,7 +60,7 @@ def hull_box(image_bgr: np.ndarray, around: Box, band: HueBand = ORANGE,
     found_box: Box | None = None
     box = around
     for _ in range(rounds):
-        x0, y0, x1, y1 = region = grow(box, margin, w, h)
+        x0, y0, x1, y1 = grow(box, margin, w, h)
         if x1 - x0 < 2 or y1 - y0 < 2:
             return found_box
         # Closed by a 3 px square: the faces' shades meet across an anti-aliased seam.

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +29,7 @@ import cv2
 import numpy as np
 
 from companion.camera import CameraConfig
+from companion.clock import Clock
 from companion.frames import Frame, FrameSource
 from companion.vision.bearing import camera_bearing_rad
 from companion.vision.detector import Detection, Detector
@@ -69,8 +72,17 @@ NOT_YET = TargetReport(False, float("-inf"))
 
 class VisionPipeline:
     def __init__(self, source: FrameSource, detector: Detector, camera: CameraConfig,
-                 table: ScaleTable, submit: Submit, snapshot_dir: Path | None = None,
-                 switch: SwitchA | None = None) -> None:
+                 table: ScaleTable, submit: Submit, clock: Clock,
+                 snapshot_dir: Path | None = None, switch: SwitchA | None = None,
+                 track_latency_s: float = 0.0) -> None:
+        """`track_latency_s` > 0 holds each tracker report until that long after its
+        frame's capture (control clock): SITL's stand-in for a slower tracker, such as the
+        paper's 100 ms. The detector's latency is the worker's (`Runner.submit`)."""
+        if not (math.isfinite(track_latency_s) and track_latency_s >= 0):
+            raise ValueError(f"tracker latency must be finite and >= 0, not {track_latency_s}")
+        self.clock = clock
+        self.track_latency_s = track_latency_s
+        self._held: deque[tuple[float, TargetReport]] = deque()
         self.source = source
         self.detector = detector
         self.camera = camera
@@ -84,25 +96,32 @@ class VisionPipeline:
         """The last detection and its frame's capture time (drawn white in a snapshot)."""
         self.frames = self.detections = self.detector_runs = 0
         self._in_flight = False
+        self._undetected: Frame | None = None
         self._snapshot_wanted = False
         self.snapshots: list[Path] = []
 
     def step(self) -> None:
+        now_s = self.clock.now_s()
+        while self._held and self._held[0][0] <= now_s + 1e-9:
+            self.report = self._held.popleft()[1]
         frame = self.source.read()
-        if frame is None:
-            return
-        self.frame = frame
-        self.frames += 1
-        tracked = self.switch.on_frame(frame.image_bgr)
-        if tracked is not None:
-            self._report_track(tracked, frame.capture_s)
-        if not self._in_flight:
+        if frame is not None:
+            self.frame = frame
+            self.frames += 1
+            tracked = self.switch.on_frame(frame.image_bgr)
+            if tracked is not None:
+                self._report_track(tracked, frame.capture_s)
+            self._undetected = frame
+        if not self._in_flight and self._undetected is not None:
+            # the newest frame not yet detected on; a busy worker is asked again next tick
+            frame = self._undetected
             search = self.switch.search(frame.image_bgr.shape)
             job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px)
             if self.submit(job, frame.capture_s, functools.partial(self._on_detection, frame)):
                 self._in_flight = True
+                self._undetected = None
                 self.detector_runs += 1
-        if self._snapshot_wanted:
+        if self._snapshot_wanted and self.frame is not None:
             self._snapshot_wanted = False
             self.save_snapshot()
 
@@ -122,15 +141,20 @@ class VisionPipeline:
     def _report_track(self, tracked: TrackResult, capture_s: float,
                       source: str = "tracker") -> None:
         if tracked.lost:
-            self.report = TargetReport(False, capture_s, source=source)
-            return
-        box = tracked.box_px
-        u, v = tracked.centroid_px
-        height_px = box[3] - box[1]
-        self.report = TargetReport(
-            True, capture_s, (u, v), box,
-            self.table.range_for(height_px) if height_px > 0 else None,
-            camera_bearing_rad(u, self.camera), source, tracked.confidence)
+            report = TargetReport(False, capture_s, source=source)
+        else:
+            box = tracked.box_px
+            u, v = tracked.centroid_px
+            cut = box[1] <= 0 or box[3] >= self.camera.height_px
+            report = TargetReport(
+                True, capture_s, (u, v), box,
+                # a box the frame cuts (nearer than about 1 m) says nothing about range
+                None if cut else self.table.range_for(box[3] - box[1]),
+                camera_bearing_rad(u, self.camera), source, tracked.confidence)
+        if self.track_latency_s > 0 and source == "tracker":
+            self._held.append((capture_s + self.track_latency_s, report))
+        else:
+            self.report = report
 
     def request_snapshot(self) -> None:
         """Write the next frame, annotated, as a JPEG in `snapshot_dir`."""
@@ -164,3 +188,26 @@ class VisionPipeline:
             return None
         self.snapshots.append(path)
         return path
+
+
+def open_vision(camera_config: dict[str, Any], camera: CameraConfig, clock: Clock,
+                submit: Submit, snapshot_dir: Path | None) -> VisionPipeline:
+    """The pipeline `corral run`'s `[camera]` table describes: an OpenCV device, the
+    reference photo of the target, the detector by name, and the scale table."""
+    from companion.frames import CameraError, open_frame_source
+    from companion.vision.detector import DETECTORS
+    from companion.vision.reference import ReferenceImage
+    from companion.vision.scale_table import DEFAULT_TABLE
+
+    if "reference" not in camera_config:
+        raise CameraError("camera: a reference image of the target is needed "
+                          "(camera.reference = \"target.png\")")
+    name = camera_config.get("detector", "fast+sift")
+    if name not in DETECTORS:
+        raise CameraError(f"camera.detector = {name!r}: expected one of "
+                          + ", ".join(repr(d) for d in DETECTORS))
+    reference = ReferenceImage.load(Path(camera_config["reference"]))
+    table = ScaleTable.load(Path(camera_config.get("scale_table", DEFAULT_TABLE)))
+    detector = DETECTORS[name](reference)
+    source = open_frame_source(camera_config, clock)
+    return VisionPipeline(source, detector, camera, table, submit, clock, snapshot_dir)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from companion.vision.hull import Box, HueBand, grow, overlaps, union
+from companion.vision.hull import ORANGE, Box, HueBand, grow, overlaps, union
 
 HUE_BINS = 30
 SEARCH_MARGIN = 0.5
@@ -62,7 +62,7 @@ class HueTracker:
 
     name = "mean-shift"
 
-    def __init__(self, band: HueBand = HueBand()) -> None:
+    def __init__(self, band: HueBand = ORANGE) -> None:
         self.band = band
         self._hist: np.ndarray | None = None
         self.box: Box | None = None
