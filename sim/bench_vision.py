@@ -66,14 +66,15 @@ def detector_ms(name: str, frames: list[CameraFrame], reps: int,
                 windowed: bool) -> tuple[float, int]:
     """Median ms a frame, and how many of the frames it found the target in."""
     detector = DETECTORS[name](ReferenceImage.from_array(marker_image(1), "boat 1"))
-    windows = [grow(next(t for t in f.targets if t.boat_index == 1).bbox_px, 1.0, 640, 480)
-               if windowed else None for f in frames]
-    found = sum(detector.detect(f.image, w) is not None for f, w in zip(frames, windows,
-                                                                          strict=True))
+    boxes = [next(t for t in f.targets if t.boat_index == 1).bbox_px for f in frames]
+    searches = [(grow(b, 1.0, 640, 480), float(b[3] - b[1])) if windowed else (None, None)
+                for b in boxes]
+    found = sum(detector.detect(f.image, *s) is not None for f, s in zip(frames, searches,
+                                                                           strict=True))
 
     def run() -> None:
-        for f, w in zip(frames, windows, strict=True):
-            detector.detect(f.image, w)
+        for f, s in zip(frames, searches, strict=True):
+            detector.detect(f.image, *s)
     return _median_ms(run, reps) / len(frames), found
 
 

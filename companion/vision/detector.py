@@ -6,8 +6,8 @@ quality. "Feature independence" means any keypoint/descriptor pair fits the same
 pipeline: ORB stands beside SIFT behind one `Detector` interface.
 
 Speed (the issue's ≥ 20 Hz on one core) comes from looking only where the target can be:
-1. a search window: the caller's (around the tracker's or the last position) or,
-   with none, the hull-coloured blobs of the frame, then the whole frame;
+1. a search window: the caller's (around the tracker's or the last position), else
+   the whole frame; inside it the hull-coloured blobs first, then the window itself;
 2. a pyramid level chosen from the target's apparent size (its range): each window
    is resampled so the target is about `WORKING_HEIGHT_PX` tall, which is also where
    the reference's scales are, and which lets a 20 px marker at 8 m be matched at all;
@@ -34,9 +34,16 @@ REFERENCE_SCALES = (1.5, 1.0, 0.7, 0.5, 0.35, 0.25)
 """The reference's artwork (96 px high in SITL) resampled to cover 24–144 px targets."""
 WORKING_HEIGHT_PX = 90.0
 """A window is resampled so the hull in it is about this tall (inside the reference's span)."""
-ZOOMS = (0.25, 0.5, 1.0, 2.0, 3.0)
-"""The pyramid levels a window may be resampled to (3× reaches a 20 px hull at 8 m)."""
-KEYPOINT_BUDGET = 400
+ZOOMS = (0.25, 0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8)
+"""The pyramid levels a window may be resampled to, √2 apart (2.8× reaches a 20 px hull
+at 8 m)."""
+MARKER_OVER_HULL = 0.85
+"""The artwork's height over the hull's in the image (`sim.camera.MARKER_FILL`: a real
+boat's artwork is measured the same way)."""
+SCALE_SPAN = 1.6
+"""At a known level, only reference scales within this factor of the expected artwork
+height are matched: fewer, likelier candidates and a quarter of the matching cost."""
+KEYPOINT_BUDGET = 300
 FAST_THRESHOLD = 8
 """Low: the artwork's blobs are soft, and sensor noise is σ ≈ 3 grey levels."""
 SIFT_SIZE_PX = 5.0
@@ -68,9 +75,9 @@ class Detector(Protocol):
     name: str
 
     def detect(self, image_bgr: np.ndarray, window: Box | None = None,
-               zoom: float | None = None) -> Detection | None:
-        """The target in `window` (None: wherever it is) at pyramid level `zoom` (None: from
-        the window's size), or None when it is not seen."""
+               target_height_px: float | None = None) -> Detection | None:
+        """The target in `window` (None: the whole frame), expected about
+        `target_height_px` tall (None: unknown), or None when it is not seen."""
         ...
 
 
@@ -86,46 +93,65 @@ class FeatureDetector:
         self.band = band
         self.budget = budget
         self._matcher = cv2.BFMatcher(self.norm)
-        pts, descs = [], []
+        self._levels: list[tuple[float, np.ndarray, np.ndarray]] = []
+        """Per reference scale: its artwork height (px), keypoints (artwork px), descriptors."""
         for s in REFERENCE_SCALES:
             level = cv2.resize(reference.gray, None, fx=s, fy=s,
                                interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
             kps, d = self.features(level)
             if d is None:
                 continue
-            pts.append(np.float32([kp.pt for kp in kps]) / s)  # in the artwork's pixels
-            descs.append(d)
-        if not descs:
+            self._levels.append((level.shape[0], np.float32([kp.pt for kp in kps]) / s, d))
+        if not self._levels:
             raise ValueError(f"reference {reference.name}: no features found in it")
-        self._ref_pts = np.concatenate(pts)
-        self._ref_desc = np.concatenate(descs)
+        self._sets: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+
+    def _reference_set(self, artwork_px: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """Keypoints and descriptors of the reference scales near `artwork_px` (None: all)."""
+        if artwork_px is None:
+            chosen = self._levels
+        else:
+            chosen = [lv for lv in self._levels
+                      if 1 / SCALE_SPAN <= lv[0] / artwork_px <= SCALE_SPAN]
+            if not chosen:  # beyond the reference's span: its nearest scale
+                chosen = [min(self._levels, key=lambda lv: abs(math.log(lv[0] / artwork_px)))]
+        key = tuple(lv[0] for lv in chosen)
+        if key not in self._sets:
+            self._sets[key] = (np.concatenate([lv[1] for lv in chosen]),
+                               np.concatenate([lv[2] for lv in chosen]))
+        return self._sets[key]
 
     def features(self, gray: np.ndarray) -> tuple[list[cv2.KeyPoint], np.ndarray | None]:
         raise NotImplementedError
 
     def detect(self, image_bgr: np.ndarray, window: Box | None = None,
-               zoom: float | None = None) -> Detection | None:
+               target_height_px: float | None = None) -> Detection | None:
         h, w = image_bgr.shape[:2]
+        x0, y0, x1, y1 = region = window if window is not None else (0, 0, w, h)
+        if x1 - x0 < 8 or y1 - y0 < 8:
+            return None
         gray = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2GRAY)
-        if window is not None:
-            tries = [(window, zoom)]
-        else:  # hull-coloured blobs first, each at its own level; then the whole frame
-            tries = [(grow(b, 0.3, w, h), None)
-                     for b in blobs(self.band.mask(image_bgr))[:MAX_PROPOSALS]]
-            tries.append(((0, 0, w, h), 1.0))
-        for box, z in tries:
-            found = self._detect_in(image_bgr, gray, box, z)
+        # The hull-coloured blobs in the region first, each at the level its size asks
+        # for; then the region itself, at the level the expected size asks for.
+        found_blobs = [(bx0 + x0, by0 + y0, bx1 + x0, by1 + y0) for bx0, by0, bx1, by1
+                       in blobs(self.band.mask(image_bgr[y0:y1, x0:x1]))[:MAX_PROPOSALS]]
+        tries = [(grow(b, 0.3, w, h), float(b[3] - b[1])) for b in found_blobs]
+        tries.append((region, target_height_px))
+        for box, hull_px in tries:
+            found = self._detect_in(image_bgr, gray, box, hull_px)
             if found is not None:
                 return found
         return None
 
     def _detect_in(self, image_bgr: np.ndarray, gray: np.ndarray, window: Box,
-                   zoom: float | None) -> Detection | None:
+                   hull_px: float | None) -> Detection | None:
+        """Match in `window`, resampled for a hull `hull_px` tall (None: unknown, as it is)."""
         x0, y0, x1, y1 = window
         if x1 - x0 < 8 or y1 - y0 < 8:
             return None
-        if zoom is None:
-            zoom = level_for(y1 - y0)
+        zoom = 1.0 if hull_px is None else level_for(hull_px)
+        ref_pts, ref_desc = self._reference_set(
+            None if hull_px is None else MARKER_OVER_HULL * hull_px * zoom)
         roi = gray[y0:y1, x0:x1]
         if zoom != 1.0:
             roi = cv2.resize(roi, None, fx=zoom, fy=zoom,
@@ -133,13 +159,13 @@ class FeatureDetector:
         kps, desc = self.features(roi)
         if desc is None or len(kps) < MIN_INLIERS:
             return None
-        pairs = self._matcher.knnMatch(desc, self._ref_desc, k=2)
+        pairs = self._matcher.knnMatch(desc, ref_desc, k=2)
         good = [(p[0].distance / max(p[1].distance, 1e-6), p[0]) for p in pairs
                 if len(p) == 2 and p[0].distance < RATIO * p[1].distance]
         if len(good) < MIN_INLIERS:
             return None
         good.sort(key=lambda g: g[0])  # PROSAC samples the best-ranked matches first
-        src = self._ref_pts[[m.trainIdx for _, m in good]]
+        src = ref_pts[[m.trainIdx for _, m in good]]
         dst = np.float32([kps[m.queryIdx].pt for _, m in good]) / zoom + np.float32([x0, y0])
         H, mask = cv2.findHomography(src, dst, cv2.USAC_PROSAC, REPROJECTION_PX / zoom)
         if H is None or mask is None or int(mask.sum()) < MIN_INLIERS:
@@ -157,9 +183,11 @@ class FeatureDetector:
         return Detection(quad, box, int(mask.sum()), len(good))
 
 
-def level_for(window_height_px: float) -> float:
-    """The pyramid level that brings a target filling `window_height_px` to the working size."""
-    want = WORKING_HEIGHT_PX / max(window_height_px / 1.6, 1.0)  # the window is grown 30 % a side
+def level_for(target_height_px: float) -> float:
+    """The pyramid level that brings a hull `target_height_px` tall to the working size:
+    the level from the range estimate, since a hull's height in the image is the scale
+    table's function of range."""
+    want = WORKING_HEIGHT_PX / max(target_height_px, 1.0)
     return min(ZOOMS, key=lambda z: abs(math.log(z / want)))
 
 

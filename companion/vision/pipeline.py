@@ -116,7 +116,8 @@ class VisionPipeline:
             # the newest frame not yet detected on; a busy worker is asked again next tick
             frame = self._undetected
             search = self.switch.search(frame.image_bgr.shape)
-            job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px)
+            job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px,
+                                    search.target_height_px)
             if self.submit(job, frame.capture_s, functools.partial(self._on_detection, frame)):
                 self._in_flight = True
                 self._undetected = None

@@ -35,6 +35,8 @@ class Search:
     """Where the detector should look next: None is the whole frame."""
 
     window_px: Box | None
+    target_height_px: float | None = None
+    """How tall the target last looked: the detector's pyramid level comes from it."""
 
 
 class SwitchA:
@@ -52,7 +54,7 @@ class SwitchA:
         box = self.tracker.box if self.state is State.TRACK else self.last_box
         if box is None or (self.state is State.DETECT and self._misses >= WINDOW_TRIES):
             return Search(None)
-        return Search(grow(box, WINDOW_MARGIN, w, h))
+        return Search(grow(box, WINDOW_MARGIN, w, h), float(box[3] - box[1]))
 
     def on_detection(self, found: Detection | None, image_then: np.ndarray,
                      image_now: np.ndarray | None = None) -> TrackResult | None:
