@@ -40,6 +40,11 @@ at 8 m)."""
 MARKER_OVER_HULL = 0.85
 """The artwork's height over the hull's in the image (`sim.camera.MARKER_FILL`: a real
 boat's artwork is measured the same way)."""
+HULL_HEIGHT_SLACK = 1.4
+"""A coloured region taller than this times the hull height the artwork implies is two
+hulls in the image: a nearer one, of the same colour, overlaps."""
+HULL_WIDTH_MAX = 4.0
+"""… or wider than this times the artwork (a hull is ≈ 2.2 artworks long, seen from its side)."""
 SCALE_SPAN = 1.6
 """At a known level, only reference scales within this factor of the expected artwork
 height are matched: fewer, likelier candidates and a quarter of the matching cost."""
@@ -179,8 +184,25 @@ class FeatureDetector:
         marker_box = (max(0, int(qx0)), max(0, int(qy0)), min(w, int(qx1)), min(h, int(qy1)))
         if marker_box[0] >= marker_box[2] or marker_box[1] >= marker_box[3]:
             return None
-        box = hull_box(image_bgr, marker_box, self.band) or marker_box
-        return Detection(quad, box, int(mask.sum()), len(good))
+        return Detection(quad, self._hull_around(image_bgr, marker_box), int(mask.sum()),
+                         len(good))
+
+    def _hull_around(self, image_bgr: np.ndarray, marker_box: Box) -> Box:
+        """The hull's box around the artwork: its coloured region, if that is the shape one
+        hull can have around it; else (another hull of the same colour touches it in the
+        image, or none is found) the box one hull would have, from the artwork's."""
+        h, w = image_bgr.shape[:2]
+        mx0, my0, mx1, my1 = marker_box
+        mw, mh = mx1 - mx0, my1 - my0
+        grown = hull_box(image_bgr, marker_box, self.band)
+        if grown is not None and grown[3] - grown[1] <= HULL_HEIGHT_SLACK * mh / MARKER_OVER_HULL \
+                and grown[2] - grown[0] <= HULL_WIDTH_MAX * mw:
+            return grown
+        half_h = 0.5 * mh / MARKER_OVER_HULL
+        half_w = 0.5 * mw / MARKER_OVER_HULL
+        cx, cy = (mx0 + mx1) / 2, (my0 + my1) / 2
+        return (max(0, round(cx - half_w)), max(0, round(cy - half_h)),
+                min(w, round(cx + half_w)), min(h, round(cy + half_h)))
 
 
 def level_for(target_height_px: float) -> float:

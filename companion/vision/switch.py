@@ -17,10 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.vision.detector import Detection
-from companion.vision.hull import Box, grow, inside
+from companion.vision.hull import Box, centre, grow, inside
 from companion.vision.tracker import HueTracker, TrackResult
 
 WINDOW_TRIES = 3
+AGREE_HEIGHT_RATIO = 1.4
 WINDOW_MARGIN = 1.0
 """The re-detection window: the last box grown by its own size each way."""
 
@@ -66,7 +67,7 @@ class SwitchA:
                 self._misses += 1
             return None
         if self.state is State.TRACK and self.tracker.box is not None \
-                and inside(found.centroid_px, grow(self.tracker.box, 0.25, *_wh(image_then))):
+                and agree(self.tracker.box, found.box_px, image_then):
             return None  # the track agrees with the artwork: carry on
         if not self.tracker.start(image_then, found.box_px):
             return None
@@ -92,6 +93,11 @@ class SwitchA:
         return result
 
 
-def _wh(image: np.ndarray) -> tuple[int, int]:
-    return image.shape[1], image.shape[0]
+def agree(track: Box, detected: Box, image: np.ndarray) -> bool:
+    """The same target: the detection's centre in the track's box (grown a quarter), and
+    heights within `AGREE_HEIGHT_RATIO` (another hull, nearer or farther, looks taller or
+    shorter)."""
+    h_t, h_d = track[3] - track[1], detected[3] - detected[1]
+    return (inside(centre(detected), grow(track, 0.25, image.shape[1], image.shape[0]))
+            and 1 / AGREE_HEIGHT_RATIO <= h_t / max(h_d, 1) <= AGREE_HEIGHT_RATIO)
 
