@@ -184,16 +184,18 @@ class FeatureDetector:
         marker_box = (max(0, int(qx0)), max(0, int(qy0)), min(w, int(qx1)), min(h, int(qy1)))
         if marker_box[0] >= marker_box[2] or marker_box[1] >= marker_box[3]:
             return None
-        return Detection(quad, self._hull_around(image_bgr, marker_box), int(mask.sum()),
-                         len(good))
+        size = (float(qx1 - qx0), float(qy1 - qy0))  # uncut by the frame's edge
+        return Detection(quad, self._hull_around(image_bgr, marker_box, size),
+                         int(mask.sum()), len(good))
 
-    def _hull_around(self, image_bgr: np.ndarray, marker_box: Box) -> Box:
+    def _hull_around(self, image_bgr: np.ndarray, marker_box: Box,
+                     marker_size_px: tuple[float, float]) -> Box:
         """The hull's box around the artwork: its coloured region, if that is the shape one
         hull can have around it; else (another hull of the same colour touches it in the
         image, or none is found) the box one hull would have, from the artwork's."""
         h, w = image_bgr.shape[:2]
         mx0, my0, mx1, my1 = marker_box
-        mw, mh = mx1 - mx0, my1 - my0
+        mw, mh = marker_size_px
         grown = hull_box(image_bgr, marker_box, self.band)
         if grown is not None and grown[3] - grown[1] <= HULL_HEIGHT_SLACK * mh / MARKER_OVER_HULL \
                 and grown[2] - grown[0] <= HULL_WIDTH_MAX * mw:
