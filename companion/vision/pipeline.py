@@ -162,16 +162,16 @@ class VisionPipeline:
         self._snapshot_wanted = True
 
     def annotated(self) -> np.ndarray | None:
-        """The newest frame with the detector's box (white) and the tracker's (red)."""
+        """The newest frame with the detector's box (white: the artwork's outline it
+        matched) and the tracker's (red: the hull's box)."""
         if self.frame is None:
             return None
         image = self.frame.image_bgr.copy()
         if self.detection is not None:
             found, _ = self.detection
-            cv2.polylines(image, [found.quad_px.astype(np.int32).reshape(-1, 1, 2)], True,
-                          WHITE, 1, cv2.LINE_AA)
-            x0, y0, x1, y1 = found.box_px
-            cv2.rectangle(image, (x0, y0), (x1 - 1, y1 - 1), WHITE, 2)
+            # the detector's find: the reference's outline where the homography puts it
+            cv2.polylines(image, [np.round(found.quad_px).astype(np.int32).reshape(-1, 1, 2)],
+                          True, WHITE, 2)
         if self.report.found and self.report.box_px is not None \
                 and self.report.source == "tracker":
             x0, y0, x1, y1 = self.report.box_px
