@@ -16,6 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "params": ("params.cli", "print the parameter reference as Markdown"),
     "bench": ("sim.bench", "run the benchmark table"),
     "demo": ("mission.demo", "fly a simulated boat through a mission over MAVLink"),
+    "vision": ("sim.vision_cli", "build the vision scale table from simulated frames"),
 }
 
 

@@ -23,8 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from companion.camera import CameraConfig
 from companion.vision.detector import Detector
 from companion.vision.hull import Box
+from companion.vision.pipeline import range_from_box
 from companion.vision.scale_table import ScaleTable
 from companion.vision.tracker import HueTracker
 from sim.camera import CameraSpec, TargetTruth
@@ -50,10 +52,6 @@ def iou(a: Box, b: Box) -> float:
 def artwork_faces_camera(approach_rad: float) -> bool:
     """Seen from `approach_rad` (0 astern, π bow-on): a side (|sin|) or the transom (cos)."""
     return max(abs(math.sin(approach_rad)), math.cos(approach_rad)) >= ARTWORK_FACING_COS
-
-
-def cut_by_frame(box: Box, spec: CameraSpec) -> bool:
-    return box[1] <= 0 or box[3] >= spec.height_px
 
 
 @dataclass
@@ -106,8 +104,10 @@ def _errors(score: BinScore, box: Box, truth: TargetTruth, table: ScaleTable,
     err_px = math.hypot(cx - truth.centroid_px[0], cy - truth.centroid_px[1])
     score.centroid_err_px.append(err_px)
     score.centroid_err_rel.append(err_px / max(1, truth.bbox_px[2] - truth.bbox_px[0]))
-    if not cut_by_frame(box, spec):
-        r = table.range_for(box[3] - box[1])
+    r = range_from_box(box, table, CameraConfig(
+        spec.width_px, spec.height_px, spec.hfov_deg, spec.rate_hz, spec.mount_forward_m,
+        spec.mount_height_m, spec.tilt_down_deg))
+    if r is not None:
         score.range_err_pct.append(100.0 * abs(r - truth.range_m) / truth.range_m)
 
 

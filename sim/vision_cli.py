@@ -5,7 +5,8 @@
 
 `calibrate` places a target boat at known ranges (0.5–10 m), all round and across the
 field of view, renders the camera, measures the hull box the tracker measures, and
-writes the median height per range as the scale table (`companion.vision.scale_table`).
+writes the median on-axis height (h cos β, β the true bearing) per range as the scale
+table (`companion.vision.scale_table`); boxes the frame cuts are left out.
 `reference` writes boat N's printed marker, the artwork its detector matches.
 """
 
@@ -87,8 +88,8 @@ def calibrate(views: int = 8, seed: int = 0, spec: CameraSpec = DEFAULT_SPEC) ->
         if truth is None or truth.bbox_px[1] <= 0 or truth.bbox_px[3] >= spec.height_px:
             continue  # cut by the frame's edge: its height says nothing about range
         h = measured_height_px(frame, truth)
-        if h is not None:
-            by_range.setdefault(r, []).append(h)
+        if h is not None:  # brought on-axis: the table is h cos β (pipeline.range_from_box)
+            by_range.setdefault(r, []).append(h * math.cos(truth.bearing_rad))
     heights, ranges = [], []
     for r in sorted(by_range):
         h = statistics.median(by_range[r])

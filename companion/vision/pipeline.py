@@ -70,6 +70,20 @@ class TargetReport:
 NOT_YET = TargetReport(False, float("-inf"))
 
 
+def range_from_box(box: Box, table: ScaleTable, camera: CameraConfig) -> float | None:
+    """Range (m) from the box's height by the scale table; None if the frame cuts the box
+    (nearer than about 1 m its waterline is below the frame), which says nothing of range.
+
+    A pinhole sees height h = f·H / z with z the depth along the axis: r cos β for a target
+    at bearing β. The table holds the on-axis height at each range, so the box's height
+    is brought on-axis, h cos β, before the look-up.
+    """
+    if box[1] <= 0 or box[3] >= camera.height_px or box[3] <= box[1]:
+        return None
+    beta = camera_bearing_rad((box[0] + box[2]) / 2, camera)
+    return table.range_for((box[3] - box[1]) * math.cos(beta))
+
+
 class VisionPipeline:
     def __init__(self, source: FrameSource, detector: Detector, camera: CameraConfig,
                  table: ScaleTable, submit: Submit, clock: Clock,
@@ -146,11 +160,8 @@ class VisionPipeline:
         else:
             box = tracked.box_px
             u, v = tracked.centroid_px
-            cut = box[1] <= 0 or box[3] >= self.camera.height_px
             report = TargetReport(
-                True, capture_s, (u, v), box,
-                # a box the frame cuts (nearer than about 1 m) says nothing about range
-                None if cut else self.table.range_for(box[3] - box[1]),
+                True, capture_s, (u, v), box, range_from_box(box, self.table, self.camera),
                 camera_bearing_rad(u, self.camera), source, tracked.confidence)
         if self.track_latency_s > 0 and source == "tracker":
             self._held.append((capture_s + self.track_latency_s, report))

@@ -16,9 +16,10 @@ The bounds, and why (the full table is in `corral bench --vision --vision-table`
 - centroid: the box's centre is not the hull's projected centre when the hull is seen
   obliquely or cut by the frame: median ≤ 0.25 of the true box's width below 1 m, ≤ 0.15
   beyond, and ≤ 10 px at 4–8 m (about 1° of bearing: 9.1 px a degree);
-- range: median ≤ 12 % from 1 m (a pixel of a 20–40 px box is 2.5–5 %, and the nearest
-  face is 0.25–0.5 m nearer than the hull's centre depending on the aspect), ≤ 35 % below
-  (past the table's first row, 0.99 m, where the box is usually cut).
+- range: median ≤ 10 % from 1 m (a pixel of a 20–40 px box is 2.5–5 %, and the nearest
+  point of the hull is 0.25–0.56 m nearer than its centre depending on the aspect, ±6 %
+  of the table's average at 2–4 m), ≤ 30 % below (past the table's first row, 0.99 m;
+  most boxes there are cut by the frame and give no range at all).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from sim.vision_accuracy import evaluate, format_table
 RECALL_MIN = {"fast+sift": {0.5: 0.6, 1.0: 0.7, 2.0: 0.7, 4.0: 0.7},
               "orb": {0.5: 0.4, 1.0: 0.4, 2.0: 0.4, 4.0: 0.4}}
 CENTROID_REL_MAX = {0.5: 0.25, 1.0: 0.15, 2.0: 0.15, 4.0: 0.15}
-RANGE_PCT_MAX = {0.5: 35.0, 1.0: 12.0, 2.0: 12.0, 4.0: 12.0}
+RANGE_PCT_MAX = {0.5: 30.0, 1.0: 10.0, 2.0: 10.0, 4.0: 10.0}
 
 
 @pytest.mark.parametrize("name", list(DETECTORS))

@@ -81,7 +81,7 @@ def test_image_capture_command_writes_the_frame_with_white_and_red_boxes(
     image = cv2.imread(str(path))
     assert image is not None and image.shape == (480, 640, 3)
     found, _ = s.pipeline.detection  # type: ignore[misc]
-    tx0, ty0, tx1, ty1 = s.pipeline.report.box_px  # type: ignore[misc]
+    tx0, ty0, _, ty1 = s.pipeline.report.box_px  # type: ignore[misc]
     # JPEG blurs colours a little: white is bright in every channel, red in red only.
     (qx0, qy0), (qx1, qy1) = np.round(found.quad_px[:2]).astype(int)  # its top edge
     us = np.arange(qx0 + 4, qx1 - 4)
