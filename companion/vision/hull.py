@@ -27,9 +27,20 @@ class HueBand:
     value_min: int = 60
 
     def mask(self, image_bgr: np.ndarray) -> np.ndarray:
-        hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
+        return self.mask_hsv(cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV))
+
+    def mask_hsv(self, hsv: np.ndarray) -> np.ndarray:
         return cv2.inRange(hsv, (self.hue_lo, self.saturation_min, self.value_min),
                            (self.hue_hi, 255, 255))
+
+
+GREY_SATURATION_MAX = 40
+"""The printed artwork is grey (S ≈ 0); the water (S ≈ 130–150) and the sky (≈ 70) are not."""
+
+
+def body_mask(hull_mask: np.ndarray, hsv: np.ndarray) -> np.ndarray:
+    """The hull's colour or the grey of its artwork: what stands between sky and water."""
+    return hull_mask | cv2.inRange(hsv, (0, 0, 0), (180, GREY_SATURATION_MAX, 255))
 
 
 ORANGE = HueBand()
@@ -64,19 +75,61 @@ def hull_box(image_bgr: np.ndarray, around: Box, band: HueBand = ORANGE,
         if x1 - x0 < 2 or y1 - y0 < 2:
             return found_box
         # Closed by a 3 px square: the faces' shades meet across an anti-aliased seam.
-        mask = cv2.morphologyEx(band.mask(image_bgr[y0:y1, x0:x1]), cv2.MORPH_CLOSE, _CLOSE)
+        hsv = cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+        mask = cv2.morphologyEx(band.mask_hsv(hsv), cv2.MORPH_CLOSE, _CLOSE)
         found = [(bx0 + x0, by0 + y0, bx1 + x0, by1 + y0)
                  for bx0, by0, bx1, by1 in blobs(mask, 4)]
         meeting = [b for b in found if overlaps(b, box)]
         if not meeting:
             return found_box
-        found_box = union(meeting)
+        found_box = trim_to_waterline(body_mask(mask, hsv), union(meeting), (x0, y0), h)
         reaches_edge = ((found_box[0] <= x0 and x0 > 0) or (found_box[1] <= y0 and y0 > 0)
                         or (found_box[2] >= x1 and x1 < w) or (found_box[3] >= y1 and y1 < h))
         if not reaches_edge or found_box == box:
             return found_box
         box = found_box
     return found_box
+
+
+WATERLINE_SLACK = 0.35
+"""Columns whose lowest hull-coloured pixel is this fraction of the box's height above
+the waterline belong to another hull, farther away (roll tilts a waterline by less)."""
+
+
+def trim_to_waterline(mask: np.ndarray, box: Box, origin: tuple[int, int],
+                      image_height_px: int) -> Box:
+    """`box` cut to the columns whose hull (or artwork) pixels reach down to its waterline.
+
+    A hull's waterline is one line in the image; a farther hull's is nearer the horizon,
+    higher up. Where two hulls of one colour touch in the image, the columns of the
+    farther one end above the nearer one's waterline and are cut away, keeping the run
+    of columns around the lowest. `mask` (`body_mask`) has its (0, 0) at `origin`. A box
+    the frame's bottom edge cuts is left whole: its waterline is not in the picture.
+    """
+    if box[3] >= image_height_px:
+        return box
+    ox, oy = origin
+    x0, y0, x1, y1 = box[0] - ox, box[1] - oy, box[2] - ox, box[3] - oy
+    sub = mask[y0:y1, x0:x1] > 0
+    if sub.size == 0:
+        return box
+    rows = np.arange(sub.shape[0])[:, None]
+    lowest = np.where(sub, rows, -1).max(axis=0)  # per column; −1 where none lit
+    waterline = int(lowest.max())
+    keep = lowest >= waterline - WATERLINE_SLACK * sub.shape[0]
+    # the run of kept columns around the lowest column (gaps of a few px are seams)
+    centre_col = int(np.argmax(lowest))
+    left = right = centre_col
+    gap_px = max(2, sub.shape[0] // 8)
+    while left > 0 and (keep[max(0, left - gap_px):left].any()):
+        left -= 1
+    while right < len(keep) - 1 and (keep[right + 1:right + 1 + gap_px].any()):
+        right += 1
+    cols = np.flatnonzero(keep[left:right + 1]) + left
+    nx0, nx1 = int(cols[0]) + x0, int(cols[-1]) + 1 + x0
+    lit_rows = np.flatnonzero(sub[:, cols[0] - 0:cols[-1] + 1].any(axis=1))
+    ny0, ny1 = int(lit_rows[0]) + y0, int(lit_rows[-1]) + 1 + y0
+    return (nx0 + ox, ny0 + oy, nx1 + ox, ny1 + oy)
 
 
 def grow(box: Box, margin: float, width_px: int, height_px: int, pad_px: int = 4) -> Box:

@@ -23,7 +23,16 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from companion.vision.hull import ORANGE, Box, HueBand, grow, overlaps, union
+from companion.vision.hull import (
+    ORANGE,
+    Box,
+    HueBand,
+    body_mask,
+    grow,
+    overlaps,
+    trim_to_waterline,
+    union,
+)
 
 HUE_BINS = 30
 SEARCH_MARGIN = 0.5
@@ -106,15 +115,15 @@ class HueTracker:
         window = (last[0] - sx0, last[1] - sy0, last[2] - last[0], last[3] - last[1])
         _, (wx, wy, ww, wh) = cv2.meanShift(likelihood, window, _CRITERIA)
         mode = (wx + sx0, wy + sy0, wx + ww + sx0, wy + wh + sy0)
-        n, _labels, stats, _ = cv2.connectedComponentsWithStats(
-            cv2.morphologyEx(likelihood, cv2.MORPH_CLOSE, _CLOSE), connectivity=8)
+        closed = cv2.morphologyEx(likelihood, cv2.MORPH_CLOSE, _CLOSE)
+        n, _labels, stats, _ = cv2.connectedComponentsWithStats(closed, connectivity=8)
         parts = [(int(stats[i, 0] + sx0), int(stats[i, 1] + sy0),
                   int(stats[i, 0] + stats[i, 2] + sx0), int(stats[i, 1] + stats[i, 3] + sy0))
                  for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= 4]
         meeting = [p for p in parts if overlaps(p, mode)]
         if not meeting:
             return self._lose(last, "no target colour near the last position")
-        box = union(meeting)
+        box = trim_to_waterline(body_mask(closed, hsv), union(meeting), (sx0, sy0), h)
         bx0, by0, bx1, by1 = box
         area = float((bx1 - bx0) * (by1 - by0))
         inner = likelihood[by0 - sy0:by1 - sy0, bx0 - sx0:bx1 - sx0]
