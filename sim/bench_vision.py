@@ -103,14 +103,17 @@ def column(sitl: object, spacing_m: float = 3.0) -> None:
         boat.hull.after_step = (0.0, 0.0, body.angle)
 
 
-def realtime_loop(boats: int = 4, seconds: float = 10.0) -> dict[str, float]:
+def realtime_loop(boats: int = 4, seconds: float = 10.0,
+                  vision: bool = True) -> dict[str, float]:
+    """Real-time SITL (speedup 1), the detector on a worker thread (its real latency);
+    `vision` False: the same with the cameras only, the loop's baseline."""
     from autopilot_bridge.link import free_loopback_port, open_link
     from sim.scenarios import SCENARIOS
     from sim.sitl import Sitl
 
     link = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")
-    sitl = Sitl(boats, [link], seed=1, speedup=1.0, vision=True, detector_latency_s=None,
-                scenario=SCENARIOS["calm"])
+    sitl = Sitl(boats, [link], seed=1, speedup=1.0, cameras=True, vision=vision,
+                detector_latency_s=None, scenario=SCENARIOS["calm"])
     column(sitl)
     try:
         sitl.run(seconds)
@@ -141,12 +144,16 @@ def run(reps: int = 5, table: bool = False, views_per_bin: int = 8,
                   f"{PAPER_DETECT_MS:.0f} | {found}/{len(frames)} |")
     tr = tracker_ms(frames, reps)
     print(f"| tracker mean-shift | {tr:.3f} ({1000 / tr:.0f} Hz) | {PAPER_TRACK_MS:.0f} | — |")
-    loop = realtime_loop(seconds=loop_seconds)
-    print(f"\nreal-time SITL, 4 boats, cameras 10 Hz, FAST+SIFT on a worker thread, "
-          f"{loop_seconds:g} s: loop {loop['rate_hz']:.1f} Hz of 100 (tick gap median "
-          f"{loop['p50_ms']:.1f} ms, p99 {loop['p99_ms']:.1f} ms, max {loop['max_ms']:.1f} ms), "
-          f"{loop['detector_runs_s']:.1f} detections/s, {loop['found_boats']:.0f} boats "
-          f"tracking their target at the end, {loop['tick_faults']:.0f} hook faults")
+    print(f"\nreal-time SITL, 4 boats, cameras 10 Hz, {loop_seconds:g} s, the loop's own timing:")
+    print("| run | loop rate (of 100 Hz) | tick gap median | p99 | max | detections/s | "
+          "boats tracking at the end |")
+    print("|---|---|---|---|---|---|---|")
+    for vision in (False, True):
+        loop = realtime_loop(seconds=loop_seconds, vision=vision)
+        label = "cameras + FAST+SIFT on a worker thread" if vision else "cameras only"
+        print(f"| {label} | {loop['rate_hz']:.1f} Hz | {loop['p50_ms']:.1f} ms | "
+              f"{loop['p99_ms']:.1f} ms | {loop['max_ms']:.1f} ms | "
+              f"{loop['detector_runs_s']:.1f} | {loop['found_boats']:.0f} of 3 |")
     if table:
         from companion.vision.scale_table import DEFAULT_TABLE, ScaleTable
         from sim.vision_accuracy import evaluate, format_table

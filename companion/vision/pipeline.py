@@ -45,6 +45,10 @@ Submit = Callable[[Callable[[], Any], float, Callable[[Stamped], None]], bool]
 """`Runner.submit`: a job, the capture time of its input, and where its result goes."""
 
 WHITE, RED = (255, 255, 255), (0, 0, 255)
+VERIFY_INTERVAL_S = 0.5
+"""While tracking, how often the detector checks the track is on the right boat: the
+paper's slow outer loop. Faster buys nothing the tracker does not give and costs the
+CPU the control loop shares (measured in `corral bench --vision`)."""
 
 
 @dataclass(frozen=True)
@@ -88,10 +92,13 @@ class VisionPipeline:
     def __init__(self, source: FrameSource, detector: Detector, camera: CameraConfig,
                  table: ScaleTable, submit: Submit, clock: Clock,
                  snapshot_dir: Path | None = None, switch: SwitchA | None = None,
-                 track_latency_s: float = 0.0) -> None:
+                 track_latency_s: float = 0.0,
+                 verify_interval_s: float = VERIFY_INTERVAL_S) -> None:
         """`track_latency_s` > 0 holds each tracker report until that long after its
         frame's capture (control clock): SITL's stand-in for a slower tracker, such as the
-        paper's 100 ms. The detector's latency is the worker's (`Runner.submit`)."""
+        paper's 100 ms. The detector's latency is the worker's (`Runner.submit`); while
+        tracking it runs at most every `verify_interval_s`, while detecting on every frame
+        the worker takes."""
         if not (math.isfinite(track_latency_s) and track_latency_s >= 0):
             raise ValueError(f"tracker latency must be finite and >= 0, not {track_latency_s}")
         self.clock = clock
@@ -111,6 +118,8 @@ class VisionPipeline:
         self.frames = self.detections = self.detector_runs = 0
         self._in_flight = False
         self._undetected: Frame | None = None
+        self.verify_interval_s = verify_interval_s
+        self._last_submit_s = -math.inf
         self._snapshot_wanted = False
         self.snapshots: list[Path] = []
 
@@ -126,13 +135,16 @@ class VisionPipeline:
             if tracked is not None:
                 self._report_track(tracked, frame.capture_s)
             self._undetected = frame
-        if not self._in_flight and self._undetected is not None:
+        tracking = self.switch.state is State.TRACK
+        verify_due = now_s >= self._last_submit_s + self.verify_interval_s
+        if not self._in_flight and self._undetected is not None and (verify_due or not tracking):
             # the newest frame not yet detected on; a busy worker is asked again next tick
             frame = self._undetected
             search = self.switch.search(frame.image_bgr.shape)
             job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px,
                                     search.target_height_px)
             if self.submit(job, frame.capture_s, functools.partial(self._on_detection, frame)):
+                self._last_submit_s = now_s
                 self._in_flight = True
                 self._undetected = None
                 self.detector_runs += 1
