@@ -172,4 +172,6 @@ def main(argv: list[str]) -> int:
         runner.run()
     finally:
         runner.close()
+        if boat.autopilot.vision is not None:
+            boat.autopilot.vision.close()
     return 0

@@ -180,6 +180,10 @@ class VisionPipeline:
         else:
             self.report = report
 
+    def close(self) -> None:
+        """Release the camera (its capture thread stops)."""
+        self.source.close()
+
     def request_snapshot(self) -> None:
         """Write the next frame, annotated, as a JPEG in `snapshot_dir`."""
         self._snapshot_wanted = True
