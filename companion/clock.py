@@ -53,3 +53,9 @@ def unix_time_us() -> int:
 def perf_s() -> float:
     """A high-resolution timer for benchmarks only."""
     return time.perf_counter()
+
+
+def thread_cpu_s() -> float:
+    """CPU time of the calling thread (s): a benchmark's cost on one core, whatever else
+    the machine runs."""
+    return time.thread_time()

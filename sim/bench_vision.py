@@ -1,7 +1,8 @@
 """`corral bench --vision`: the vision rows. Figures only; nothing here passes or fails.
 
-- Per-frame time at 640×480 of each detector, beside the paper's 1000 ms (Core 2 Duo):
-  a plain FAST + SIFT pass over the whole frame (no budget, no window: the baseline),
+- Per-frame CPU time on one core at 640×480 of each detector, beside the paper's 1000 ms
+  (Core 2 Duo): OpenCV's SIFT on the whole frame and a plain FAST + SIFT pass over it
+  (no budget, no window: the baselines),
   our detector with no prior (hull-coloured proposals, then the frame), and re-detection
   in a window around the predicted position (Switch A's case while tracking).
 - Per-frame time of the mean-shift tracker, beside the paper's 100 ms.
@@ -18,7 +19,7 @@ from collections.abc import Callable
 
 import cv2
 
-from companion.clock import perf_s
+from companion.clock import thread_cpu_s
 from companion.vision.detector import DETECTORS, FAST_THRESHOLD, SIFT_SIZE_PX
 from companion.vision.hull import grow
 from companion.vision.reference import ReferenceImage
@@ -41,11 +42,18 @@ def bench_frames() -> list[CameraFrame]:
 
 
 def _median_ms(fn: Callable[[], object], reps: int) -> float:
-    times = []
-    for _ in range(reps):
-        t0 = perf_s()
-        fn()
-        times.append((perf_s() - t0) * 1000.0)
+    """Median CPU time of `fn` on this thread (ms), with OpenCV held to this one thread:
+    the cost on one core, not the wall time a loaded machine stretches."""
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        times = []
+        for _ in range(reps):
+            t0 = thread_cpu_s()
+            fn()
+            times.append((thread_cpu_s() - t0) * 1000.0)
+    finally:
+        cv2.setNumThreads(threads)
     return statistics.median(times)
 
 
@@ -59,6 +67,17 @@ def plain_fast_sift_ms(frames: list[CameraFrame], reps: int) -> float:
         for g in grays:
             kps = [cv2.KeyPoint(k.pt[0], k.pt[1], SIFT_SIZE_PX, 0.0) for k in fast.detect(g)]
             sift.compute(g, kps)
+    return _median_ms(run, reps) / len(frames)
+
+
+def plain_sift_ms(frames: list[CameraFrame], reps: int) -> float:
+    """OpenCV's own SIFT, detector and descriptor, on the whole frame (the usual baseline)."""
+    sift = cv2.SIFT_create()
+    grays = [cv2.cvtColor(f.image, cv2.COLOR_BGR2GRAY) for f in frames]
+
+    def run() -> None:
+        for g in grays:
+            sift.detectAndCompute(g, None)
     return _median_ms(run, reps) / len(frames)
 
 
@@ -132,8 +151,11 @@ def run(reps: int = 5, table: bool = False, views_per_bin: int = 8,
         loop_seconds: float = 10.0) -> None:
     frames = bench_frames()
     plain = plain_fast_sift_ms(frames, reps)
-    print("| row | Corral (ms a frame) | paper (Core 2 Duo) | frames found |")
+    sift_ms = plain_sift_ms(frames, max(1, reps // 2))
+    print("| row | Corral (CPU ms a frame, one core) | paper (Core 2 Duo) | frames found |")
     print("|---|---|---|---|")
+    print(f"| OpenCV SIFT (its own detector and descriptors), whole 640×480 frame | "
+          f"{sift_ms:.1f} | {PAPER_DETECT_MS:.0f} | — |")
     print(f"| plain FAST+SIFT, whole 640×480 frame, no budget | {plain:.1f} | "
           f"{PAPER_DETECT_MS:.0f} | — |")
     for name in DETECTORS:
