@@ -32,9 +32,6 @@ class LoopTiming:
         self.last_s = wall_s
         self.ticks += 1
 
-    def reset(self) -> None:
-        self.__init__()  # type: ignore[misc]
-
     @property
     def rate_hz(self) -> float:
         """Ticks per wall second since the first."""

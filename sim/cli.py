@@ -9,6 +9,7 @@ from pathlib import Path
 
 from autopilot_bridge.link import LinkError
 from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
+from companion.runtime import SLOW_WORK_LATENCY_S
 from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
@@ -38,6 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="save camera frames and a ground-truth log here")
     p.add_argument("--cameras", action="store_true",
                    help="render every boat's camera even when not recording")
+    p.add_argument("--vision", action="store_true",
+                   help="run the companion's vision on each boat's camera (boat i looks "
+                        "for boat i + 1); MAV_CMD_IMAGE_START_CAPTURE saves an annotated JPEG")
+    p.add_argument("--detector-latency", type=finite_float(0.0), default=None, metavar="S",
+                   help="with --vision: release detections S s of sim time after their "
+                        "frame (default 0.3; the paper's detector took 1.0)")
+    p.add_argument("--real-latency", action="store_true",
+                   help="with --vision: the detector on a worker thread, its real latency")
     return p
 
 
@@ -52,7 +61,10 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record)
+                    record_dir=args.record, vision=args.vision,
+                    detector_latency_s=None if args.real_latency else (
+                        SLOW_WORK_LATENCY_S if args.detector_latency is None
+                        else args.detector_latency))
     except (ParamError, MissionStoreError, OSError) as e:  # a bad file names its line
         for link in links:
             link.close()

@@ -37,10 +37,10 @@ def test_a_photo_of_the_artwork_finds_its_boat(tmp_path: Path) -> None:
 
 
 def test_bad_reference_files_are_named(tmp_path: Path) -> None:
-    with pytest.raises(ReferenceError, match="missing.png: no such"):
+    with pytest.raises(ReferenceError, match=r"missing\.png: no such"):
         ReferenceImage.load(tmp_path / "missing.png")
     (tmp_path / "notes.png").write_text("not an image", encoding="utf-8")
-    with pytest.raises(ReferenceError, match="notes.png: not an image"):
+    with pytest.raises(ReferenceError, match=r"notes\.png: not an image"):
         ReferenceImage.load(tmp_path / "notes.png")
     cv2.imwrite(str(tmp_path / "tiny.png"), np.zeros((10, 10), np.uint8))
     with pytest.raises(ReferenceError, match="too small"):
@@ -50,9 +50,9 @@ def test_bad_reference_files_are_named(tmp_path: Path) -> None:
 def test_camera_table_is_part_of_the_config_schema() -> None:
     check_config({"camera": {"device": "0", "api": "v4l2", "reference": "t.png",
                              "detector": "orb", "scale_table": "s.txt"}}, Path("c.toml"))
-    with pytest.raises(ConfigError, match="unknown key camera.devise"):
+    with pytest.raises(ConfigError, match=r"unknown key camera\.devise"):
         check_config({"camera": {"devise": "0"}}, Path("c.toml"))
-    with pytest.raises(ConfigError, match="camera.device .* must be a str"):
+    with pytest.raises(ConfigError, match=r"camera\.device .* must be a str"):
         check_config({"camera": {"device": 0}}, Path("c.toml"))
 
 
@@ -65,7 +65,7 @@ def test_open_vision_names_what_is_missing_or_wrong(tmp_path: Path) -> None:
 
     with pytest.raises(CameraError, match="reference image"):
         open_vision({"device": "0"}, CAMERA, SimClock(), submit, None)
-    with pytest.raises(CameraError, match="camera.detector = 'surf'"):
+    with pytest.raises(CameraError, match=r"camera\.detector = 'surf'"):
         open_vision({"device": "0", "reference": str(photo), "detector": "surf"}, CAMERA,
                     SimClock(), submit, None)
     with pytest.raises(CameraError, match="could not be opened"):
