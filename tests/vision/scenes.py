@@ -88,7 +88,7 @@ def place(boat: SimBoat, north_m: float, east_m: float, heading_rad: float) -> N
 
 
 def scene(paths: dict[int, Path], target: int = 1, latency_s: float = 0.3,
-          seed: int = 3) -> Scene:
+          seed: int = 3, track_latency_s: float = 0.0) -> Scene:
     """Boat 0 (ours, the camera) and the others on `paths`; we look for `target`."""
     world = World(WorldSpec(environment=EnvironmentSpec()), seed=seed)
     for index in range(max(paths) + 1):
@@ -100,7 +100,8 @@ def scene(paths: dict[int, Path], target: int = 1, latency_s: float = 0.3,
     source = SimFrameSource()
     reference = ReferenceImage.from_array(marker_image(target), f"boat {target}")
     pipeline = VisionPipeline(source, FastSiftDetector(reference), CAMERA,
-                              ScaleTable.load(DEFAULT_TABLE), runner.submit, world.clock)
+                              ScaleTable.load(DEFAULT_TABLE), runner.submit, world.clock,
+                              track_latency_s=track_latency_s)
     s = Scene(world, runner, pipeline, source, paths)
     s._camera = camera  # type: ignore[attr-defined]
     runner.on_tick = s._tick

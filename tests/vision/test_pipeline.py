@@ -47,6 +47,17 @@ def test_detection_arrives_one_latency_after_its_frame_and_says_how_old_it_is() 
     assert on_target(last.report, last.truths[1])
 
 
+def test_papers_timing_detections_after_1_s_and_tracks_after_100_ms() -> None:
+    s = scene({0: still(0.0, 0.0, 0.0), 1: still(3.5, -0.6, EAST)}, latency_s=1.0,
+              track_latency_s=0.1)
+    s.run(3.0)
+    tracked = [x for x in s.samples if x.time_s > 2.0]
+    assert all(x.report.found and x.report.source == "tracker" for x in tracked)
+    ages = [x.report.age_s(x.time_s) for x in tracked]
+    # held 0.1 s after their frame, and replaced by the next a frame period later
+    assert min(ages) >= 0.1 - 1e-9 and max(ages) <= 0.2 + 1e-9
+
+
 def test_gcs_reads_landing_target_at_the_true_bearing_and_range(tmp_path: Path) -> None:
     s = scene({0: still(0.0, 0.0, 0.0), 1: still(4.0, 1.0, EAST)})
     s.pipeline.snapshot_dir = tmp_path
