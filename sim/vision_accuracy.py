@@ -2,7 +2,9 @@
 
 Views are staged (`sim.vision_cli.staged_frame`): the target at a range drawn in each
 bin, a bearing across the field of view and an approach angle all round, in a named sea
-state. On each view:
+state. They are recorded (`record_views`: PNG frames, lossless, and their ground truth,
+as `corral sim --record` writes them) and scored from the recording (`load_views`,
+`score_views`). On each view:
 - the detector runs on the whole frame (no prior), and is judged by the intersection
   over union of its box with the true box (≥ 0.5 is a hit, the usual object-detection
   rule); a view counts towards recall when the target's artwork faces the camera within
@@ -16,11 +18,14 @@ state. On each view:
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
+import cv2
 import numpy as np
 
 from companion.camera import CameraConfig
@@ -29,7 +34,7 @@ from companion.vision.hull import Box
 from companion.vision.pipeline import range_from_box
 from companion.vision.scale_table import ScaleTable
 from companion.vision.tracker import HueTracker
-from sim.camera import CameraSpec, TargetTruth
+from sim.camera import CameraFrame, CameraSpec, TargetTruth
 from sim.vision_cli import DEFAULT_SPEC, staged_frame
 from sim.world import SimBoards
 
@@ -111,21 +116,25 @@ def _errors(score: BinScore, box: Box, truth: TargetTruth, table: ScaleTable,
         score.range_err_pct.append(100.0 * abs(r - truth.range_m) / truth.range_m)
 
 
-def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
-             scenarios: Sequence[str] = SCENARIOS, seed: int = 7,
-             spec: CameraSpec = DEFAULT_SPEC,
-             bins: Sequence[tuple[float, float]] = RANGE_BINS_M,
-             decoy: Detector | None = None) -> dict[tuple[float, float], BinScore]:
-    """Scores by range bin over every scenario; the views are drawn from `seed`.
+@dataclass
+class View:
+    """One staged view: its frames (the first for the detector, all for the tracker)."""
 
-    `decoy` is the same detector built for another boat's artwork: whatever it finds on
-    these frames is a false detection, counted against precision."""
+    scenario: str
+    bin_m: tuple[float, float]
+    approach_rad: float
+    frames: list[CameraFrame]
+
+
+def stage_views(views_per_bin: int = 3, scenarios: Sequence[str] = SCENARIOS, seed: int = 7,
+                spec: CameraSpec = DEFAULT_SPEC,
+                bins: Sequence[tuple[float, float]] = RANGE_BINS_M) -> Iterator[View]:
+    """The views, drawn from `seed`: range in each bin, bearing across the field of view,
+    approach all round; then `TRACK_FRAMES` more frames while both boats move."""
     rng = np.random.default_rng(seed)
     half_fov = math.radians(spec.hfov_deg) / 2
-    scores = {b: BinScore() for b in bins}
     for scenario in scenarios:
         for lo, hi in bins:
-            score = scores[(lo, hi)]
             for _ in range(views_per_bin):
                 r = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
                 # across the field of view, keeping the hull's centre inside it
@@ -133,16 +142,94 @@ def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
                 approach = float(rng.uniform(-math.pi, math.pi))
                 if r < 1.0:  # nearer than 1 m only a broadside fits in front of the lens
                     approach = math.copysign(float(rng.uniform(0.35, 0.65)) * math.pi, approach)
-                _score_view(detector, table, score, r, bearing, approach, scenario,
-                            int(rng.integers(1 << 30)), rng, spec, decoy)
-    return scores
+                stage = staged_frame(r, bearing, approach, scenario, int(rng.integers(1 << 30)),
+                                     spec)
+                frames = [stage.frame]
+                SimBoards(stage.world.boats[1]).command_thrusters(*rng.uniform(-0.4, 0.6, 2))
+                SimBoards(stage.world.boats[0]).command_thrusters(*rng.uniform(-0.2, 0.3, 2))
+                for _ in range(TRACK_FRAMES):
+                    while True:
+                        stage.world.step()
+                        if stage.camera.due():
+                            break
+                    frames.append(stage.camera.render())
+                yield View(scenario, (lo, hi), approach, frames)
 
 
-def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float,
-                bearing: float, approach: float, scenario: str, seed: int,
-                rng: np.random.Generator, spec: CameraSpec, decoy: Detector | None) -> None:
-    stage = staged_frame(r, bearing, approach, scenario, seed, spec)
-    frame, truth, world, camera = stage.frame, stage.truth, stage.world, stage.camera
+def record_views(views: Iterator[View], directory: Path) -> int:
+    """Write the views as `corral sim --record` does (frames.jsonl and boat-1/*.png, with
+    each line's view, sea state, bin and approach added); the number of views."""
+    directory.mkdir(parents=True, exist_ok=True)
+    count = 0
+    with open(directory / "views.jsonl", "w", encoding="utf-8") as index:
+        for n, view in enumerate(views):
+            files = []
+            for k, frame in enumerate(view.frames):
+                rel = Path("boat-1") / f"{n:04d}-{k}.png"
+                (directory / rel).parent.mkdir(exist_ok=True)
+                cv2.imwrite(str(directory / rel), frame.image)  # PNG: lossless
+                files.append({"t": frame.time_s, "file": str(rel),
+                              "targets": [{**asdict(t), "bbox_px": list(t.bbox_px),
+                                           "centroid_px": list(t.centroid_px),
+                                           "occluded_by": list(t.occluded_by)}
+                                          for t in frame.targets]})
+            index.write(json.dumps({"view": n, "scenario": view.scenario,
+                                    "bin_m": list(view.bin_m),
+                                    "approach_rad": view.approach_rad,
+                                    "frames": files}) + "\n")
+            count += 1
+    return count
+
+
+def load_views(directory: Path) -> Iterator[View]:
+    """The views `record_views` wrote, frames read back from their files."""
+    with open(directory / "views.jsonl", encoding="utf-8") as index:
+        for line in index:
+            v = json.loads(line)
+            frames = []
+            for f in v["frames"]:
+                image = cv2.imread(str(directory / f["file"]))
+                if image is None:
+                    raise ValueError(f"{directory / f['file']}: missing or unreadable frame")
+                targets = [TargetTruth(t["boat_index"], tuple(t["bbox_px"]),
+                                       tuple(t["centroid_px"]), t["range_m"], t["bearing_rad"],
+                                       t["injected_error_px"], tuple(t["occluded_by"]))
+                           for t in f["targets"]]
+                frames.append(CameraFrame(f["t"], 0, image, targets))
+            yield View(v["scenario"], (v["bin_m"][0], v["bin_m"][1]), v["approach_rad"],
+                       frames)
+
+
+def score_views(views: Iterable[View], detector: Detector, table: ScaleTable,
+                decoy: Detector | None = None,
+                spec: CameraSpec = DEFAULT_SPEC) -> dict[tuple[float, float], BinScore]:
+    """Scores by range bin. `decoy` is the same detector built for another boat's
+    artwork: whatever it finds on these frames is a false detection, against precision."""
+    scores: dict[tuple[float, float], BinScore] = {}
+    for view in views:
+        _score_view(view, detector, table, scores.setdefault(view.bin_m, BinScore()), spec,
+                    decoy)
+    return dict(sorted(scores.items()))
+
+
+def evaluate(detector: Detector, table: ScaleTable, views_per_bin: int = 3,
+             scenarios: Sequence[str] = SCENARIOS, seed: int = 7,
+             spec: CameraSpec = DEFAULT_SPEC,
+             bins: Sequence[tuple[float, float]] = RANGE_BINS_M,
+             decoy: Detector | None = None) -> dict[tuple[float, float], BinScore]:
+    """Stage the views and score them at once (no recording)."""
+    return score_views(stage_views(views_per_bin, scenarios, seed, spec, bins), detector,
+                       table, decoy, spec)
+
+
+def _truth(frame: CameraFrame) -> TargetTruth | None:
+    return next((t for t in frame.targets if t.boat_index == 1), None)
+
+
+def _score_view(view: View, detector: Detector, table: ScaleTable, score: BinScore,
+                spec: CameraSpec, decoy: Detector | None) -> None:
+    frame = view.frames[0]
+    truth = _truth(frame)
     if truth is None:
         return
     found = detector.detect(frame.image)
@@ -150,24 +237,17 @@ def _score_view(detector: Detector, table: ScaleTable, score: BinScore, r: float
         score.detect_found += 1
     if decoy is not None and decoy.detect(frame.image) is not None:
         score.detect_found += 1  # never a hit: that boat is not in the picture
-    if artwork_faces_camera(approach):
+    if artwork_faces_camera(view.approach_rad):
         score.detect_visible += 1
     if found is not None and iou(found.box_px, truth.bbox_px) >= HIT_IOU:
         score.detect_hits += 1
         _errors(score, found.box_px, truth, table, spec)
-    # The tracker from the true box, over frames in which both boats move.
+    # The tracker from the true box, over the frames in which both boats move.
     tracker = HueTracker()
     if not tracker.start(frame.image, truth.bbox_px):
         return
-    SimBoards(world.boats[1]).command_thrusters(*rng.uniform(-0.4, 0.6, 2))
-    SimBoards(world.boats[0]).command_thrusters(*rng.uniform(-0.2, 0.3, 2))
-    for _ in range(TRACK_FRAMES):
-        while True:
-            world.step()
-            if camera.due():
-                break
-        frame = camera.render()
-        truth = next((t for t in frame.targets if t.boat_index == 1), None)
+    for frame in view.frames[1:]:
+        truth = _truth(frame)
         result = tracker.update(frame.image) if tracker.tracking else None
         if truth is not None:
             score.track_visible += 1

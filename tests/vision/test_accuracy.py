@@ -1,8 +1,9 @@
 """Detection, tracking and range against the simulator's ground truth, by range bin.
 
 Frames are rendered in `calm`, `river` and `choppy`, at ranges 0.5–8 m, bearings across
-the field of view and approach angles all round (`sim.vision_accuracy`); three views a
-bin a sea state, five tracked frames each, judged against the true box (IoU ≥ 0.5), the
+the field of view and approach angles all round (`sim.vision_accuracy`), recorded to PNG
+with their ground truth and read back; three views a bin a sea state, five tracked
+frames each, judged against the true box (IoU ≥ 0.5), the
 projected true centre and the true range. A second detector built for another boat's
 artwork runs on the same frames: anything it finds is a false detection.
 
@@ -25,6 +26,7 @@ The bounds, and why (the full table is in `corral bench --vision --vision-table`
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -32,7 +34,7 @@ from companion.vision.detector import DETECTORS
 from companion.vision.reference import ReferenceImage
 from companion.vision.scale_table import DEFAULT_TABLE, ScaleTable
 from sim.camera import marker_image
-from sim.vision_accuracy import evaluate, format_table
+from sim.vision_accuracy import format_table, load_views, record_views, score_views, stage_views
 
 RECALL_MIN = {"fast+sift": {0.5: 0.6, 1.0: 0.7, 2.0: 0.7, 4.0: 0.7},
               "orb": {0.5: 0.4, 1.0: 0.4, 2.0: 0.4, 4.0: 0.4}}
@@ -40,12 +42,21 @@ CENTROID_REL_MAX = {0.5: 0.25, 1.0: 0.15, 2.0: 0.15, 4.0: 0.15}
 RANGE_PCT_MAX = {0.5: 30.0, 1.0: 10.0, 2.0: 10.0, 4.0: 10.0}
 
 
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The frames, recorded once for both detectors."""
+    directory = tmp_path_factory.mktemp("vision-views")
+    assert record_views(stage_views(views_per_bin=3, seed=7), directory) == 36
+    return directory
+
+
 @pytest.mark.parametrize("name", list(DETECTORS))
-def test_accuracy_by_range_against_ground_truth(name: str) -> None:
+def test_accuracy_by_range_against_ground_truth(name: str, recording: Path) -> None:
     cls = DETECTORS[name]
-    scores = evaluate(cls(ReferenceImage.from_array(marker_image(1), "boat 1")),
-                      ScaleTable.load(DEFAULT_TABLE), views_per_bin=3, seed=7,
-                      decoy=cls(ReferenceImage.from_array(marker_image(2), "boat 2")))
+    scores = score_views(load_views(recording),
+                         cls(ReferenceImage.from_array(marker_image(1), "boat 1")),
+                         ScaleTable.load(DEFAULT_TABLE),
+                         decoy=cls(ReferenceImage.from_array(marker_image(2), "boat 2")))
     print(format_table(name, scores))
     for (lo, _hi), s in scores.items():
         where = f"{name}, {lo:g} m bin"
