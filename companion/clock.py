@@ -59,3 +59,9 @@ def process_cpu_s() -> float:
     """CPU time this process has used, every thread together: for tests that check a loop
     does not spin while it waits."""
     return time.process_time()
+
+
+def thread_cpu_s() -> float:
+    """CPU time of the calling thread (s): a benchmark's cost on one core, whatever else
+    the machine runs."""
+    return time.thread_time()

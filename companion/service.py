@@ -13,8 +13,9 @@
     dir = "/var/lib/corral"  # params.parm and missions.json
     [log]
     dir = "/var/log/corral"  # a tlog and a CAN bus log per run, and corral.log
-    [camera]
-    device = "/dev/video0"
+    [camera]                # optional: the vision pipeline (companion.vision)
+    device = "0"            # V4L2 index, a path, or a GStreamer pipeline string
+    reference = "target.png"
 
 `--check` validates the file and the hardware it names (the CAN bus and the nodes on
 it, the camera device, the links, the directories, the key file) without starting.
@@ -43,10 +44,12 @@ from autopilot_bridge.router import Router
 from autopilot_bridge.signing import SigningKeyError
 from autopilot_bridge.tlog import TelemetryLog
 from companion.boards import Boards
+from companion.camera import CameraConfig
 from companion.clock import Clock, WallClock
 from companion.run_logs import start_run
 from companion.runtime import Plant, Runner, build_boat
 from companion.sd_notify import Notifier, Watchdog, watchdog_period_s
+from companion.vision.pipeline import open_vision
 from params import ParamStore
 
 DEFAULT_LINK = "udpin:0.0.0.0:14550"
@@ -71,7 +74,11 @@ CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
     "log": {"dir": (str, "where the tlog, the CAN bus log and corral.log go"),
             "keep_runs": (int, "runs of logs kept"),
             "max_bytes": (int, "size at which corral.log rolls over")},
-    "camera": {"device": (str, "camera device")},
+    "camera": {"device": (str, "V4L2 index, device or file path, or GStreamer pipeline"),
+               "api": (str, "VideoCapture backend: any, v4l2, gstreamer, ffmpeg"),
+               "reference": (str, "photo of the target's artwork"),
+               "detector": (str, "fast+sift (the paper's) or orb"),
+               "scale_table": (str, "scale table file (corral vision calibrate)")},
 }
 
 
@@ -197,6 +204,21 @@ def main(argv: list[str]) -> int:
     watchdog = Watchdog(notifier, wall, watchdog_period_s())
     runner = Runner(router, [boat], opened.clock, speedup=1.0, plant=opened.plant, wall=wall,
                     on_tick=watchdog.tick)
+    if "camera" in config:
+        try:
+            boat.autopilot.vision = vision = open_vision(
+                config["camera"], CameraConfig.from_params(boat.autopilot.params),
+                opened.clock, runner.submit, state_dir / "vision")
+        except (ValueError, RuntimeError) as e:  # CameraError, ReferenceError, ScaleTableError
+            shut_down(opened, runner)
+            print(f"corral run: {e}", file=sys.stderr)
+            return 2
+
+        def tick() -> None:
+            watchdog.tick()
+            vision.step()
+
+        runner.on_tick = tick
     signal.signal(signal.SIGTERM, lambda *_: runner.stop())
     signal.signal(signal.SIGINT, lambda *_: runner.stop())
     print(f"corral run: system id {boat.vehicle.system_id}, boards "
@@ -209,6 +231,8 @@ def main(argv: list[str]) -> int:
     finally:
         notifier.notify("STOPPING=1")
         shut_down(opened, runner)
+        if boat.autopilot.vision is not None:
+            boat.autopilot.vision.close()
     return 0
 
 
@@ -224,6 +248,6 @@ def shut_down(opened: OpenedBoards, runner: Runner) -> None:
 
 def check_files(config: dict[str, Any]) -> None:
     """What must exist before a start: the signing key file the config names."""
-    key = config.get("signing", {}).get("key_file")
+    key = config.get("links", {}).get("signing_key")
     if key is not None and not Path(key).is_file():
-        raise ConfigError(f"signing.key_file = {key!r}: no such file")
+        raise ConfigError(f"links.signing_key = {key!r}: no such file")

@@ -156,6 +156,10 @@ def main(argv: list[str]) -> int:
                    help="seeds per compensator on/off cell")
     p.add_argument("--keep-seconds", type=finite_float(0.0, low_inclusive=False),
                    default=600.0, help="simulated station-keeping time per run")
+    p.add_argument("--vision", action="store_true",
+                   help="only the vision rows (sim.bench_vision): detectors, tracker, loop rate")
+    p.add_argument("--vision-table", action="store_true",
+                   help="with --vision, also the accuracy table by range")
     args = p.parse_args(argv)
     if args.can:
         from sim import bench_can
@@ -173,6 +177,11 @@ def main(argv: list[str]) -> int:
         from sim import bench_disturbance
 
         bench_disturbance.run(args.runs, args.keep_seconds)
+        return 0
+    if args.vision:
+        from sim import bench_vision
+
+        bench_vision.run(table=args.vision_table)
         return 0
     if args.lossy:
         _quiet_mavsdk()

@@ -10,6 +10,7 @@ from pathlib import Path
 from autopilot_bridge.link import LinkError
 from autopilot_bridge.signing import SigningKeyError
 from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
+from companion.runtime import SLOW_WORK_LATENCY_S
 from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
@@ -48,6 +49,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", type=Path, metavar="FILE",
                    help="MAVLink signing key for every boat: 64 hex digits or 'passphrase: "
                    "TEXT' (default: each boat's signing.key in its state directory, if any)")
+    p.add_argument("--vision", action="store_true",
+                   help="run the companion's vision on each boat's camera (boat i looks "
+                        "for boat i + 1); MAV_CMD_IMAGE_START_CAPTURE saves an annotated JPEG")
+    p.add_argument("--detector-latency", type=finite_float(0.0), default=None, metavar="S",
+                   help="with --vision: release detections S s of sim time after their "
+                        "frame (default 0.3; the paper's detector took 1.0)")
+    p.add_argument("--real-latency", action="store_true",
+                   help="with --vision: the detector on a worker thread, its real latency")
     return p
 
 
@@ -64,7 +73,11 @@ def main(argv: list[str]) -> int:
         sitl = Sitl(args.boats, links, seed=args.seed, speedup=args.speedup,
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
-                    record_dir=args.record, can_bus=args.can, signing_key=args.signing_key)
+                    record_dir=args.record, can_bus=args.can, signing_key=args.signing_key,
+                    vision=args.vision,
+                    detector_latency_s=None if args.real_latency else (
+                        SLOW_WORK_LATENCY_S if args.detector_latency is None
+                        else args.detector_latency))
     except (ParamError, MissionStoreError, SigningKeyError, OSError) as e:  # names the file
         for link in links:
             link.close()
