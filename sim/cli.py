@@ -29,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds per wall second; 0 = as fast as possible")
     p.add_argument("--seed", type=int_in(0, MAX_SEED), default=0,
                    help="seed for every random source")
+    p.add_argument("--gps-outages-per-h", type=finite_float(0.0), default=None, metavar="RATE",
+                   help="random GPS outages per simulated hour, per boat (default 2; 0: none)")
     p.add_argument("--state-dir", type=Path, default=Path("state/sim"),
                    help="where each boat keeps its parameters and missions")
     p.add_argument("--tlog", type=Path, help="write every frame sent and received here")
@@ -74,7 +76,7 @@ def main(argv: list[str]) -> int:
                     state_dir=args.state_dir, tlog_path=args.tlog,
                     scenario=SCENARIOS[args.scenario], cameras=args.cameras,
                     record_dir=args.record, can_bus=args.can, signing_key=args.signing_key,
-                    vision=args.vision,
+                    vision=args.vision, gps_outages_per_h=args.gps_outages_per_h,
                     detector_latency_s=None if args.real_latency else (
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
                         else args.detector_latency))

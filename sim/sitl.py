@@ -22,6 +22,7 @@ from sim.fleet import ContactSensor
 from sim.frame_source import SimFrameSource
 from sim.recorder import Recorder
 from sim.scenarios import SCENARIOS, Scenario
+from sim.sensors import SensorSpec
 from sim.world import SimBoards, World, WorldSpec
 
 BOAT_SPACING_M = 6.0
@@ -34,7 +35,8 @@ class Sitl:
                  record_dir: Path | None = None, can_bus: bool = False,
                  signing_key: Path | None = None, vision: bool = False,
                  detector_latency_s: float | None = SLOW_WORK_LATENCY_S,
-                 track_latency_s: float = 0.0) -> None:
+                 track_latency_s: float = 0.0,
+                 gps_outages_per_h: float | None = None) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
@@ -44,7 +46,8 @@ class Sitl:
         looking for the next boat (boat i for boat i + 1's marker, the last for the
         first's). The detector's results come `detector_latency_s` of simulated time after
         its frame (the paper's 1 s, or a current board's 0.3 s), or at None after its real
-        run time on a worker thread; tracker reports `track_latency_s` after theirs."""
+        run time on a worker thread; tracker reports `track_latency_s` after theirs.
+        `gps_outages_per_h` overrides the receivers' random outage rate (0: none)."""
         if boats < 1:
             raise ValueError("need at least one boat")
         self.scenario = scenario
@@ -57,9 +60,11 @@ class Sitl:
             from sim.can_nodes import SitlCan  # loads the DSDL: only when asked for
 
             self.can = SitlCan(self.world, seed, tlog_path)
+        sensors = SensorSpec() if gps_outages_per_h is None else SensorSpec(
+            gps_outage_rate_per_h=gps_outages_per_h)
         for i in range(boats):
             # Boats start in a line abreast, heading north.
-            sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0)
+            sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0, sensors=sensors)
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
             boards = self.can.wire(sim_boat) if self.can else SimBoards(sim_boat)
             self.boats.append(build_boat(boards, self.world.clock, self.router,

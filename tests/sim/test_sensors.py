@@ -194,3 +194,24 @@ def test_imu_noise_is_the_appendix_a_model_drawn_in_order() -> None:
         assert np.allclose(sample.gyro_rad_s, expected_gyro, rtol=0, atol=1e-12)
     assert np.allclose(imu.accel_bias_m_s2, accel_bias, rtol=0, atol=1e-15)
     assert np.allclose(imu.gyro_bias_rad_s, gyro_bias, rtol=0, atol=1e-15)
+
+
+def test_sitl_can_run_without_random_gps_outages() -> None:
+    """`corral sim --gps-outages-per-h 0`: protocol tests at speed-up 0 must not have a
+    command refused because their simulated hour happened to hold an outage."""
+    from sim.cli import build_parser
+    from sim.sitl import Sitl
+
+    args = build_parser().parse_args(["--gps-outages-per-h", "0"])
+    assert args.gps_outages_per_h == 0.0
+    quiet = Sitl(2, [], gps_outages_per_h=args.gps_outages_per_h)
+    default = Sitl(1, [])
+    try:
+        assert [b.sensor_spec.gps_outage_rate_per_h for b in quiet.world.boats] == [0.0, 0.0]
+        assert default.world.boats[0].sensor_spec.gps_outage_rate_per_h == 2.0
+        for _ in range(int(3600 / quiet.world.spec.dt_s / 10)):  # 6 simulated minutes
+            quiet.world.step()
+        assert all(b.gps.outage_left_s == 0.0 for b in quiet.world.boats)
+    finally:
+        quiet.runner.close()
+        default.runner.close()

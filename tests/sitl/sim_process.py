@@ -28,10 +28,14 @@ class SimProcess:
     """`corral sim` sending to `udpout:127.0.0.1:PORT`; the GCS listens on PORT."""
 
     def __init__(self, state_dir: Path, port: int, boats: int = 1, speedup: float = 0.0,
-                 seed: int = 1, tlog: Path | None = None) -> None:
+                 seed: int = 1, tlog: Path | None = None,
+                 gps_outages_per_h: float = 0.0) -> None:
+        """No random GPS outages unless asked: at speed-up 0 the simulated hour a command
+        lands in depends on the machine's load, and an outage then refuses the command."""
         self.args = [*corral_command(), "sim", "--boats", str(boats), "--gcs",
                      f"udpout:127.0.0.1:{port}", "--speedup", str(speedup), "--seed", str(seed),
-                     "--state-dir", str(state_dir)]
+                     "--state-dir", str(state_dir),
+                     "--gps-outages-per-h", str(gps_outages_per_h)]
         if tlog is not None:
             self.args += ["--tlog", str(tlog)]
         self.log_path = state_dir.parent / f"{state_dir.name}-sim.log"
