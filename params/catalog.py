@@ -14,11 +14,12 @@ from companion import (
     mixer,
 )
 from companion.can import params as can_params
+from companion.docking import ibvs, sarsa
 from params.metadata import parameter_metadata_json
 from params.registry import ParamDef, check_catalog
 
 OWNERS = (identity, autopilot, camera, compensator, disturbance, failsafe, guidance,
-          heading_speed, mixer, can_params, signing)
+          heading_speed, mixer, can_params, signing, ibvs, sarsa)
 
 
 def all_params() -> list[ParamDef]:
