@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("sim.bench", "run the benchmark table"),
     "demo": ("mission.demo", "fly a simulated boat through a mission over MAVLink"),
     "vision": ("sim.vision_cli", "build the vision scale table from simulated frames"),
+    "dock": ("sim.docking_cli", "train the docking learner; reset its Q table"),
 }
 
 
