@@ -89,8 +89,8 @@ class DockingEnv(gym.Env):
         self._current = np.zeros(2)
         self._steps = 0
 
-    def _lens_view(self) -> tuple[float, float]:
-        """(forward, starboard) of the partner from the lens, m."""
+    def partner_from_lens_m(self) -> tuple[float, float]:
+        """Ground truth: (forward, starboard) of the partner from the lens, m."""
         n, e, psi = self._pose
         lens = np.array([n, e]) + self.camera.mount_forward_m * np.array([math.cos(psi),
                                                                            math.sin(psi)])
@@ -100,7 +100,7 @@ class DockingEnv(gym.Env):
 
     def _pixel_error(self) -> float | None:
         """u − c_x of the partner, None when it is not in the frame."""
-        fwd, stbd = self._lens_view()
+        fwd, stbd = self.partner_from_lens_m()
         if fwd <= 0:
             return None
         x_px = self.focal_px * stbd / fwd
@@ -151,7 +151,7 @@ class DockingEnv(gym.Env):
             self._partner += self._partner_vel * h
         self._steps += 1
         x_px = self._pixel_error()
-        fwd, stbd = self._lens_view()
+        fwd, stbd = self.partner_from_lens_m()
         contact = x_px is not None and math.hypot(fwd, stbd) <= self.contact_m
         r = reward(x_px, self.sarsa)
         terminated = x_px is None or contact
