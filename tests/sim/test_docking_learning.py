@@ -22,12 +22,15 @@ def evaluate(env: DockingEnv, learner: SarsaLambda) -> list[Episode]:
 
 
 def test_training_improves_the_greedy_policy_on_every_seed():
-    before, after = [], []
+    before, after, rising = [], [], 0
     for seed in SEEDS:
         env = DockingEnv(yaw_bias=0.2)
         learner = SarsaLambda(SarsaConfig(), np.random.default_rng(seed))
         b = evaluate(env, learner)
-        train(env, learner, EPISODES, seed=1000 * seed)
+        episodes = train(env, learner, EPISODES, seed=1000 * seed)
+        first = np.mean([e.episode_return for e in episodes[:20]])
+        last = np.mean([e.episode_return for e in episodes[-20:]])
+        rising += last > first
         a = evaluate(env, learner)
         before.append(np.mean([e.episode_return for e in b]))
         after.append(np.mean([e.episode_return for e in a]))
@@ -35,6 +38,10 @@ def test_training_improves_the_greedy_policy_on_every_seed():
     print("greedy return before", np.round(before, 1), "after", np.round(after, 1))
     assert all(x > y for x, y in zip(after, before, strict=True))
     assert np.mean(after) > np.mean(before) + 200  # 10 more steps a run in the goal band
+    # while learning, exploring: the last 20 episodes beat the first 20 on 18 of 20 seeds
+    # (0..19, measured); here at least 4 of these 5
+    print("seeds whose last 20 training episodes beat their first 20:", rising, "of 5")
+    assert rising >= 4
 
 
 def test_the_untrained_table_is_the_diagonal_controller():
