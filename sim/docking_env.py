@@ -21,7 +21,7 @@ moment weather-vaning the hull): the structure of its environment a learner must
 the ownship is set sideways by a current `current_m_s` (drawn per episode), and the
 partner drifts freely at a velocity drawn per episode.
 Reward (Table 1, via `companion.docking.sarsa.reward`): 50 when the error is within
-the goal band, −5 when the target is lost (a break), −|error| otherwise.
+the goal band, −5 when the target is lost (a break), −|error|/200 px otherwise.
 Termination: contact (the partner within `contact_m` of the lens) or a break (the
 partner outside the horizontal field of view or behind). Truncation: `max_steps`.
 Timing: each step lasts the 50 ms base sampling period stretched by the vision

@@ -24,7 +24,9 @@ to ±0.82 of the action range around the greedy one.
 
 H, the initial Q: for state i a Gaussian probability density over the action
 indices, peak at index i, deviation σ_h (the paper: "a Gaussian probability
-distribution ... shifted so that the peak in column i falls in the ith position").
+distribution ... shifted so that the peak in column i falls in the ith position"),
+times `DOCK_RL_H_GAIN` (1: the density itself, the paper's reading). Scales of 100 and
+1000 were tried on `DockingEnv`; they did not change which way learning went.
 
 The error of Table 1's "−error" is normalised by X (see `reward`): Table 1 does not say
 in which units it is, and in pixels it makes losing the target the cheapest outcome.
