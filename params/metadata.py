@@ -21,6 +21,7 @@ GROUPS: dict[str, str] = {
     "CAN": "CAN boards",
     "FENCE": "Geofence",
     "DIST": "Disturbance rejection",
+    "DOCK": "Docking",
     "FS": "Failsafes",
     "KF": "IMU Kalman filter",
     "LOIT": "Loiter",
