@@ -155,20 +155,10 @@ class MissionService:
         return self.upload is not None or self._download is not None
 
     def handle(self, msg: object, now_s: float) -> bool:
-        kind = msg.get_type()  # type: ignore[attr-defined]
-        handler = {
-            "MISSION_COUNT": self._count,
-            "MISSION_ITEM_INT": self._item,
-            "MISSION_ITEM": self._item,
-            "MISSION_REQUEST_LIST": self._request_list,
-            "MISSION_REQUEST_INT": self._request,
-            "MISSION_REQUEST": self._request,
-            "MISSION_CLEAR_ALL": self._clear_all,
-            "MISSION_SET_CURRENT": self._set_current,
-            "MISSION_ACK": self._ack,
-        }.get(kind)
-        if handler is None:
+        name = _HANDLERS.get(msg.get_type())  # type: ignore[attr-defined]
+        if name is None:
             return False
+        handler = getattr(self, name)
         if (msg.target_system != self.system_id  # type: ignore[attr-defined]
                 or msg.target_component not in (0, self.component_id)):  # type: ignore[attr-defined]
             return True
@@ -248,6 +238,13 @@ class MissionService:
                 self._request_next(now_s, ITEM_TIMEOUT_S)
             return
         self._sample_loss(up.retries > 0)  # a retry that worked: a frame was lost
+        up.retries = 0
+        up.chain = range(0)
+        if seq + 1 < up.count:
+            # Ask for the next one first: this item's checks then run while the GCS
+            # answers, not before it is asked. A refusal below ends the upload, and
+            # the item that request brings gets no answer (see `_item_after_upload`).
+            self._request_seq(seq + 1, now_s, ITEM_TIMEOUT_S)
         item = _from_message(msg)
         result = item if isinstance(item, MissionResult) else check_item(item, up.mission_type)
         if result is not MissionResult.ACCEPTED:
@@ -257,12 +254,11 @@ class MissionService:
             return
         assert isinstance(item, MissionItem)
         up.items.append(item)
-        walking = up.asked < expected
-        up.retries = 0
-        up.chain = range(0)
+        try:
+            self.store.check_ahead(item, up.mission_type)
+        except MissionStoreError:
+            pass  # the whole-list check at the end refuses it, with the store's reason
         if len(up.items) < up.count:
-            if not walking:
-                self._request_next(now_s, ITEM_TIMEOUT_S)
             return
         result = check_plan(up.items, up.mission_type)
         if result is not MissionResult.ACCEPTED:
@@ -466,6 +462,19 @@ class MissionService:
             return
         for _ in range(copies):
             self._send(ack)
+
+
+_HANDLERS = {
+    "MISSION_COUNT": "_count",
+    "MISSION_ITEM_INT": "_item",
+    "MISSION_ITEM": "_item",
+    "MISSION_REQUEST_LIST": "_request_list",
+    "MISSION_REQUEST_INT": "_request",
+    "MISSION_REQUEST": "_request",
+    "MISSION_CLEAR_ALL": "_clear_all",
+    "MISSION_SET_CURRENT": "_set_current",
+    "MISSION_ACK": "_ack",
+}
 
 
 def _partner(msg: object) -> tuple[int, int]:

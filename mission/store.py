@@ -19,6 +19,7 @@ from params.atomic import Notice, load_state, probe_writable, write_state
 
 FILE_FORMAT = 2
 FLOAT32_MAX = 3.4028234663852886e38
+MAX_AHEAD = 1000  # items `check_ahead` keeps: one upload of the longest list
 
 # The MISSION_ITEM_INT field each integer field is sent in, as (min, max).
 _INT_RANGES: dict[str, tuple[int, int]] = {
@@ -28,6 +29,7 @@ _INT_RANGES: dict[str, tuple[int, int]] = {
 }
 _FLOAT_FIELDS = ("param1", "param2", "param3", "param4", "z")
 _FIELDS = tuple(f.name for f in fields(MissionItem))
+_FIELD_SET = frozenset(_FIELDS)
 _KEYS = {"format"} | {t.name.lower() for t in MissionType}
 
 
@@ -50,6 +52,8 @@ class MissionStore:
         self.path = path
         self._lists: dict[MissionType, list[MissionItem]] = {t: [] for t in MissionType}
         self._version = 0
+        self._ahead: dict[MissionItem, tuple[MissionItem, MissionType, str]] = {}
+        """Items `check_ahead` has checked and encoded, for the next `prepare`."""
         self.notices: list[Notice] = []
         if path is not None:
             loaded, self.notices = load_state(path, parse_mission_file, MissionStoreError)
@@ -73,18 +77,36 @@ class MissionStore:
             write_state(self.path, change.data)
         self.commit(change)
 
+    def check_ahead(self, item: MissionItem, mission_type: MissionType) -> None:
+        """Check and encode one item of an upload under way, while the GCS sends the next.
+
+        `prepare` checks every item of the list as the loader would; done item by item
+        here, that work leaves the moment between the last item and its ACK. Raises
+        `MissionStoreError` as `prepare` would.
+        """
+        text = _checked_text(item, item.seq, mission_type,
+                             f"{self.path or 'mission list'}: {mission_type.name.lower()}")
+        if len(self._ahead) >= MAX_AHEAD:
+            self._ahead.clear()
+        self._ahead[item] = (item, mission_type, text)
+
     def prepare(self, mission_type: MissionType, items: list[MissionItem]) -> MissionChange:
         """The checked change and its file bytes, touching nothing (for a writer in a worker)."""
         where = f"{self.path or 'mission list'}: {mission_type.name.lower()}"
-        rows = [it.to_dict() for it in items]
-        for i, row in enumerate(rows):
-            _check_loaded_item(row, i, mission_type, where)
+        rows = []
+        for i, it in enumerate(items):
+            ahead = self._ahead.get(it)
+            if ahead is not None and ahead[0] is it and ahead[1] is mission_type \
+                    and it.seq == i:
+                rows.append(ahead[2])  # this very item, checked at this place already
+                continue
+            rows.append(_checked_text(it, i, mission_type, where))
+        self._ahead.clear()
         _check_whole_list(items, mission_type, where)
-        doc: dict[str, object] = {"format": FILE_FORMAT}
-        doc.update({t.name.lower(): rows if t is mission_type
-                    else [i.to_dict() for i in self._lists[t]] for t in MissionType})
-        data = (json.dumps(doc, indent=1) + "\n").encode()
-        return MissionChange(mission_type, tuple(items), data, self._version)
+        lists = {t: rows if t is mission_type
+                 else [json.dumps(i.to_dict()) for i in self._lists[t]] for t in MissionType}
+        return MissionChange(mission_type, tuple(items), mission_file_bytes(lists),
+                             self._version)
 
     def commit(self, change: MissionChange) -> None:
         """Store a prepared change once its file is written."""
@@ -92,6 +114,21 @@ class MissionStore:
             raise MissionStoreError("change prepared on an older state; prepare again")
         self._lists[change.mission_type] = list(change.items)
         self._version += 1
+
+
+def mission_file_bytes(lists: dict[MissionType, list[str]]) -> bytes:
+    """The file for `lists` of JSON-encoded items: one item a line, each encoded by the C
+    JSON encoder.
+
+    `json.dumps(indent=...)` falls back to the pure-Python encoder, which took 8 ms of a
+    100-item upload's 25 ms; the file reads the same either way.
+    """
+    parts = [f'{{"format": {FILE_FORMAT}']
+    for t in MissionType:
+        rows = lists.get(t, [])
+        body = ",\n  ".join(rows)
+        parts.append(f'"{t.name.lower()}": [' + (f"\n  {body}\n" if rows else "") + "]")
+    return (",\n".join(parts) + "}\n").encode()
 
 
 def parse_mission_file(path: Path, data: bytes) -> dict[MissionType, list[MissionItem]]:
@@ -137,21 +174,21 @@ def _check_loaded_item(d: object, index: int, mission_type: MissionType,
     where = f"{where} item {index}"
     if not isinstance(d, dict):
         raise MissionStoreError(f"{where}: expected an object, got {type(d).__name__}")
-    missing = [k for k in _FIELDS if k not in d]
-    extra = sorted(str(k) for k in d if k not in _FIELDS)
-    if missing or extra:
+    if d.keys() != _FIELD_SET:
+        missing = [k for k in _FIELDS if k not in d]
+        extra = sorted(str(k) for k in d if k not in _FIELDS)
         raise MissionStoreError(f"{where}: " + "; ".join(
             ([f"missing {', '.join(missing)}"] if missing else [])
             + ([f"unknown field {extra[0][:30]!r}"] if extra else [])))
     for k, (lo, hi) in _INT_RANGES.items():
         v = d[k]
-        if not isinstance(v, int) or isinstance(v, bool):
+        if type(v) is not int and (not isinstance(v, int) or isinstance(v, bool)):
             raise MissionStoreError(f"{where}: {k} is {_show(v)}, not an integer")
         if not lo <= v <= hi:
             raise MissionStoreError(f"{where}: {k} = {_show(v)} outside {lo}..{hi}")
     for k in _FLOAT_FIELDS:
         v = d[k]
-        if not isinstance(v, int | float) or isinstance(v, bool):
+        if type(v) is not float and (not isinstance(v, (int, float)) or isinstance(v, bool)):
             raise MissionStoreError(f"{where}: {k} is {_show(v)}, not a number")
         if abs(v) > FLOAT32_MAX and not math.isinf(v):  # an int this big is never inf
             raise MissionStoreError(f"{where}: {k} = {_show(v)} does not fit a float32")
@@ -169,6 +206,21 @@ def _check_loaded_item(d: object, index: int, mission_type: MissionType,
     if result is not MissionResult.ACCEPTED:
         raise MissionStoreError(f"{where}: refused as an upload would be: {result.name}")
     return item
+
+
+def _checked_text(item: MissionItem, index: int, mission_type: MissionType,
+                  where: str) -> str:
+    """`item` as one line of the file, if the loader would take it back; else
+    `MissionStoreError`. What `_check_loaded_item` does, read straight off the item
+    when every field already has its exact type (20 µs down to 8 µs an item)."""
+    d = item.to_dict()
+    if not (all(type(d[k]) is int and lo <= d[k] <= hi for k, (lo, hi) in _INT_RANGES.items())
+            and all(type(d[k]) is float and (not abs(d[k]) > FLOAT32_MAX or math.isinf(d[k]))
+                    for k in _FLOAT_FIELDS)
+            and item.seq == index and item.mission_type == mission_type
+            and check_item(item, mission_type) is MissionResult.ACCEPTED):
+        _check_loaded_item(d, index, mission_type, where)  # raises, saying what is wrong
+    return json.dumps(d)
 
 
 def _check_whole_list(items: list[MissionItem], mission_type: MissionType, where: str) -> None:
