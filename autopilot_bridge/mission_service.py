@@ -52,12 +52,27 @@ ITEM_TIMEOUT_S = 0.25
 MAX_RETRIES = 5
 """Re-requests of the first item before the vehicle gives up (the spec's 5)."""
 ITEM_MAX_RETRIES = 12
-"""Re-requests of a later item without progress. More than 5: the GCS counts its own
-budget (MAVSDK: 5 sends of one item), and the vehicle must never be the first to give
-up, or at 25 % loss each way one item in 140 would end an upload."""
+"""Re-requests of a later item without progress, at the spec's 250 ms. More than 5: the
+GCS counts its own budget (MAVSDK: 5 sends of one item), and the vehicle must never be
+the first to give up, or at 25 % loss each way one item in 140 would end an upload."""
+ITEM_GIVE_UP_S = ITEM_MAX_RETRIES * ITEM_TIMEOUT_S
+"""The same as a time, whatever the retry timer: the upload ends after this without progress."""
+FIRST_RETRY_S = 0.5
+"""The wait for the first item, shorter than the spec's 1.5 s: MAVSDK spends one of its 5
+sends of item 0 on each silent 0.5 s, so at 1.5 s and 3 s it would have given up (and a
+duplicate request of item 0 costs any GCS only a duplicate item, which we ignore)."""
+FIRST_GIVE_UP_S = MAX_RETRIES * DEFAULT_TIMEOUT_S
+"""A GCS silent this long after its COUNT is let go (the spec's 5 retries of 1.5 s)."""
+RTT_GAIN = 0.125
+RTT_RETRY_FACTOR = 3.0
+RTT_RETRY_MARGIN_S = 0.03  # a reordered datagram is held back about this long
+ITEM_RETRY_MIN_S = 0.08
 FINAL_ACK_COPIES = 4  # on a lossy link: 25 % loss leaves 1 in 256 GCSs without an answer
 MAX_ITEMS = 1000
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
+FINAL_ACK_DELAY_S = 0.06
+"""On a lossy link, how long the final ACK waits for late copies of our requests to
+arrive first (the emulator holds a reordered datagram 20 ms; a radio's worst, more)."""
 FINAL_ACK_WINDOW_S = DEFAULT_TIMEOUT_S * (MAX_RETRIES + 1)
 """How long after an upload the last item arriving again gets the final ACK repeated."""
 PUSH_S = ITEM_TIMEOUT_S
@@ -84,6 +99,10 @@ class _Upload:
     """The items before `asked` asked for on the last retry: their answers ask nothing."""
     silent: int = 0
     """Retries in a row with no item heard at all."""
+    asked_s: float = 0.0
+    """When `asked` was last requested (the round-trip sample's start)."""
+    progress_s: float = 0.0
+    """When an item last came that moved the upload on."""
 
 
 @dataclass
@@ -97,7 +116,7 @@ class _Download:
     pushes: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Finished:
     """An upload that has ended, kept to answer a repeat of its last item."""
 
@@ -105,6 +124,13 @@ class _Finished:
     mission_type: MissionType
     last_seq: int
     until_s: float
+    ack_due_s: float | None = None
+    """On a lossy link, when the held-back final ACK goes (None: sent, or walking)."""
+    asked: int = -1
+    """While walking the GCS's cursor to the end after a late request: the seq asked."""
+    walk_due_s: float = 0.0
+    """When that request goes again if its item has not come."""
+    use_int: bool = True
 
 
 class MissionService:
@@ -126,10 +152,13 @@ class MissionService:
         self.upload: _Upload | None = None
         self._finished: _Finished | None = None
         self._last_ack: tuple[tuple[int, int], int, int] | None = None  # partner, type, result
+        self.rtt_s: float | None = None
+        """Smoothed round trip of an upload's request and item (None: not measured yet)."""
         self.loss_estimate = 0.0
         """Running share of round trips (request to answer) that needed a retry."""
         self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
         self._download: _Download | None = None
+        self._now_s = 0.0  # the time of the message or update being handled
         self.say_notices()
 
     def say_notices(self) -> None:
@@ -140,6 +169,21 @@ class MissionService:
     @property
     def lossy(self) -> bool:
         return self.loss_estimate > LOSSY_ABOVE
+
+    def _sample_rtt(self, rtt_s: float) -> None:
+        """Smoothed round trip, request to item (RFC 6298's gain), from first answers only."""
+        self.rtt_s = rtt_s if self.rtt_s is None else self.rtt_s + RTT_GAIN * (rtt_s - self.rtt_s)
+
+    def _item_timeout_s(self) -> float:
+        """How long to wait for a later item: the spec's 250 ms, or less on a link whose
+        round trip is known. MAVSDK spends one of its 5 sends of an item on each of our
+        re-requests that arrive, and one on each 0.5 s without one: more rounds in the
+        same time leave more chances before it gives up."""
+        if self.rtt_s is None:
+            return ITEM_TIMEOUT_S
+        return min(ITEM_TIMEOUT_S, max(ITEM_RETRY_MIN_S, RTT_RETRY_FACTOR * self.rtt_s
+                                       + RTT_RETRY_MARGIN_S))
+
 
     def _sample_loss(self, lost: bool) -> None:
         self.loss_estimate += LOSS_GAIN * (float(lost) - self.loss_estimate)
@@ -162,6 +206,7 @@ class MissionService:
         if (msg.target_system != self.system_id  # type: ignore[attr-defined]
                 or msg.target_component not in (0, self.component_id)):  # type: ignore[attr-defined]
             return True
+        self._now_s = now_s
         d = self._download
         if d is not None and d.partner == _partner(msg):
             self._download = None  # it spoke: its own answer (or a new operation) follows
@@ -196,11 +241,12 @@ class MissionService:
             # The same COUNT again, before any item or while items flow: the GCS missed
             # our first request, or the link duplicated it. Ask again for what we need.
             # The same COUNT while we wait in vain is a GCS that gave up and starts over.
-            self._request_next(now_s, ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S)
+            self._request_next(now_s, self._item_timeout_s() if up.items
+                               else FIRST_RETRY_S)
             return
         self._finished = None
-        self.upload = _Upload(partner, mtype, count)
-        self._request_next(now_s, DEFAULT_TIMEOUT_S)
+        self.upload = _Upload(partner, mtype, count, progress_s=now_s)
+        self._request_next(now_s, FIRST_RETRY_S)
 
     def _item(self, msg: object, now_s: float) -> None:
         up = self.upload
@@ -227,7 +273,8 @@ class MissionService:
             # before the one asked for asks nothing.
             if seq == up.asked or (seq + 1 < up.asked and seq not in up.chain):
                 up.retries = 0  # it answered: the link is alive
-                self._request_seq(seq + 1, now_s, ITEM_TIMEOUT_S)
+                up.progress_s = now_s
+                self._request_seq(seq + 1, now_s, self._item_timeout_s())
             return
         if up.asked < expected:
             return  # walking: a late item beyond the step; the walk comes back to it
@@ -235,16 +282,19 @@ class MissionService:
             # One we asked for was lost and a later one overtook it: ask again, once.
             if up.rerequested != expected:
                 up.rerequested = expected
-                self._request_next(now_s, ITEM_TIMEOUT_S)
+                self._request_next(now_s, self._item_timeout_s())
             return
         self._sample_loss(up.retries > 0)  # a retry that worked: a frame was lost
+        if up.retries == 0 and seq == up.asked:
+            self._sample_rtt(now_s - up.asked_s)  # unambiguous: asked once, answered
         up.retries = 0
+        up.progress_s = now_s
         up.chain = range(0)
         if seq + 1 < up.count:
             # Ask for the next one first: this item's checks then run while the GCS
             # answers, not before it is asked. A refusal below ends the upload, and
             # the item that request brings gets no answer (see `_item_after_upload`).
-            self._request_seq(seq + 1, now_s, ITEM_TIMEOUT_S)
+            self._request_seq(seq + 1, now_s, self._item_timeout_s())
         item = _from_message(msg)
         result = item if isinstance(item, MissionResult) else check_item(item, up.mission_type)
         if result is not MissionResult.ACCEPTED:
@@ -276,8 +326,24 @@ class MissionService:
             done = self._finished = None
         if done is not None and (done.partner, done.mission_type) == (partner, mtype):
             last = self._last_ack
-            if seq == done.last_seq and last is not None and last[:2] == (partner, mtype):
-                self._send_ack(partner, last[2], mtype)  # it missed our final ACK: again
+            if last is None or last[:2] != (partner, mtype):
+                return
+            if seq == done.last_seq:
+                if last[2] is MissionResult.ACCEPTED and self.lossy:
+                    done.asked = -1  # its cursor is at the end again
+                    done.ack_due_s = now_s + FINAL_ACK_DELAY_S  # held back, as in `_commit`
+                else:
+                    self._send_ack(partner, last[2], mtype)  # it missed our final ACK: again
+            elif (done.ack_due_s is not None or done.asked >= 0) and (
+                    seq == done.asked or seq < done.last_seq):
+                # A late request moved the GCS's cursor back before our ACK reached it
+                # (MAVSDK then takes the ACK as a protocol error): walk it to the end,
+                # as `_item` does, and hold the ACK until the last item comes again. (A
+                # mere duplicate costs one needless request: cheaper than a failure.)
+                done.ack_due_s = None
+                done.asked = seq + 1
+                done.walk_due_s = now_s + self._item_timeout_s()
+                self._send(self._request_message(partner, mtype, seq + 1, done.use_int))
             return  # a late duplicate of an earlier item: nothing to say
         self._send_ack(partner, MissionResult.DENIED, mtype or 0)
 
@@ -286,7 +352,7 @@ class MissionService:
         self.upload = None
         last = len(up.items) if result is not MissionResult.ACCEPTED else up.count - 1
         self._finished = _Finished(up.partner, up.mission_type, last,
-                                   now_s + FINAL_ACK_WINDOW_S)
+                                   now_s + FINAL_ACK_WINDOW_S, use_int=up.use_int)
         if result is not MissionResult.ACCEPTED:
             self._send_ack(up.partner, result, up.mission_type)
 
@@ -296,9 +362,17 @@ class MissionService:
             return
         # Nothing answers a final ACK, so a GCS that missed it times out although the
         # mission is stored: on a lossy link it goes several times, back to back, so
-        # every copy arrives before the GCS can start its next operation.
-        self._send_ack(partner, MissionResult.ACCEPTED, mtype,
-                       copies=FINAL_ACK_COPIES if self.lossy else 1)
+        # every copy arrives before the GCS can start its next operation. And it is
+        # held back a moment, so that a late copy of one of our requests, which moves
+        # MAVSDK's cursor back, reaches it first and its answer tells us (see
+        # `_item_after_upload`).
+        done = self._finished
+        if (self.lossy and items and done is not None
+                and (done.partner, done.mission_type) == (partner, mtype)):
+            self._last_ack = (partner, mtype, MissionResult.ACCEPTED)
+            done.ack_due_s = self._now_s + FINAL_ACK_DELAY_S
+        else:
+            self._send_ack(partner, MissionResult.ACCEPTED, mtype)
         self._on_replaced(mtype)
         self._statustext(mavlink.MAV_SEVERITY_INFO,
                          f"{mtype.name.capitalize()} of {len(items)} items stored")
@@ -311,25 +385,39 @@ class MissionService:
         up = self.upload
         assert up is not None
         up.asked = seq
-        target_sys, target_comp = up.partner
-        if up.use_int:
-            req = mavlink.MAVLink_mission_request_int_message(
-                target_sys, target_comp, seq, up.mission_type)
-        else:
-            req = mavlink.MAVLink_mission_request_message(
-                target_sys, target_comp, seq, up.mission_type)
+        req = self._request_message(up.partner, up.mission_type, seq, up.use_int)
+        up.asked_s = now_s
         # Once only, even on a lossy link: a late second copy would move MAVSDK's cursor
         # back (see `_item`), and each copy spends one of its 5 sends of the item.
         self._send(req)
         up.deadline_s = now_s + timeout_s
 
+    @staticmethod
+    def _request_message(partner: tuple[int, int], mtype: MissionType, seq: int,
+                         use_int: bool) -> object:
+        if use_int:
+            return mavlink.MAVLink_mission_request_int_message(partner[0], partner[1], seq,
+                                                               mtype)
+        return mavlink.MAVLink_mission_request_message(partner[0], partner[1], seq, mtype)
+
     def update(self, now_s: float) -> None:
         """Retransmit a request the GCS has not answered; give up after the retries."""
+        self._now_s = now_s
         self._push(now_s)
+        done = self._finished
+        if done is not None and done.ack_due_s is not None and now_s >= done.ack_due_s:
+            done.ack_due_s = None
+            self._send_ack(done.partner, MissionResult.ACCEPTED, done.mission_type,
+                           copies=FINAL_ACK_COPIES)
+        elif (done is not None and done.asked >= 0 and now_s >= done.walk_due_s
+                and now_s < done.until_s):
+            done.walk_due_s = now_s + self._item_timeout_s()
+            self._send(self._request_message(done.partner, done.mission_type, done.asked,
+                                             done.use_int))
         up = self.upload
         if up is None or now_s < up.deadline_s:
             return
-        if up.retries >= (ITEM_MAX_RETRIES if up.items else MAX_RETRIES):
+        if now_s - up.progress_s > (ITEM_GIVE_UP_S if up.items else FIRST_GIVE_UP_S):
             self._end(up, MissionResult.OPERATION_CANCELLED, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
                              "Mission upload timed out: previous kept")
@@ -345,8 +433,10 @@ class MissionService:
         up.chain = range(max(0, want - up.silent), want)
         for seq in up.chain:
             self._request_seq(seq, now_s, 0.0)
-        timeout_s = ITEM_TIMEOUT_S if up.items else DEFAULT_TIMEOUT_S
-        for _ in range(2 if up.chain else 1):  # the second covers a lost first, for free
+        # A re-request of the first item waits as long as MAVSDK's own timer (0.5 s):
+        # after 1.5 s and 1.5 s more it would have given up (5 silent 0.5 s timeouts).
+        timeout_s = self._item_timeout_s() if up.items else FIRST_RETRY_S
+        for _ in range(2 if up.chain else 1):  # the second covers a lost first
             self._request_seq(want, now_s, timeout_s)
 
     def _ack(self, msg: object, now_s: float) -> None:

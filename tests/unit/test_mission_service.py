@@ -11,6 +11,8 @@ from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.mission_service import (
     DEFAULT_TIMEOUT_S,
     FINAL_ACK_COPIES,
+    FINAL_ACK_DELAY_S,
+    FIRST_RETRY_S,
     ITEM_MAX_RETRIES,
     ITEM_TIMEOUT_S,
     PUSH_S,
@@ -55,12 +57,15 @@ def test_upload_requests_each_item_then_acks_and_stores() -> None:
     assert len(h.store.get(MissionType.MISSION)) == 3 and h.replaced == [MissionType.MISSION]
 
 
-def test_request_is_retransmitted_on_the_specs_timeouts_then_cancelled() -> None:
+def test_request_is_retransmitted_on_its_timers_then_cancelled() -> None:
+    """The first item is asked again every 0.5 s (MAVSDK's own timer; the spec's 1.5 s
+    let MAVSDK give up first), and a silent GCS let go after the spec's 5 × 1.5 s; later
+    items every 250 ms, and after 12 retries without progress."""
     h = Harness()
     h.deliver(M.MAVLink_mission_count_message(1, 1, 2, 0), now_s=0.0)
-    h.service.update(DEFAULT_TIMEOUT_S - 0.01)
+    h.service.update(FIRST_RETRY_S - 0.01)
     assert len(h.sent) == 1  # not yet
-    h.service.update(DEFAULT_TIMEOUT_S)
+    h.service.update(FIRST_RETRY_S)
     assert len(h.sent) == 2 and h.sent[1].seq == 0
     h.deliver(h.item(0), now_s=2.0)
     assert h.sent[-1].seq == 1
@@ -246,9 +251,34 @@ def test_requests_go_once_even_on_a_lossy_link_but_the_final_ack_goes_several_ti
     h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0))
     assert requests(h.deliver(h.item(0))) == [1]
     assert requests(h.deliver(h.item(1))) == [2]
-    assert acks(h.deliver(h.item(2))) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
+    assert acks(h.deliver(h.item(2))) == []  # held back a moment: see the next test
+    before = len(h.sent)
+    h.service.update(FINAL_ACK_DELAY_S)
+    assert acks(h.sent[before:]) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
     clean = Harness()
     assert acks(upload(clean, [clean.item(0)])) == [M.MAV_MISSION_ACCEPTED]  # clean: once
+
+
+def test_a_late_request_before_the_final_ack_gets_the_gcs_cursor_walked_to_the_end() -> None:
+    """Seen in the MAVSDK model at 25 % loss: a late copy of our request for item 3 (of 5)
+    reached MAVSDK after item 4 had gone and moved its cursor back to 4; an ACK then is a
+    protocol error to it. On a lossy link the final ACK waits, the old item it sends
+    back tells us, and the vehicle walks it to the end (asking again on its timer) before
+    the ACK goes."""
+    h = Harness()
+    lossy_service(h)
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 5, 0))
+    for seq in range(5):
+        h.deliver(h.item(seq), 0.0)
+    assert len(h.store.get(MissionType.MISSION)) == 5  # stored: the ACK alone waits
+    assert requests(h.deliver(h.item(3), 0.01)) == [4]  # its cursor is at 4: ask for 4
+    before = len(h.sent)
+    h.service.update(0.01 + ITEM_TIMEOUT_S)  # that request was lost: again, no ACK yet
+    assert requests(h.sent[before:]) == [4] and acks(h.sent[before:]) == []
+    assert acks(h.deliver(h.item(4), 0.3)) == []  # at the end again: the ACK is due
+    before = len(h.sent)
+    h.service.update(0.3 + FINAL_ACK_DELAY_S)
+    assert acks(h.sent[before:]) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
 
 
 def test_an_old_item_again_walks_a_gcs_cursor_forward() -> None:
