@@ -26,6 +26,7 @@ from mission.items import NAV_WAYPOINT, MissionItem
 
 M = mavlink
 STATUSTEXT_MAX = 50
+MAX_ROUTES = 1024  # peers remembered for replies (the links themselves hold 16 each)
 AXIS_UNUSED = 32767  # MANUAL_CONTROL: INT16_MAX marks an axis the sender does not drive
 
 
@@ -42,7 +43,9 @@ class MavlinkVehicle:
                                    self.identity.param_encoding_bytewise, self.send,
                                    self.statustext)
         self.params.set_link_capacity(router.bytes_per_s())
-        self.missions = MissionService(autopilot.missions, sysid, COMPONENT_ID, self.send,
+        self._routes: dict[tuple[int, int], int] = {}
+        """The link each peer (system, component) was last heard on: where replies go."""
+        self.missions = MissionService(autopilot.missions, sysid, COMPONENT_ID, self.reply,
                                        self.statustext, autopilot.mission_replaced,
                                        self._set_current, self._home_item)
         self.telemetry = TelemetryBuilder(autopilot, self.identity, router.totals)
@@ -50,7 +53,7 @@ class MavlinkVehicle:
                                [router.bytes_per_s(i) for i in range(len(router.links))])
         self._origin = 0  # the link the message being handled came from
         self.commands = CommandService(autopilot, sysid, COMPONENT_ID,
-                                       not self.identity.is_ardupilot, self.send,
+                                       not self.identity.is_ardupilot, self.reply,
                                        self.statustext, self._set_interval,
                                        self._request_message)
         router.subscribe(self.handle)
@@ -68,6 +71,15 @@ class MavlinkVehicle:
         self.router.send(msg.pack(self.mav), link)  # type: ignore[attr-defined]
         self.frames_sent += 1
 
+    def reply(self, msg: object) -> None:
+        """A message to one peer (COMMAND_ACK, the mission protocol): on the link that peer
+        was last heard on, as MAVLink routing does, or on every link if it never spoke."""
+        link = self._routes.get((msg.target_system, msg.target_component))  # type: ignore[attr-defined]
+        if link is None:
+            self.send(msg)
+        else:
+            self.send_on(link, msg)
+
     def statustext(self, severity: int, text: str) -> None:
         self.send(M.MAVLink_statustext_message(severity, text[:STATUSTEXT_MAX].encode(), 0, 0))
 
@@ -76,6 +88,9 @@ class MavlinkVehicle:
             return  # our own frames reflected back, or a duplicate id on the network
         now = self.clock.now_s()
         self._origin = link
+        if len(self._routes) >= MAX_ROUTES:
+            self._routes.clear()  # forged ids by the thousand: forget, relearn as they speak
+        self._routes[(msg.get_srcSystem(), msg.get_srcComponent())] = link  # type: ignore[attr-defined]
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
                 or self.commands.handle(msg, now)):
             return
@@ -130,7 +145,7 @@ class MavlinkVehicle:
             result = M.MAV_RESULT_ACCEPTED if outcome.accepted else M.MAV_RESULT_FAILED
             if not outcome.accepted:
                 self.statustext(M.MAV_SEVERITY_WARNING, outcome.reason)
-        self.send(M.MAVLink_command_ack_message(
+        self.reply(M.MAVLink_command_ack_message(
             M.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, msg.get_srcSystem(),  # type: ignore[attr-defined]
             msg.get_srcComponent()))  # type: ignore[attr-defined]
 
@@ -152,7 +167,9 @@ class MavlinkVehicle:
         return True
 
     def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:
-        """What to send for REQUEST_MESSAGE, or None when we cannot provide it."""
+        """What to send for REQUEST_MESSAGE, or None when we cannot provide it: a reply,
+        on the link the request came from."""
+        link = self._origin
         if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
             index = cmd.p(2)  # type: ignore[attr-defined]
             if math.isnan(index):
@@ -162,20 +179,20 @@ class MavlinkVehicle:
             index = int(index)
             modes = available_modes()
             if index == 0:
-                return lambda: self._send_all(modes)
+                return lambda: self._send_all(modes, link)
             if 1 <= index <= len(modes):
-                return lambda: self.send(modes[index - 1])
+                return lambda: self.send_on(link, modes[index - 1])
             return None
         if not self.telemetry.knows(msg_id):
             return None
         msg = self.telemetry.build(msg_id)
         if msg is None:
             return None
-        return lambda: self.send(msg)
+        return lambda: self.send_on(link, msg)
 
-    def _send_all(self, msgs: list) -> None:
+    def _send_all(self, msgs: list, link: int) -> None:
         for msg in msgs:
-            self.send(msg)
+            self.send_on(link, msg)
 
     def _set_current(self, seq: int) -> bool:
         ok = self.ap.set_current_item(seq).accepted

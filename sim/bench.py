@@ -126,6 +126,11 @@ def reference_command(port: int) -> list[str]:
     return [sys.executable, "-m", "sim.reference_vehicle", "--gcs-port", str(port)]
 
 
+def _losses(text: str) -> tuple[float, ...]:
+    """`--losses 0,0.25`: each a probability."""
+    return tuple(finite_float(0.0, 1.0)(x) for x in text.split(","))
+
+
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral bench", description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int_in(1, 10_000), default=20,
@@ -137,12 +142,19 @@ def main(argv: list[str]) -> int:
     p.add_argument("--tries", type=int_in(1, 10_000), default=20,
                    help="tries per lossy-link cell")
     p.add_argument("--no-radio", action="store_true", help="lossy rows without the 57.6k cap")
+    p.add_argument("--radio-only", action="store_true", help="lossy rows with the 57.6k cap only")
+    p.add_argument("--losses", type=_losses, default=None,
+                   help="lossy rows at these loss rates only, e.g. 0,0.25")
+    p.add_argument("--jobs", type=int_in(1, 64), default=1,
+                   help="lossy-link cells run at once, each in its own process")
     args = p.parse_args(argv)
     if args.lossy:
         _quiet_mavsdk()
         from sim import bench_lossy
 
-        bench_lossy.run(args.tries, (False,) if args.no_radio else (False, True))
+        radios = (False,) if args.no_radio else (True,) if args.radio_only else (False, True)
+        losses = bench_lossy.LOSSES if args.losses is None else args.losses
+        bench_lossy.run(args.tries, radios, losses=losses, jobs=args.jobs)
         return 0
 
     # The simulator rows first: MAVSDK's log subscription keeps a thread of its own busy

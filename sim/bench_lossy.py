@@ -14,7 +14,8 @@ import math
 import statistics
 import subprocess
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,6 +65,27 @@ def same_items(got: list[tuple], want: list[tuple]) -> bool:
         all(eq(a, b) for a, b in zip(g, w, strict=True)) for g, w in zip(got, want, strict=True))
 
 
+@contextmanager
+def clean_link(emu: LinkEmulator) -> Iterator[None]:
+    """The emulator without loss, duplication or reordering for a while (same delay)."""
+    specs = emu.to_gcs.spec, emu.to_vehicle.spec
+    emu.to_gcs.spec = emu.to_vehicle.spec = ImpairmentSpec(delay_s=specs[0].delay_s)
+    try:
+        yield
+    finally:
+        emu.to_gcs.spec, emu.to_vehicle.spec = specs
+
+
+def _warm_up(action: Callable[[], object], tries: int = 5) -> None:
+    for attempt in range(tries):
+        try:
+            action()
+            return
+        except Exception:
+            if attempt == tries - 1:
+                raise
+
+
 def _timed(fn: Callable[[], bool]) -> float | None:
     t0 = perf_s()
     try:
@@ -106,6 +128,10 @@ def mavsdk_cell(vehicle_cmd: Callable[[int], list[str]], spec: ImpairmentSpec, s
                 p = param.get_all_params()
                 return len(p.int_params) + len(p.float_params) == n_params
 
+            # The download must not hang on the upload before it: the 200 items are
+            # stored first over a clean link, so a failed upload leaves them in place.
+            with clean_link(emu):
+                _warm_up(lambda: mission.upload_mission(items))
             for _ in range(tries):
                 cell.tries += 1
                 cell.add("upload", _timed(lambda: (mission.upload_mission(items), True)[1]))
@@ -251,6 +277,8 @@ def pymavlink_cell(vehicle_cmd: Callable[[int], list[str]], spec: ImpairmentSpec
                 return cell
             rows = mission_rows()
             n_params = len(all_params())
+            with clean_link(emu):
+                gcs.upload(rows)
             for _ in range(tries):
                 cell.tries += 1
                 cell.add("upload", _timed(lambda: gcs.upload(rows)))
@@ -268,31 +296,54 @@ def impairment(loss: float, capped: bool) -> ImpairmentSpec:
                           jitter_s=0.002, bytes_per_s=RADIO_57K6_BYTES_S if capped else None)
 
 
-def run(tries: int, radios: tuple[bool, ...] = (False, True), seed: int = 1,
-        losses: tuple[float, ...] = LOSSES) -> list[str]:
-    """The table rows (Markdown), one per op, loss and bandwidth (`radios`: capped or not)."""
-    from sim.bench import corral_command, reference_command
+CLIENTS = ("corral", "reference", "pymavlink")
 
+
+def cell(client: str, loss: float, capped: bool, seed: int, tries: int) -> Cell:
+    """One cell of the table: `client` (one of `CLIENTS`) through one emulated link."""
+    from sim.bench import _quiet_mavsdk, corral_command, reference_command
+
+    spec = impairment(loss, capped)
     with tempfile.TemporaryDirectory(prefix="corral-lossy-") as tmp:
         def corral(port: int) -> list[str]:
             return corral_command(port, Path(tmp) / f"p{port}")
 
-        lines = ["| link | transfer | Corral, MAVSDK | reference, MAVSDK | Corral, pymavlink "
-                 "retrying |", "|---|---|---|---|---|"]
-        print("\n".join(lines), flush=True)
-        for capped in radios:
-            for i, loss in enumerate(losses):
-                spec = impairment(loss, capped)
-                cell_seed = seed * 100 + i + (50 if capped else 0)
-                ours = mavsdk_cell(corral, spec, cell_seed, tries)
-                ref = mavsdk_cell(reference_command, spec, cell_seed, tries)
-                retrying = pymavlink_cell(corral, spec, cell_seed, tries)
-                link = f"{loss:.0%} loss{', 57.6 kbit/s' if capped else ''}"
-                for op in OPS:
-                    label = {"upload": f"upload {MISSION_ITEMS}",
-                             "download": f"download {MISSION_ITEMS}, identical",
-                             "params": "all parameters"}[op]
-                    lines.append(f"| {link} | {label} | {ours.text(op)} | {ref.text(op)} "
-                                 f"| {retrying.text(op)} |")
-                print("\n".join(lines[-3:]), flush=True)
+        if client == "pymavlink":
+            return pymavlink_cell(corral, spec, seed, tries)
+        _quiet_mavsdk()
+        return mavsdk_cell(corral if client == "corral" else reference_command, spec, seed,
+                           tries)
+
+
+def run(tries: int, radios: tuple[bool, ...] = (False, True), seed: int = 1,
+        losses: tuple[float, ...] = LOSSES, jobs: int = 1) -> list[str]:
+    """The table rows (Markdown), one per op, loss and bandwidth (`radios`: capped or not).
+
+    `jobs` cells run at once, each in its own process (the transfers wait on the link far
+    more than they compute; every cell has its own ports, emulator and seed)."""
+    keys = [(client, loss, capped, seed * 100 + i + (50 if capped else 0))
+            for capped in radios for i, loss in enumerate(losses) for client in CLIENTS]
+    if jobs > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {k: pool.submit(cell, *k, tries) for k in keys}
+            cells = {k: f.result() for k, f in futures.items()}
+    else:
+        cells = {k: cell(*k, tries) for k in keys}
+    lines = ["| link | transfer | Corral, MAVSDK | reference, MAVSDK | Corral, pymavlink "
+             "retrying |", "|---|---|---|---|---|"]
+    for capped in radios:
+        for i, loss in enumerate(losses):
+            ours, ref, retrying = (cells[(c, loss, capped, seed * 100 + i + (50 if capped else 0))]
+                                   for c in CLIENTS)
+            link = f"{loss:.0%} loss{', 57.6 kbit/s' if capped else ''}"
+            for op in OPS:
+                label = {"upload": f"upload {MISSION_ITEMS}",
+                         "download": f"download {MISSION_ITEMS}, identical",
+                         "params": "all parameters"}[op]
+                lines.append(f"| {link} | {label} | {ours.text(op)} | {ref.text(op)} "
+                             f"| {retrying.text(op)} |")
+    print("\n".join(lines), flush=True)
     return lines
