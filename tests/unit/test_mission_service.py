@@ -567,3 +567,17 @@ def test_mavsdk_downloads_through_a_lossy_link() -> None:
     assert sum(mavsdk_download_over(0.0, seed) for seed in range(20)) == 20
     assert sum(mavsdk_download_over(0.10, seed) for seed in range(20)) == 20
     assert sum(mavsdk_download_over(0.25, seed) for seed in range(20)) >= 16
+
+
+def test_the_next_item_is_asked_for_before_this_one_is_checked() -> None:
+    """Clean loopback: the GCS prepares the next item while the vehicle checks this one
+    (100 items: 2.2x the C++ reference's upload time before). A refused item still ends
+    the upload with its precise result, and the item that request brought gets nothing."""
+    h = Harness()
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0))
+    h.deliver(h.item(0))
+    out = h.deliver(jump_item(1, math.nan, 1))
+    assert [m.get_type() for m in out][:2] == ["MISSION_REQUEST_INT", "MISSION_ACK"]
+    assert out[0].seq == 2 and out[1].type == M.MAV_MISSION_INVALID_PARAM1
+    assert h.deliver(h.item(2)) == []
+    assert h.store.get(MissionType.MISSION) == []
