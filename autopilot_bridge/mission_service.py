@@ -67,6 +67,7 @@ RTT_GAIN = 0.125
 RTT_RETRY_FACTOR = 3.0
 RTT_RETRY_MARGIN_S = 0.03  # a reordered datagram is held back about this long
 ITEM_RETRY_MIN_S = 0.08
+BURST_SPACING_S = 0.005  # above the emulator's 2 ms jitter, below a 10 ms control tick
 FINAL_ACK_COPIES = 4  # on a lossy link: 25 % loss leaves 1 in 256 GCSs without an answer
 MAX_ITEMS = 1000
 MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
@@ -80,6 +81,7 @@ PUSH_S = ITEM_TIMEOUT_S
 MAX_PUSHES = 8  # 2 s: a GCS that went away is let go
 LOSS_GAIN = 0.1  # weight of one request's fate in the running loss estimate
 LOSSY_ABOVE = 0.1  # estimated share of lost round trips above which answers go twice
+LOSSY_BELOW = 0.05  # ... and below which they go once again
 
 
 @dataclass
@@ -103,6 +105,9 @@ class _Upload:
     """When `asked` was last requested (the round-trip sample's start)."""
     progress_s: float = 0.0
     """When an item last came that moved the upload on."""
+    burst: list[int] = field(default_factory=list)
+    """The requests of a retry still to send, `BURST_SPACING_S` apart."""
+    burst_due_s: float = 0.0
 
 
 @dataclass
@@ -155,6 +160,7 @@ class MissionService:
         self.rtt_s: float | None = None
         """Smoothed round trip of an upload's request and item (None: not measured yet)."""
         self.loss_estimate = 0.0
+        self._lossy = False
         """Running share of round trips (request to answer) that needed a retry."""
         self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
         self._download: _Download | None = None
@@ -168,7 +174,13 @@ class MissionService:
 
     @property
     def lossy(self) -> bool:
-        return self.loss_estimate > LOSSY_ABOVE
+        """With hysteresis: at 10 % loss each way the estimate wanders about the threshold,
+        and a download that stopped pushing mid-way was left to MAVSDK's 5 requests."""
+        if self.loss_estimate > LOSSY_ABOVE:
+            self._lossy = True
+        elif self.loss_estimate < LOSSY_BELOW:
+            self._lossy = False
+        return self._lossy
 
     def _sample_rtt(self, rtt_s: float) -> None:
         """Smoothed round trip, request to item (RFC 6298's gain), from first answers only."""
@@ -387,6 +399,7 @@ class MissionService:
         up.asked = seq
         req = self._request_message(up.partner, up.mission_type, seq, up.use_int)
         up.asked_s = now_s
+        up.burst = []  # an answer moved us on: what was left of a retry is stale
         # Once only, even on a lossy link: a late second copy would move MAVSDK's cursor
         # back (see `_item`), and each copy spends one of its 5 sends of the item.
         self._send(req)
@@ -415,7 +428,10 @@ class MissionService:
             self._send(self._request_message(done.partner, done.mission_type, done.asked,
                                              done.use_int))
         up = self.upload
-        if up is None or now_s < up.deadline_s:
+        if up is None:
+            return
+        self._send_burst(up, now_s)
+        if now_s < up.deadline_s:
             return
         if now_s - up.progress_s > (ITEM_GIVE_UP_S if up.items else FIRST_GIVE_UP_S):
             self._end(up, MissionResult.OPERATION_CANCELLED, now_s)
@@ -431,13 +447,27 @@ class MissionService:
         # whose answer was lost) is reached.
         up.silent += 1
         up.chain = range(max(0, want - up.silent), want)
-        for seq in up.chain:
-            self._request_seq(seq, now_s, 0.0)
+        # The requests of one retry go BURST_SPACING_S apart, in order: sent back to back,
+        # a link's jitter swaps them half the time, and a request for an earlier item
+        # arriving after the wanted one moves MAVSDK's cursor back and spends its sends.
+        # A second copy of the wanted one covers a lost first.
+        up.burst = [*up.chain, want, want] if up.chain else [want]
         # A re-request of the first item waits as long as MAVSDK's own timer (0.5 s):
         # after 1.5 s and 1.5 s more it would have given up (5 silent 0.5 s timeouts).
         timeout_s = self._item_timeout_s() if up.items else FIRST_RETRY_S
-        for _ in range(2 if up.chain else 1):  # the second covers a lost first
-            self._request_seq(want, now_s, timeout_s)
+        up.asked = want
+        up.deadline_s = now_s + (len(up.burst) - 1) * BURST_SPACING_S + timeout_s
+        up.burst_due_s = now_s
+        self._send_burst(up, now_s)
+
+    def _send_burst(self, up: _Upload, now_s: float) -> None:
+        """The next request of a retry's burst, if it is due: one at a time."""
+        if not up.burst or now_s < up.burst_due_s:
+            return
+        seq = up.burst.pop(0)
+        up.burst_due_s = now_s + BURST_SPACING_S
+        up.asked_s = now_s
+        self._send(self._request_message(up.partner, up.mission_type, seq, up.use_int))
 
     def _ack(self, msg: object, now_s: float) -> None:
         up = self.upload

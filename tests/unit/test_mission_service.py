@@ -12,8 +12,9 @@ from autopilot_bridge.mission_service import (
     DEFAULT_TIMEOUT_S,
     FINAL_ACK_COPIES,
     FINAL_ACK_DELAY_S,
+    BURST_SPACING_S,
     FIRST_RETRY_S,
-    ITEM_MAX_RETRIES,
+    ITEM_GIVE_UP_S,
     ITEM_TIMEOUT_S,
     PUSH_S,
     MissionService,
@@ -59,8 +60,8 @@ def test_upload_requests_each_item_then_acks_and_stores() -> None:
 
 def test_request_is_retransmitted_on_its_timers_then_cancelled() -> None:
     """The first item is asked again every 0.5 s (MAVSDK's own timer; the spec's 1.5 s
-    let MAVSDK give up first), and a silent GCS let go after the spec's 5 × 1.5 s; later
-    items every 250 ms, and after 12 retries without progress."""
+    let MAVSDK give up first); later items every 250 ms (no round trip measured yet), and
+    the upload let go 3 s (12 spec timeouts) without progress."""
     h = Harness()
     h.deliver(M.MAVLink_mission_count_message(1, 1, 2, 0), now_s=0.0)
     h.service.update(FIRST_RETRY_S - 0.01)
@@ -69,15 +70,20 @@ def test_request_is_retransmitted_on_its_timers_then_cancelled() -> None:
     assert len(h.sent) == 2 and h.sent[1].seq == 0
     h.deliver(h.item(0), now_s=2.0)
     assert h.sent[-1].seq == 1
-    t = 2.0
-    for _ in range(ITEM_MAX_RETRIES):
-        t += ITEM_TIMEOUT_S
+    h.service.update(2.0 + ITEM_TIMEOUT_S - 0.01)
+    assert h.sent[-1].seq == 1 and len(h.sent) == 3  # not yet
+    t, retries = 2.0 + ITEM_TIMEOUT_S, 0
+    while h.sent[-1].get_type() != "MISSION_ACK":
         before = len(h.sent)
-        h.service.update(t)
-        asked = [m.seq for m in h.sent[before:]]
-        assert asked[-1] == 1 and set(asked) == {0, 1}  # each timeout: 1, and the one before
-    h.service.update(t + ITEM_TIMEOUT_S)
-    assert h.sent[-1].get_type() == "MISSION_ACK"
+        for k in range(3):  # a retry: the one before, then the one wanted twice, spaced
+            h.service.update(t + k * BURST_SPACING_S)
+        if h.sent[-1].get_type() == "MISSION_ACK":
+            break
+        assert [m.seq for m in h.sent[before:]] == [0, 1, 1]
+        retries += 1
+        t = h.service.upload.deadline_s  # type: ignore[union-attr]
+    assert retries == ITEM_GIVE_UP_S // (ITEM_TIMEOUT_S + 2 * BURST_SPACING_S)
+    assert ITEM_GIVE_UP_S < t - 2.0 < ITEM_GIVE_UP_S + ITEM_TIMEOUT_S + 0.02
     assert h.sent[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
     assert h.store.get(MissionType.MISSION) == []
 
@@ -371,23 +377,26 @@ def test_a_download_on_a_clean_link_pushes_nothing() -> None:
 
 
 class LossyChannel:
-    """One direction of a bad radio, as sim/link_emulator.py: seeded loss, duplication,
-    and reordering (a datagram held back past the ones behind it), on a clock."""
+    """One direction of a bad radio, as sim/link_emulator.py with `corral bench --lossy`'s
+    settings: seeded loss, duplication, jitter, and reordering (a datagram held back past
+    the ones behind it), on a clock."""
 
     def __init__(self, rng, loss: float, dup: float = 0.05, reorder: float = 0.05,  # type: ignore[no-untyped-def]
-                 delay_s: float = 0.005, hold_s: float = 0.02) -> None:
+                 delay_s: float = 0.005, hold_s: float = 0.02, jitter_s: float = 0.002) -> None:
         self.rng, self.loss, self.dup, self.reorder = rng, loss, dup, reorder
-        self.delay_s, self.hold_s = delay_s, hold_s
+        self.delay_s, self.hold_s, self.jitter_s = delay_s, hold_s, jitter_s
         self.now_s = 0.0
         self.queue: list = []
         self.n = 0
 
     def put(self, msg) -> None:  # type: ignore[no-untyped-def]
-        lost, dup, reorder, jitter = self.rng.random(4)
+        lost, dup, reorder, *jitter = self.rng.random(5)
         if lost < self.loss:
             return
         for copy in range(2 if dup < self.dup else 1):
-            t = self.now_s + self.delay_s * (1 + 0.4 * jitter * copy)
+            # Each copy its own jitter, as the emulator: two datagrams sent back to back
+            # arrive in either order half the time.
+            t = self.now_s + self.delay_s + self.jitter_s * jitter[copy]
             if copy == 0 and reorder < self.reorder:
                 t += self.hold_s
             self.n += 1
@@ -523,7 +532,7 @@ def over_lossy_link(h: Harness, loss: float, seed: int, start, done, limit_s: fl
     client = start(up.put)
     t = 0.0
     while not done(client) and t < limit_s:
-        t = round(t + 0.005, 6)
+        t = round(t + 0.002, 6)
         for msg in up.take(t):
             h.deliver(msg, t)
         for msg in down.take(t):
