@@ -328,7 +328,9 @@ def run(tries: int, radios: tuple[bool, ...] = (False, True), seed: int = 1,
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {k: pool.submit(cell, *k, tries) for k in keys}
+            # The lossiest cells take longest: they go first, so the pool ends together.
+            futures = {k: pool.submit(cell, *k, tries)
+                       for k in sorted(keys, key=lambda k: (-k[1], k[0] != "corral"))}
             cells = {k: f.result() for k, f in futures.items()}
     else:
         cells = {k: cell(*k, tries) for k in keys}

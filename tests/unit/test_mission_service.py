@@ -9,10 +9,9 @@ import numpy as np
 
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.mission_service import (
-    DEFAULT_TIMEOUT_S,
+    BURST_SPACING_S,
     FINAL_ACK_COPIES,
     FINAL_ACK_DELAY_S,
-    BURST_SPACING_S,
     FIRST_RETRY_S,
     ITEM_GIVE_UP_S,
     ITEM_TIMEOUT_S,
@@ -565,10 +564,12 @@ def test_mavsdk_uploads_through_a_lossy_link() -> None:
     """5 % duplication and reordering each way, and loss: 20 seeded tries per rate.
 
     Before the cursor walk and the retry rules, 11/20 at 0 % loss and 0/20 at 10 %
-    (real MAVSDK through sim/link_emulator.py: 3/5 at 0 %, 1/5 at 2 %)."""
+    (real MAVSDK through sim/link_emulator.py: 3/5 at 0 %, 1/5 at 2 %). With the
+    emulator's per-datagram jitter modelled and back-to-back retry requests: 18 of 40
+    seeds at 25 % (real MAVSDK: 1/5); spaced 5 ms apart: 33 of 40 (18 of these 20)."""
     assert sum(mavsdk_upload_over(0.0, seed) for seed in range(20)) == 20
     assert sum(mavsdk_upload_over(0.10, seed) for seed in range(20)) >= 18
-    assert sum(mavsdk_upload_over(0.25, seed) for seed in range(20)) >= 10
+    assert sum(mavsdk_upload_over(0.25, seed) for seed in range(20)) >= 16
 
 
 def test_mavsdk_downloads_through_a_lossy_link() -> None:
