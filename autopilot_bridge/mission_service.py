@@ -78,7 +78,8 @@ FINAL_ACK_WINDOW_S = DEFAULT_TIMEOUT_S * (MAX_RETRIES + 1)
 """How long after an upload the last item arriving again gets the final ACK repeated."""
 PUSH_S = ITEM_TIMEOUT_S
 """On a lossy link, silence this long after a download answer has the next item pushed."""
-MAX_PUSHES = 8  # 2 s: a GCS that went away is let go
+MAX_PUSHES = 8  # of PUSH_S: after 2 s a GCS that went away is let go
+MAX_PUSH_AHEAD = 8  # items a push sends beyond the last one asked for
 LOSS_GAIN = 0.1  # weight of one request's fate in the running loss estimate
 LOSSY_ABOVE = 0.1  # estimated share of lost round trips above which answers go twice
 LOSSY_BELOW = 0.05  # ... and below which they go once again
@@ -118,6 +119,8 @@ class _Download:
     mission_type: MissionType
     seq: int
     deadline_s: float
+    until_s: float
+    """After this the GCS is taken to have gone: no more pushes."""
     pushes: int = 0
 
 
@@ -164,6 +167,8 @@ class MissionService:
         """Running share of round trips (request to answer) that needed a retry."""
         self._last_download: tuple[tuple[int, int], int, int] | None = None  # partner, type, seq
         self._download: _Download | None = None
+        self._answered_s = 0.0  # when the last download request was answered
+        self._pushed = False  # ... and whether pushes followed (no round-trip sample then)
         self._now_s = 0.0  # the time of the message or update being handled
         self.say_notices()
 
@@ -506,10 +511,14 @@ class MissionService:
         # The same seq asked again means our answer (or its request) was lost.
         if self._last_download is not None and self._last_download[:2] == (partner, mtype):
             self._sample_loss(self._last_download[2] == seq)
+            if seq == self._last_download[2] + 1 and not self._pushed:
+                self._sample_rtt(now_s - self._answered_s)  # answer to the next request
         self._last_download = (partner, mtype, seq)
+        self._answered_s, self._pushed = now_s, False
         self._send_answer(_to_message(items[seq], partner, legacy))
         if self.lossy and not legacy:
-            self._download = _Download(partner, mtype, seq, now_s + PUSH_S)
+            self._download = _Download(partner, mtype, seq, now_s + self._item_timeout_s(),
+                                       now_s + MAX_PUSHES * PUSH_S)
 
     def _push(self, now_s: float) -> None:
         """A download gone quiet on a lossy link: send the last item again and the next.
@@ -525,12 +534,15 @@ class MissionService:
         if d is None or now_s < d.deadline_s:
             return
         items = self._items_for_download(d.mission_type)
-        if d.pushes >= MAX_PUSHES or d.seq >= len(items):
+        if now_s > d.until_s or d.seq >= len(items):
             self._download = None
             return
         d.pushes += 1
-        d.deadline_s = now_s + PUSH_S
-        for seq in range(d.seq, min(len(items), d.seq + 1 + d.pushes)):
+        self._pushed = True
+        # On the round-trip timer, as upload retries: every silent 0.5 s costs MAVSDK one
+        # of its 5 requests of an item, and any item heard restarts that timer.
+        d.deadline_s = now_s + self._item_timeout_s()
+        for seq in range(d.seq, min(len(items), d.seq + 1 + min(d.pushes, MAX_PUSH_AHEAD))):
             self._send(_to_message(items[seq], d.partner, legacy=False))
 
     def _items_for_download(self, mtype: MissionType) -> list[MissionItem]:

@@ -350,6 +350,7 @@ def test_a_quiet_download_on_a_lossy_link_pushes_the_last_item_and_the_next() ->
     h = Harness()
     upload(h, [h.item(i) for i in range(5)])
     lossy_service(h)
+    h.service.rtt_s = None  # no round trip measured: the spec's 250 ms
     answer = h.deliver(M.MAVLink_mission_request_int_message(1, 1, 1, 0), 0.0)
     assert [m.seq for m in answer if m.get_type() == "MISSION_ITEM_INT"] == [1, 1]
     before = len(h.sent)
@@ -364,6 +365,23 @@ def test_a_quiet_download_on_a_lossy_link_pushes_the_last_item_and_the_next() ->
     before = len(h.sent)
     h.service.update(5 * PUSH_S)
     assert len(h.sent) == before  # it spoke: no more pushes
+
+
+def test_pushes_follow_the_measured_round_trip() -> None:
+    """A download's round trip (our answer to the next request) sets the push timer:
+    3 x 10 ms + 30 ms, no less than 80 ms, rather than 250 ms."""
+    h = Harness()
+    upload(h, [h.item(i) for i in range(5)])
+    lossy_service(h)
+    h.service.rtt_s = None
+    h.deliver(M.MAVLink_mission_request_int_message(1, 1, 0, 0), 0.0)
+    h.deliver(M.MAVLink_mission_request_int_message(1, 1, 1, 0), 0.01)
+    assert h.service.rtt_s == 0.01
+    before = len(h.sent)
+    h.service.update(0.01 + 0.079)
+    assert len(h.sent) == before
+    h.service.update(0.01 + 0.08)
+    assert [m.seq for m in h.sent[before:]] == [1, 2]
 
 
 def test_a_download_on_a_clean_link_pushes_nothing() -> None:
