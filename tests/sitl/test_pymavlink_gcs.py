@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import struct
 import subprocess
@@ -213,9 +214,12 @@ def test_stalled_upload_is_retried_then_cancelled(gcs: Gcs) -> None:
             ack = msg
         else:
             requests.append(gcs.clock.now_s())
-    assert len(requests) == 6  # the first request and five retries
-    assert 1.3 < requests[1] - requests[0] < 2.5  # 1500 ms before the first retry
+    # Item 0 asked again every 0.5 s (MAVSDK's own timer), the GCS let go after the
+    # spec's 5 x 1.5 s without an item.
+    assert 14 <= len(requests) <= 17
+    assert all(0.35 < b - a < 0.9 for a, b in itertools.pairwise(requests))
     assert ack is not None and ack.type == M.MAV_MISSION_OPERATION_CANCELLED
+    assert 7.0 < gcs.clock.now_s() - requests[0] < 9.5
 
 
 def test_fence_and_rally_lists_are_separate(gcs: Gcs) -> None:
