@@ -11,17 +11,26 @@ the GCS clients as they are, MAVSDK's above all (its mission transfer client sen
 item only when asked, ignores a request beyond its cursor, moves the cursor back on a
 request behind it, and gives up after 5 sends of one item or 5 silent 0.5 s timeouts; a
 request for the item at its cursor restarts that count). The vehicle re-requests on its
-own timer (1.5 s for the first item, 250 ms after; 5 and 12 tries without progress) and
-each retry asks for the item before first and the wanted one twice; an item already
-accepted that arrives again means the GCS's cursor sits just after it, so the vehicle
-walks it forward item by item; an item from beyond the one expected gets the expected
-one re-requested once; the same COUNT during a stall starts the upload again. Requests
-go once: a late second copy moves MAVSDK's cursor back. When the service's own retry
-count says the link loses frames, the final ACK goes several times (nothing asks for it
-again), each downloaded item goes twice, and a download gone quiet is pushed on (the
-last item again and the ones after it). On a clean link nothing goes twice: a naive
-client reads a stray second ACK as the answer to its next operation. The estimate learns
-only from losses that a retry recovered, so a GCS that merely stalls does not count.
+own timer (the first item every 0.5 s, MAVSDK's own period; later ones on the measured
+round trip, at most the spec's 250 ms; let go after 7.5 s and 3 s without progress) and
+each retry asks for the item before first and the wanted one twice, 5 ms apart (back to
+back, a link's jitter swaps them); an item already accepted that arrives again means
+the GCS's cursor sits just after it, so the vehicle walks it forward item by item; an
+item from beyond the one expected gets the expected one re-requested once; the same
+COUNT during a stall starts the upload again. Requests otherwise go once: a late second
+copy moves MAVSDK's cursor back. When the service's own retry count says the link loses
+frames, the final ACK waits a moment (a late request that moved the GCS back is walked
+to the end first) and goes several times (nothing asks for it again), each downloaded
+item goes twice, and a download gone quiet is pushed on (the last item again and the
+ones after it). On a clean link nothing goes twice: a naive client reads a stray second
+ACK as the answer to its next operation. The estimate learns only from losses that a
+retry recovered, so a GCS that merely stalls does not count.
+
+Each item is asked for before it is checked, and checked and encoded for the mission
+file as it arrives (`MissionStore.check_ahead`): on a clean link the GCS prepares the
+next item meanwhile, and the ACK waits only for the durable write. The write stays on
+the loop thread: the ACK must report what reached the disk, and a worker's result would
+come back at the loop's next turn, up to a control tick later.
 """
 
 from __future__ import annotations
