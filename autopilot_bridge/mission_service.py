@@ -331,7 +331,7 @@ class MissionService:
         assert isinstance(item, MissionItem)
         up.items.append(item)
         try:
-            self.store.check_ahead(item, up.mission_type)
+            self.store.check_ahead(item, up.mission_type, accepted=True)
         except MissionStoreError:
             pass  # the whole-list check at the end refuses it, with the store's reason
         if len(up.items) < up.count:

@@ -77,15 +77,18 @@ class MissionStore:
             write_state(self.path, change.data)
         self.commit(change)
 
-    def check_ahead(self, item: MissionItem, mission_type: MissionType) -> None:
+    def check_ahead(self, item: MissionItem, mission_type: MissionType,
+                    accepted: bool = False) -> None:
         """Check and encode one item of an upload under way, while the GCS sends the next.
 
         `prepare` checks every item of the list as the loader would; done item by item
-        here, that work leaves the moment between the last item and its ACK. Raises
-        `MissionStoreError` as `prepare` would.
+        here, that work leaves the moment between the last item and its ACK. `accepted`:
+        the caller has just had `check_item` accept this very item (it is not run twice).
+        Raises `MissionStoreError` as `prepare` would.
         """
         text = _checked_text(item, item.seq, mission_type,
-                             f"{self.path or 'mission list'}: {mission_type.name.lower()}")
+                             f"{self.path or 'mission list'}: {mission_type.name.lower()}",
+                             accepted)
         if len(self._ahead) >= MAX_AHEAD:
             self._ahead.clear()
         self._ahead[item] = (item, mission_type, text)
@@ -209,7 +212,7 @@ def _check_loaded_item(d: object, index: int, mission_type: MissionType,
 
 
 def _checked_text(item: MissionItem, index: int, mission_type: MissionType,
-                  where: str) -> str:
+                  where: str, accepted: bool = False) -> str:
     """`item` as one line of the file, if the loader would take it back; else
     `MissionStoreError`. What `_check_loaded_item` does, read straight off the item
     when every field already has its exact type (20 µs down to 8 µs an item)."""
@@ -218,7 +221,7 @@ def _checked_text(item: MissionItem, index: int, mission_type: MissionType,
             and all(type(d[k]) is float and (not abs(d[k]) > FLOAT32_MAX or math.isinf(d[k]))
                     for k in _FLOAT_FIELDS)
             and item.seq == index and item.mission_type == mission_type
-            and check_item(item, mission_type) is MissionResult.ACCEPTED):
+            and (accepted or check_item(item, mission_type) is MissionResult.ACCEPTED)):
         _check_loaded_item(d, index, mission_type, where)  # raises, saying what is wrong
     return json.dumps(d)
 
