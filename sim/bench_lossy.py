@@ -228,6 +228,11 @@ class RetryingGcs:
                 count[0] = msg.count  # type: ignore[attr-defined]
             elif kind == "MISSION_ITEM_INT":
                 m = msg
+                if m.seq in got:  # type: ignore[attr-defined]
+                    # A duplicate asks nothing (the timer covers a lost answer): asking on
+                    # every copy doubled the requests at each duplicated item, a storm of
+                    # 140,000 frames a download that filled a 57.6 kbit/s radio.
+                    return None
                 got[m.seq] = (m.seq, m.frame, m.command, m.current, m.autocontinue,  # type: ignore[attr-defined]
                               m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z)  # type: ignore[attr-defined]
             else:
