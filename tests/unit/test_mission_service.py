@@ -9,9 +9,11 @@ import numpy as np
 
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.mission_service import (
-    DEFAULT_TIMEOUT_S,
+    BURST_SPACING_S,
     FINAL_ACK_COPIES,
-    ITEM_MAX_RETRIES,
+    FINAL_ACK_DELAY_S,
+    FIRST_RETRY_S,
+    ITEM_GIVE_UP_S,
     ITEM_TIMEOUT_S,
     PUSH_S,
     MissionService,
@@ -55,24 +57,32 @@ def test_upload_requests_each_item_then_acks_and_stores() -> None:
     assert len(h.store.get(MissionType.MISSION)) == 3 and h.replaced == [MissionType.MISSION]
 
 
-def test_request_is_retransmitted_on_the_specs_timeouts_then_cancelled() -> None:
+def test_request_is_retransmitted_on_its_timers_then_cancelled() -> None:
+    """The first item is asked again every 0.5 s (MAVSDK's own timer; the spec's 1.5 s
+    let MAVSDK give up first); later items every 250 ms (no round trip measured yet), and
+    the upload let go 3 s (12 spec timeouts) without progress."""
     h = Harness()
     h.deliver(M.MAVLink_mission_count_message(1, 1, 2, 0), now_s=0.0)
-    h.service.update(DEFAULT_TIMEOUT_S - 0.01)
+    h.service.update(FIRST_RETRY_S - 0.01)
     assert len(h.sent) == 1  # not yet
-    h.service.update(DEFAULT_TIMEOUT_S)
+    h.service.update(FIRST_RETRY_S)
     assert len(h.sent) == 2 and h.sent[1].seq == 0
     h.deliver(h.item(0), now_s=2.0)
     assert h.sent[-1].seq == 1
-    t = 2.0
-    for _ in range(ITEM_MAX_RETRIES):
-        t += ITEM_TIMEOUT_S
+    h.service.update(2.0 + ITEM_TIMEOUT_S - 0.01)
+    assert h.sent[-1].seq == 1 and len(h.sent) == 3  # not yet
+    t, retries = 2.0 + ITEM_TIMEOUT_S, 0
+    while h.sent[-1].get_type() != "MISSION_ACK":
         before = len(h.sent)
-        h.service.update(t)
-        asked = [m.seq for m in h.sent[before:]]
-        assert asked[-1] == 1 and set(asked) == {0, 1}  # each timeout: 1, and the one before
-    h.service.update(t + ITEM_TIMEOUT_S)
-    assert h.sent[-1].get_type() == "MISSION_ACK"
+        for k in range(3):  # a retry: the one before, then the one wanted twice, spaced
+            h.service.update(t + k * BURST_SPACING_S)
+        if h.sent[-1].get_type() == "MISSION_ACK":
+            break
+        assert [m.seq for m in h.sent[before:]] == [0, 1, 1]
+        retries += 1
+        t = h.service.upload.deadline_s  # type: ignore[union-attr]
+    assert retries == ITEM_GIVE_UP_S // (ITEM_TIMEOUT_S + 2 * BURST_SPACING_S)
+    assert ITEM_GIVE_UP_S < t - 2.0 < ITEM_GIVE_UP_S + ITEM_TIMEOUT_S + 0.02
     assert h.sent[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
     assert h.store.get(MissionType.MISSION) == []
 
@@ -246,9 +256,34 @@ def test_requests_go_once_even_on_a_lossy_link_but_the_final_ack_goes_several_ti
     h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0))
     assert requests(h.deliver(h.item(0))) == [1]
     assert requests(h.deliver(h.item(1))) == [2]
-    assert acks(h.deliver(h.item(2))) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
+    assert acks(h.deliver(h.item(2))) == []  # held back a moment: see the next test
+    before = len(h.sent)
+    h.service.update(FINAL_ACK_DELAY_S)
+    assert acks(h.sent[before:]) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
     clean = Harness()
     assert acks(upload(clean, [clean.item(0)])) == [M.MAV_MISSION_ACCEPTED]  # clean: once
+
+
+def test_a_late_request_before_the_final_ack_gets_the_gcs_cursor_walked_to_the_end() -> None:
+    """Seen in the MAVSDK model at 25 % loss: a late copy of our request for item 3 (of 5)
+    reached MAVSDK after item 4 had gone and moved its cursor back to 4; an ACK then is a
+    protocol error to it. On a lossy link the final ACK waits, the old item it sends
+    back tells us, and the vehicle walks it to the end (asking again on its timer) before
+    the ACK goes."""
+    h = Harness()
+    lossy_service(h)
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 5, 0))
+    for seq in range(5):
+        h.deliver(h.item(seq), 0.0)
+    assert len(h.store.get(MissionType.MISSION)) == 5  # stored: the ACK alone waits
+    assert requests(h.deliver(h.item(3), 0.01)) == [4]  # its cursor is at 4: ask for 4
+    before = len(h.sent)
+    h.service.update(0.01 + ITEM_TIMEOUT_S)  # that request was lost: again, no ACK yet
+    assert requests(h.sent[before:]) == [4] and acks(h.sent[before:]) == []
+    assert acks(h.deliver(h.item(4), 0.3)) == []  # at the end again: the ACK is due
+    before = len(h.sent)
+    h.service.update(0.3 + FINAL_ACK_DELAY_S)
+    assert acks(h.sent[before:]) == [M.MAV_MISSION_ACCEPTED] * FINAL_ACK_COPIES
 
 
 def test_an_old_item_again_walks_a_gcs_cursor_forward() -> None:
@@ -315,6 +350,7 @@ def test_a_quiet_download_on_a_lossy_link_pushes_the_last_item_and_the_next() ->
     h = Harness()
     upload(h, [h.item(i) for i in range(5)])
     lossy_service(h)
+    h.service.rtt_s = None  # no round trip measured: the spec's 250 ms
     answer = h.deliver(M.MAVLink_mission_request_int_message(1, 1, 1, 0), 0.0)
     assert [m.seq for m in answer if m.get_type() == "MISSION_ITEM_INT"] == [1, 1]
     before = len(h.sent)
@@ -331,6 +367,23 @@ def test_a_quiet_download_on_a_lossy_link_pushes_the_last_item_and_the_next() ->
     assert len(h.sent) == before  # it spoke: no more pushes
 
 
+def test_pushes_follow_the_measured_round_trip() -> None:
+    """A download's round trip (our answer to the next request) sets the push timer:
+    3 x 10 ms + 30 ms, no less than 80 ms, rather than 250 ms."""
+    h = Harness()
+    upload(h, [h.item(i) for i in range(5)])
+    lossy_service(h)
+    h.service.rtt_s = None
+    h.deliver(M.MAVLink_mission_request_int_message(1, 1, 0, 0), 0.0)
+    h.deliver(M.MAVLink_mission_request_int_message(1, 1, 1, 0), 0.01)
+    assert h.service.rtt_s == 0.01
+    before = len(h.sent)
+    h.service.update(0.01 + 0.079)
+    assert len(h.sent) == before
+    h.service.update(0.01 + 0.08)
+    assert [m.seq for m in h.sent[before:]] == [1, 2]
+
+
 def test_a_download_on_a_clean_link_pushes_nothing() -> None:
     h = Harness()
     upload(h, [h.item(0), h.item(1)])
@@ -341,23 +394,26 @@ def test_a_download_on_a_clean_link_pushes_nothing() -> None:
 
 
 class LossyChannel:
-    """One direction of a bad radio, as sim/link_emulator.py: seeded loss, duplication,
-    and reordering (a datagram held back past the ones behind it), on a clock."""
+    """One direction of a bad radio, as sim/link_emulator.py with `corral bench --lossy`'s
+    settings: seeded loss, duplication, jitter, and reordering (a datagram held back past
+    the ones behind it), on a clock."""
 
     def __init__(self, rng, loss: float, dup: float = 0.05, reorder: float = 0.05,  # type: ignore[no-untyped-def]
-                 delay_s: float = 0.005, hold_s: float = 0.02) -> None:
+                 delay_s: float = 0.005, hold_s: float = 0.02, jitter_s: float = 0.002) -> None:
         self.rng, self.loss, self.dup, self.reorder = rng, loss, dup, reorder
-        self.delay_s, self.hold_s = delay_s, hold_s
+        self.delay_s, self.hold_s, self.jitter_s = delay_s, hold_s, jitter_s
         self.now_s = 0.0
         self.queue: list = []
         self.n = 0
 
     def put(self, msg) -> None:  # type: ignore[no-untyped-def]
-        lost, dup, reorder, jitter = self.rng.random(4)
+        lost, dup, reorder, *jitter = self.rng.random(5)
         if lost < self.loss:
             return
         for copy in range(2 if dup < self.dup else 1):
-            t = self.now_s + self.delay_s * (1 + 0.4 * jitter * copy)
+            # Each copy its own jitter, as the emulator: two datagrams sent back to back
+            # arrive in either order half the time.
+            t = self.now_s + self.delay_s + self.jitter_s * jitter[copy]
             if copy == 0 and reorder < self.reorder:
                 t += self.hold_s
             self.n += 1
@@ -493,7 +549,7 @@ def over_lossy_link(h: Harness, loss: float, seed: int, start, done, limit_s: fl
     client = start(up.put)
     t = 0.0
     while not done(client) and t < limit_s:
-        t = round(t + 0.005, 6)
+        t = round(t + 0.002, 6)
         for msg in up.take(t):
             h.deliver(msg, t)
         for msg in down.take(t):
@@ -526,10 +582,12 @@ def test_mavsdk_uploads_through_a_lossy_link() -> None:
     """5 % duplication and reordering each way, and loss: 20 seeded tries per rate.
 
     Before the cursor walk and the retry rules, 11/20 at 0 % loss and 0/20 at 10 %
-    (real MAVSDK through sim/link_emulator.py: 3/5 at 0 %, 1/5 at 2 %)."""
+    (real MAVSDK through sim/link_emulator.py: 3/5 at 0 %, 1/5 at 2 %). With the
+    emulator's per-datagram jitter modelled and back-to-back retry requests: 18 of 40
+    seeds at 25 % (real MAVSDK: 1/5); spaced 5 ms apart: 33 of 40 (18 of these 20)."""
     assert sum(mavsdk_upload_over(0.0, seed) for seed in range(20)) == 20
     assert sum(mavsdk_upload_over(0.10, seed) for seed in range(20)) >= 18
-    assert sum(mavsdk_upload_over(0.25, seed) for seed in range(20)) >= 10
+    assert sum(mavsdk_upload_over(0.25, seed) for seed in range(20)) >= 16
 
 
 def test_mavsdk_downloads_through_a_lossy_link() -> None:
@@ -537,3 +595,17 @@ def test_mavsdk_downloads_through_a_lossy_link() -> None:
     assert sum(mavsdk_download_over(0.0, seed) for seed in range(20)) == 20
     assert sum(mavsdk_download_over(0.10, seed) for seed in range(20)) == 20
     assert sum(mavsdk_download_over(0.25, seed) for seed in range(20)) >= 16
+
+
+def test_the_next_item_is_asked_for_before_this_one_is_checked() -> None:
+    """Clean loopback: the GCS prepares the next item while the vehicle checks this one
+    (100 items: 2.2x the C++ reference's upload time before). A refused item still ends
+    the upload with its precise result, and the item that request brought gets nothing."""
+    h = Harness()
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, 0))
+    h.deliver(h.item(0))
+    out = h.deliver(jump_item(1, math.nan, 1))
+    assert [m.get_type() for m in out][:2] == ["MISSION_REQUEST_INT", "MISSION_ACK"]
+    assert out[0].seq == 2 and out[1].type == M.MAV_MISSION_INVALID_PARAM1
+    assert h.deliver(h.item(2)) == []
+    assert h.store.get(MissionType.MISSION) == []
