@@ -78,6 +78,8 @@ NOTICE_EVERY_S = 10.0  # at most one "ignored N unsigned" STATUSTEXT this often
 PRUNE_EVERY_S = 10.0  # how often streams out of the window are forgotten
 KEY_BYTES = 32
 SIGNATURE_BLOCK_BYTES = 13  # link id (1), timestamp (6), signature (6)
+TIMESTAMP_MAX = (1 << 48) - 1
+"""The signature block carries 6 bytes of timestamp: a larger one cannot be sent."""
 PASSPHRASE_PREFIX = "passphrase:"
 KEY_FILE = "signing.key"
 TIMESTAMP_FILE = "signing.timestamp"
@@ -228,7 +230,10 @@ class Signing:
         if path is None or not path.exists():
             return None
         try:
-            return int(path.read_text(encoding="ascii").strip())
+            saved = int(path.read_text(encoding="ascii").strip())
+            if not 0 <= saved <= TIMESTAMP_MAX - RESTART_MARGIN_TICKS:
+                raise ValueError(saved)  # no 6-byte timestamp: a corrupt file
+            return saved
         except (OSError, ValueError, UnicodeDecodeError):
             # Unreadable: the UTC clock alone sets the start, and the log says so.
             log.warning("%s: unreadable signing timestamp, starting from UTC", path)
@@ -339,6 +344,13 @@ class Signing:
         key = bytes(msg.secret_key)  # type: ignore[attr-defined]
         initial = int(msg.initial_timestamp)  # type: ignore[attr-defined]
         disable = key == bytes(KEY_BYTES) and initial == 0
+        if initial > TIMESTAMP_MAX:
+            # uint64 on the wire, 6 bytes in every signature: beyond them no frame could
+            # be signed again (pymavlink's pack raises), so the key is not taken
+            self._reject("setup", "SETUP_SIGNING")
+            self._statustext(M.MAV_SEVERITY_WARNING,
+                             "Signing: initial timestamp beyond 48 bits, key not set")
+            return True
         try:
             self._store_key(None if disable else key)
         except StateWriteError as e:
@@ -354,10 +366,13 @@ class Signing:
         path = self.config.key_path
         if path is None:
             return  # in memory only (tests, a boat without a state directory)
-        if key is None:
-            path.unlink(missing_ok=True)
-            return
-        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            if key is None:
+                path.unlink(missing_ok=True)
+                return
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:  # a directory in its place, a read-only state directory
+            raise StateWriteError(path, e.strerror or str(e)) from None
         write_state(path, key.hex().encode() + b"\n", keep_backup=False)
 
     # -------------------------------------------------------------- upkeep
