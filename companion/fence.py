@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 from companion.geo import LocalFrame
 from mission.items import (
@@ -35,6 +36,9 @@ from mission.items import (
 
 POLYGON_COMMANDS = (FENCE_POLYGON_VERTEX_INCLUSION, FENCE_POLYGON_VERTEX_EXCLUSION)
 INCLUSION_COMMANDS = (FENCE_POLYGON_VERTEX_INCLUSION, FENCE_CIRCLE_INCLUSION)
+MIN_POLYGON_AREA_M2 = 1.0
+"""Less is points in a line (or on top of each other): no boat fits, so an inclusion zone
+would be a breach wherever she is, and an exclusion zone would guard nothing."""
 
 
 class FenceError(ValueError):
@@ -56,6 +60,15 @@ class Polygon:
                 if east_m < e_cross:
                     inside = not inside
         return inside
+
+    def spread_m2(self) -> float:
+        """Σ |(v_i − v_0) × (v_{i+1} − v_0)| / 2 over the fan from the first vertex: the
+        area for a simple polygon, more for a self-intersecting one (whose lobes' signed
+        areas may cancel in the shoelace formula), zero only for points in a line."""
+        v = self.vertices_ne_m
+        n0, e0 = v[0]
+        return sum(abs((n1 - n0) * (e2 - e0) - (n2 - n0) * (e1 - e0))
+                   for (n1, e1), (n2, e2) in pairwise(v[1:])) / 2.0
 
     def distance_to_edge_m(self, north_m: float, east_m: float) -> float:
         """Shortest distance from the point to the polygon's boundary."""
@@ -123,7 +136,10 @@ class Fence:
         """
         if not items:
             return None
-        frame = LocalFrame(items[0].lat_deg, items[0].lon_deg)
+        try:
+            frame = LocalFrame(items[0].lat_deg, items[0].lon_deg)
+        except ValueError as e:  # a pole: no north and east there
+            raise FenceError(f"fence item {items[0].seq}: {e}") from None
         zones: list[Zone] = []
         i = 0
         while i < len(items):
@@ -131,7 +147,7 @@ class Fence:
             inclusion = first.command in INCLUSION_COMMANDS
             if first.command in POLYGON_COMMANDS:
                 count = first.param1
-                if count != int(count) or count < 3:
+                if not (math.isfinite(count) and count == int(count) and count >= 3):
                     raise FenceError(f"fence item {first.seq}: a polygon needs at least 3 "
                                      f"vertices, param1 says {count:g}")
                 group = items[i:i + int(count)]
@@ -139,8 +155,13 @@ class Fence:
                                              for it in group):
                     raise FenceError(f"fence item {first.seq}: polygon of {int(count)} "
                                      f"vertices is not {int(count)} consecutive vertices")
-                zones.append(Polygon(tuple(frame.to_ne_m(it.lat_deg, it.lon_deg)
-                                           for it in group), inclusion))
+                polygon = Polygon(tuple(frame.to_ne_m(it.lat_deg, it.lon_deg)
+                                        for it in group), inclusion)
+                if polygon.spread_m2() < MIN_POLYGON_AREA_M2:
+                    raise FenceError(f"fence item {first.seq}: polygon of {int(count)} "
+                                     f"vertices encloses no water "
+                                     f"({polygon.spread_m2():.2g} m², points in a line?)")
+                zones.append(polygon)
                 i += int(count)
             elif first.command in (FENCE_CIRCLE_INCLUSION, FENCE_CIRCLE_EXCLUSION):
                 if not (math.isfinite(first.param1) and first.param1 > 0):
