@@ -96,6 +96,9 @@ class BusHealth:
     """Times the bus was lost (an adapter exception)."""
     open_attempts: int = 0
     last_error: str = ""
+    non_finite: int = 0
+    """Transfers dropped for a NaN or infinite reading (float16 carries both): a board
+    sending only those is as good as silent, so they do not keep its sensor fresh."""
     esc: dict[int, EscState] = field(default_factory=dict)
 
 
@@ -245,8 +248,11 @@ class CanBoards:
             self._say("INFO", f"CAN node {entry.node_id}: {entry.name}")
 
     # ------------------------------------------------------------- messages
-    def _accept(self, t: transport.Transfer, wanted: int, sensor: str) -> bool:
+    def _accept(self, t: transport.Transfer, wanted: int, sensor: str,
+                *readings: float) -> bool:
         if wanted and t.source_node_id != wanted:
+            return False
+        if not self._finite(*readings):
             return False
         if self.health.bus_off:  # frames flow again: the controller recovered
             self.health.bus_off = False
@@ -254,11 +260,17 @@ class CanBoards:
         self._last_s[sensor] = self.clock.now_s()
         return True
 
+    def _finite(self, *readings: float) -> bool:
+        if all(math.isfinite(r) for r in readings):
+            return True
+        self.health.non_finite += 1
+        return False
+
     def _on_fix(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.gps_node, "gps"):
-            return
         m = t.payload
         vn, ve = float(m.ned_velocity[0]), float(m.ned_velocity[1])
+        if not self._accept(t, self.config.gps_node, "gps", vn, ve, float(m.pdop)):
+            return
         cov = [float(c) for c in m.covariance]
         eph = math.sqrt(cov[0] + cov[1]) if len(cov) >= 2 else math.nan  # drms, 1 σ
         fix_type = {3: 3, 2: 2}.get(int(m.status), 1)  # GPS_FIX_TYPE: 1 = no fix
@@ -270,28 +282,32 @@ class CanBoards:
             math.hypot(vn, ve), math.atan2(ve, vn) % (2 * math.pi), eph, fix_time))
 
     def _on_mag(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.mag_node, "compass"):
-            return
         bx, by = float(t.payload.magnetic_field_ga[0]), float(t.payload.magnetic_field_ga[1])
+        if not self._accept(t, self.config.mag_node, "compass", bx, by):
+            return
         self._pending.compass.append(
             CompassReading(self.clock.now_s(), math.atan2(-by, bx) % (2 * math.pi)))
 
     def _on_imu(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.imu_node, "imu"):
-            return
         m = t.payload
-        self._pending.imu.append(ImuSample(
-            self.clock.now_s(), tuple(float(a) for a in m.accelerometer_latest),  # type: ignore[arg-type]
-            tuple(float(w) for w in m.rate_gyro_latest)))  # type: ignore[arg-type]
+        accel = tuple(float(a) for a in m.accelerometer_latest)
+        gyro = tuple(float(w) for w in m.rate_gyro_latest)
+        if not self._accept(t, self.config.imu_node, "imu", *accel, *gyro):
+            return
+        self._pending.imu.append(ImuSample(self.clock.now_s(), accel, gyro))  # type: ignore[arg-type]
 
     def _on_battery(self, t: transport.Transfer) -> None:
-        self._last_s["battery"] = self.clock.now_s()
         m = t.payload
+        if not self._finite(float(m.voltage), float(m.current), float(m.state_of_charge_pct)):
+            return
+        self._last_s["battery"] = self.clock.now_s()
         self._pending.battery.append(BatteryReading(
             self.clock.now_s(), float(m.voltage), float(m.current), float(m.state_of_charge_pct)))
 
     def _on_esc_status(self, t: transport.Transfer) -> None:
         m = t.payload
+        if not self._finite(float(m.voltage), float(m.current)):
+            return
         self.health.esc[int(m.esc_index)] = EscState(
             self.clock.now_s(), int(m.rpm), float(m.voltage), float(m.current),
             int(m.error_count))

@@ -1,0 +1,79 @@
+"""DroneCAN readings a broken board could send: NaN fits in float16 and float32, so it
+arrives in well-formed transfers (an infinity is saturated to the type's largest value by
+pydronecan's encoder, so it is not tried here). They are dropped and counted, and a board that
+sends only those goes stale as a silent one does."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import dronecan
+import pytest
+
+from sim.can_nodes import Fault
+from tests.unit.boards_rigs import CanRig, run
+
+uavcan = dronecan.uavcan
+NAN = math.nan
+
+
+@pytest.fixture
+def rig() -> Iterator[CanRig]:
+    r = CanRig()
+    yield r
+    r.close()
+
+
+def bad_readings(rig: CanRig) -> list[tuple[object, object]]:
+    """(sending node, payload) for each sensor message, each with one non-finite field."""
+    n = rig.nodes
+    return [
+        (n.imu, uavcan.equipment.ahrs.RawIMU(accelerometer_latest=[NAN, 0.0, -9.8],
+                                             rate_gyro_latest=[0.0, 0.0, 0.0])),
+        (n.imu, uavcan.equipment.ahrs.RawIMU(accelerometer_latest=[0.0, 0.0, -9.8],
+                                             rate_gyro_latest=[0.0, NAN, 0.0])),
+        (n.compass, uavcan.equipment.ahrs.MagneticFieldStrength2(
+            sensor_id=0, magnetic_field_ga=[NAN, 0.1, 0.4])),
+        (n.gnss, uavcan.equipment.gnss.Fix2(
+            latitude_deg_1e8=0, longitude_deg_1e8=0, ned_velocity=[NAN, 0.0, 0.0],
+            sats_used=10, status=3, pdop=1.0)),
+        (n.gnss, uavcan.equipment.gnss.Fix2(
+            latitude_deg_1e8=0, longitude_deg_1e8=0, ned_velocity=[0.0, 0.0, 0.0],
+            sats_used=10, status=3, pdop=NAN)),
+        (n.esc, uavcan.equipment.power.BatteryInfo(voltage=NAN, current=1.0,
+                                                   state_of_charge_pct=50)),
+    ]
+
+
+def finite_frame(frame) -> bool:  # type: ignore[no-untyped-def]
+    values = [v for s in frame.imu for v in (*s.accel_m_s2, *s.gyro_rad_s)]
+    values += [c.heading_rad for c in frame.compass]
+    values += [g.speed_m_s for g in frame.gps] + [g.course_rad for g in frame.gps]
+    values += [b.voltage_v for b in frame.battery] + [b.remaining_pct for b in frame.battery]
+    return all(math.isfinite(v) for v in values)
+
+
+def test_non_finite_readings_are_dropped_and_counted_and_good_ones_flow(rig: CanRig) -> None:
+    run(rig, 1.0)
+    assert rig.can_boards.health.non_finite == 0
+    frames = []
+    for _ in range(5):
+        for node, payload in bad_readings(rig):
+            node.broadcast(payload)
+        frames += run(rig, 0.2)
+    assert rig.can_boards.health.non_finite == 5 * len(bad_readings(rig))
+    assert all(finite_frame(f) for f in frames)  # before: NaN samples reached the autopilot
+    assert sum(len(f.imu) for f in frames) >= 90  # the board's good samples carry on
+    assert sum(len(f.gps) for f in frames) >= 1
+
+
+def test_an_imu_sending_only_nan_goes_stale(rig: CanRig) -> None:
+    run(rig, 1.0)
+    rig.nodes.set_fault(rig.nodes.imu, Fault.SILENT)  # its real samples stop
+    for _ in range(40):  # 2 s of NaN at 20 Hz from the IMU's node id
+        rig.nodes.imu.broadcast(uavcan.equipment.ahrs.RawIMU(
+            accelerometer_latest=[NAN, NAN, NAN], rate_gyro_latest=[NAN, NAN, NAN]))
+        run(rig, 0.05)
+    assert rig.can_boards.stale_sensors()["imu"]  # before: NaN kept it fresh
+    assert rig.can_boards.health.non_finite == 40
