@@ -119,6 +119,12 @@ class DisturbanceEstimator:
         self._window_saturated = False
         self._step_s = 0.0
         self._accel_limit_m_s2 = SATURATION_SHARE * params.get("KF_ACC_RANGE")
+        self.dropped_samples = 0
+        """IMU samples with a NaN or infinite field, not used: one would leave the
+        filter's state NaN for good, and the compensator's clamps turn NaN into their
+        limits (full speed, the largest heading offset)."""
+        self.time_jumps = 0
+        """Samples earlier than the last one (a boards clock that went back)."""
 
     def retune(self) -> None:
         """The filter's parameters changed: use them from the next sample on."""
@@ -136,6 +142,10 @@ class DisturbanceEstimator:
         """One IMU sample, taken while the thrusters had demands `thrust` (left, right),
         with the bow at `heading_rad`."""
         f = sample.accel_m_s2
+        if not all(map(math.isfinite, (sample.time_s, heading_rad, *thrust, *f,
+                                       *sample.gyro_rad_s))):
+            self.dropped_samples += 1
+            return
         limit = self._accel_limit_m_s2
         saturated = abs(f[0]) >= limit or abs(f[1]) >= limit or abs(f[2]) >= limit
         if saturated:
@@ -152,6 +162,16 @@ class DisturbanceEstimator:
                 self._start()
             return
         if last is None or sample.time_s <= last:
+            if last is not None and sample.time_s < last:
+                # The samples' clock went back: step from here on, and forget a history
+                # that now lies in the future (else no step for as long as it went back)
+                self.time_jumps += 1
+                self._step_s = sample.time_s
+                self._window = [0.0] * 9
+                self._window_saturated = False
+                hist.clear()
+                hist.append((sample.time_s, heading_rad, self.filter.get(V, 0),
+                             self.filter.get(V, 1)))
             return
         kf = self.filter
         u, v, r = kf.get(V, 0), kf.get(V, 1), kf.get(W, 2)
