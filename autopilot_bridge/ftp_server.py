@@ -254,6 +254,10 @@ class FtpServer:
         sid = self._free_session(now_s)
         self.sessions[sid] = Session(peer, content, now_s)
         out = self._ack(req, session=sid, data=struct.pack("<I", len(content)))
+        # Only the opens whose session is still theirs can be retried: the others are
+        # forgotten, so a sweep of system ids does not grow this table without end.
+        self._last_open = {p: last for p, last in self._last_open.items()
+                           if last[1] in self.sessions and self.sessions[last[1]].peer == p}
         self._last_open[peer] = (key, sid, out)
         return out
 
