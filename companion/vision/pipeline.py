@@ -88,6 +88,20 @@ def range_from_box(box: Box, table: ScaleTable, camera: CameraConfig) -> float |
     return table.range_for((box[3] - box[1]) * math.cos(beta))
 
 
+def frame_problem(image: object, camera: CameraConfig) -> str | None:
+    """Why a frame cannot be used, or None. The tracker needs 8-bit BGR (its hue), and
+    range and bearing need the size the camera model (CAM_WIDTH, CAM_HEIGHT) says: a
+    grey, empty or float frame used to raise in the loop, a larger one gave wrong ranges."""
+    if not isinstance(image, np.ndarray):
+        return f"not an image but {type(image).__name__}"
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        return f"expected 8-bit BGR, got {image.dtype} of shape {image.shape}"
+    if image.shape[:2] != (camera.height_px, camera.width_px):
+        return (f"{image.shape[1]}×{image.shape[0]} px, but CAM_WIDTH × CAM_HEIGHT say "
+                f"{camera.width_px}×{camera.height_px}")
+    return None
+
+
 class VisionPipeline:
     def __init__(self, source: FrameSource, detector: Detector, camera: CameraConfig,
                  table: ScaleTable, submit: Submit, clock: Clock,
@@ -122,12 +136,22 @@ class VisionPipeline:
         self._last_submit_s = -math.inf
         self._snapshot_wanted = False
         self.snapshots: list[Path] = []
+        self.bad_frames = 0
+        """Frames dropped as not what the camera model describes (see `frame_problem`)."""
+        self._bad_said: set[str] = set()
 
     def step(self) -> None:
         now_s = self.clock.now_s()
         while self._held and self._held[0][0] <= now_s + 1e-9:
             self.report = self._held.popleft()[1]
         frame = self.source.read()
+        problem = None if frame is None else frame_problem(frame.image_bgr, self.camera)
+        if problem is not None:
+            self.bad_frames += 1
+            if problem not in self._bad_said:  # each kind once: a camera repeats itself
+                self._bad_said.add(problem)
+                log.warning("camera frame dropped: %s", problem)
+            frame = None
         if frame is not None:
             self.frame = frame
             self.frames += 1
