@@ -119,6 +119,7 @@ class CanBoards:
         self._retry_s = RECONNECT_S
         self._retry_at_s = -math.inf
         self._last_s: dict[str, float] = {}
+        self._collisions_said = 0
         self._build(config, None)
         self._connect()
 
@@ -189,6 +190,10 @@ class CanBoards:
                 self._send_command()
         except (can.CanError, OSError) as e:
             self._lost(e)
+        collisions = self.node.counters.id_collisions
+        if collisions and not self._collisions_said:
+            self._say("CRITICAL", f"CAN node id {self.node.node_id} used by another node")
+        self._collisions_said = collisions
         self.monitor.check()
 
     def _send_command(self) -> None:

@@ -8,6 +8,7 @@ Bus errors propagate to the owner, which decides what a lost bus means.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -26,6 +27,8 @@ NODE_STATUS_PERIOD_S = 1.0  # the spec's upper bound is 1 s; 3 s of silence is o
 REQUEST_TIMEOUT_S = 1.0
 POLL_MAX_FRAMES = 2000
 """Frames taken per poll at most: a babbling node cannot hold the loop."""
+ECHO_MEMORY = 64
+"""Frames sent remembered, to tell a bus's echo of ours from another node using our id."""
 
 HEALTH_OK = uavcan.protocol.NodeStatus().HEALTH_OK
 HEALTH_WARNING = uavcan.protocol.NodeStatus().HEALTH_WARNING
@@ -44,6 +47,9 @@ class NodeCounters:
     transfers_rx: int = 0
     ignored: int = 0
     """Valid transfers of types nobody here handles."""
+    id_collisions: int = 0
+    """Frames with our node id that are not echoes of ours: another node uses the id.
+    They are dropped (whoever sent them is not us)."""
 
 
 @dataclass
@@ -77,6 +83,7 @@ class CanNode:
         self._transfer_ids: dict[tuple[int, int | None], int] = {}
         self._handlers: dict[tuple[int, bool], Callable[[transport.Transfer], Any]] = {}
         self._pending: list[_Pending] = []
+        self._sent: deque[tuple[int, bytes]] = deque(maxlen=ECHO_MEMORY)
         self.serve(uavcan.protocol.GetNodeInfo, self._node_info)
 
     # ------------------------------------------------------------ handlers
@@ -126,6 +133,7 @@ class CanNode:
                     continue
                 raise
             self.counters.frames_tx += 1
+            self._sent.append((msg.arbitration_id, bytes(msg.data)))
             if self.log is not None:
                 msg.timestamp = now
                 msg.is_rx = False
@@ -158,7 +166,12 @@ class CanNode:
                 self.on_error_frame(msg)
             return
         if msg.is_extended_id and msg.arbitration_id & 0x7F == self.node_id:
-            return  # our own frame echoed (udp_multicast loops back what it sends)
+            key = (msg.arbitration_id, bytes(msg.data))
+            if key in self._sent:
+                self._sent.remove(key)  # our own frame echoed (udp_multicast loops back)
+            else:
+                self.counters.id_collisions += 1
+            return
         transfer = self.reassembler.feed(msg, now_s)
         if transfer is not None:
             self._dispatch(transfer)

@@ -8,9 +8,11 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 
+import can
 import dronecan
 import pytest
 
+from companion.can.node import CanNode
 from sim.can_nodes import Fault
 from tests.unit.boards_rigs import CanRig, run
 
@@ -77,3 +79,38 @@ def test_an_imu_sending_only_nan_goes_stale(rig: CanRig) -> None:
         run(rig, 0.05)
     assert rig.can_boards.stale_sensors()["imu"]  # before: NaN kept it fresh
     assert rig.can_boards.health.non_finite == 40
+
+
+def test_another_node_using_our_node_id_is_counted_and_said_its_frames_dropped(
+        rig: CanRig) -> None:
+    run(rig, 1.0)
+    rogue_bus = can.Bus(interface="virtual", channel=rig.channel)
+    rogue = CanNode(rogue_bus, rig.can_boards.node.node_id, rig.world.clock, "org.rogue")
+    try:
+        for _ in range(3):
+            rogue.broadcast(uavcan.equipment.ahrs.RawIMU(
+                accelerometer_latest=[5.0, 5.0, 5.0], rate_gyro_latest=[1.0, 1.0, 1.0]))
+        frames = run(rig, 0.5)
+    finally:
+        rogue_bus.shutdown()
+    # before: dropped as if our own echo, and nothing said
+    assert rig.can_boards.node.counters.id_collisions == rogue.counters.frames_tx > 3
+    assert [n.text for n in rig.can_boards.notices()].count(
+        f"CAN node id {rig.can_boards.node.node_id} used by another node") == 1
+    samples = [s for f in frames for s in f.imu]
+    assert samples and all(s.accel_m_s2[0] != 5.0 for s in samples)  # not the rogue's
+
+
+def test_echoes_of_our_own_frames_are_not_collisions() -> None:
+    """udp_multicast loops back what it sends: those frames are ours, matched as sent."""
+    from companion.clock import SimClock
+
+    bus = can.Bus(interface="virtual", channel="corral-echo-test", receive_own_messages=True)
+    try:
+        node = CanNode(bus, 10, SimClock(), "org.corral.test")
+        node.tick()  # a NodeStatus
+        node.broadcast(uavcan.equipment.esc.RawCommand(cmd=[100, -100]))
+        assert node.poll() == 2
+        assert node.counters.id_collisions == 0
+    finally:
+        bus.shutdown()
