@@ -89,6 +89,12 @@ class Boards(Protocol):
         ...
 
 
+def clamp_demand(demand: float) -> float:
+    """A thrust demand within -1..1, and NaN as 0: clamped with min and max a NaN comes
+    out as full ahead, and a demand nobody can read is no reason to go anywhere."""
+    return max(-1.0, min(1.0, demand)) if demand == demand else 0.0
+
+
 @dataclass(frozen=True)
 class BoardsNotice:
     """Something the boards want the operator told (a STATUSTEXT): a lost bus, a node gone."""

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from companion.boards import BatteryReading, SensorFrame
+from companion.boards import BatteryReading, SensorFrame, clamp_demand
 from companion.clock import SimClock
 from companion.geo import LocalFrame
 from sim.environment import RHO_WATER_KG_M3, Environment, EnvironmentSpec
@@ -231,4 +231,4 @@ class SimBoards:
         return frame
 
     def command_thrusters(self, left: float, right: float) -> None:
-        self.boat.hull.command = (max(-1.0, min(1.0, left)), max(-1.0, min(1.0, right)))
+        self.boat.hull.command = (clamp_demand(left), clamp_demand(right))

@@ -38,6 +38,7 @@ from companion.boards import (
     GpsFix,
     ImuSample,
     SensorFrame,
+    clamp_demand,
 )
 from companion.can.node import HEALTH_OK, HEALTH_WARNING, CanNode
 from companion.can.node_monitor import NodeEntry, NodeMonitor
@@ -149,7 +150,7 @@ class CanBoards:
         return frame
 
     def command_thrusters(self, left: float, right: float) -> None:
-        self._demand = (max(-1.0, min(1.0, left)), max(-1.0, min(1.0, right)))
+        self._demand = (clamp_demand(left), clamp_demand(right))
         self._send_command()
 
     # ------------------------------------------------------- SupervisedBoards

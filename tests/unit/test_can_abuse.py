@@ -114,3 +114,20 @@ def test_echoes_of_our_own_frames_are_not_collisions() -> None:
         assert node.counters.id_collisions == 0
     finally:
         bus.shutdown()
+
+
+def test_a_nan_thrust_demand_stops_that_thruster_instead_of_full_ahead(rig: CanRig) -> None:
+    run(rig, 0.5, math.nan, 0.5)
+    # what the ESC board received over the bus (esc.RawCommand), as the simulator applies it
+    assert rig.boat.hull.command == (0.0, round(0.5 * 8191) / 8191)  # before: (1.0, ...)
+
+
+def test_a_nan_thrust_demand_in_process_stops_that_thruster_too() -> None:
+    from tests.unit.boards_rigs import SimRig
+
+    sim = SimRig()
+    try:
+        run(sim, 0.1, 0.25, math.nan)
+        assert sim.boat.hull.command == (0.25, 0.0)
+    finally:
+        sim.close()
