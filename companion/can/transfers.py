@@ -19,6 +19,11 @@ MAX_OPEN_TRANSFERS = 64
 """Multi-frame transfers being reassembled at once; beyond this the oldest is dropped
 (a node that starts transfers and never ends them cannot grow our memory)."""
 
+MAX_TRANSFER_FRAMES = 64
+"""Frames of one transfer at most: libuavcan's largest payload, 439 bytes, plus the
+2-byte CRC is 63 frames of 7 bytes. A transfer that goes on past this is dropped, so a
+node that never sends the end frame cannot grow our memory either."""
+
 PRIORITY_DEFAULT = 16  # the middle of DroneCAN's 0 (highest) .. 31 (lowest)
 PRIORITY_HIGH = 8  # actuator commands
 
@@ -75,6 +80,10 @@ class Reassembler:
             self.garbage_frames += 1
             return None
         frames.append(frame)
+        if len(frames) > MAX_TRANSFER_FRAMES:
+            del self._open[key]
+            self.garbage_frames += len(frames)
+            return None
         if not end:
             return None
         del self._open[key]

@@ -131,3 +131,30 @@ def test_a_nan_thrust_demand_in_process_stops_that_thruster_too() -> None:
         assert sim.boat.hull.command == (0.25, 0.0)
     finally:
         sim.close()
+
+
+def test_a_transfer_that_never_ends_is_dropped_at_the_largest_transfer_size() -> None:
+    """A start frame, then continuations with correct toggles and no end, for ever."""
+    from companion.can.transfers import MAX_TRANSFER_FRAMES, Reassembler, encode
+
+    r = Reassembler()
+    status_dtid = uavcan.protocol.NodeStatus.default_dtid
+    arbitration_id = (16 << 24) | (status_dtid << 8) | 42
+    r.feed(can.Message(arbitration_id=arbitration_id, data=bytes(7) + bytes([0x80]),
+                       is_extended_id=True), 0.0)
+    toggle = 0
+    for _ in range(10 * MAX_TRANSFER_FRAMES):
+        toggle ^= 0x20
+        r.feed(can.Message(arbitration_id=arbitration_id, data=bytes(7) + bytes([toggle]),
+                           is_extended_id=True), 0.0)
+    held = sum(len(frames) for frames in r._open.values())
+    assert held <= MAX_TRANSFER_FRAMES  # before: all 641 frames held
+    assert r.garbage_frames >= 9 * MAX_TRANSFER_FRAMES
+    # the largest standard response still goes through (GetNodeInfo, an 80-byte name)
+    info = uavcan.protocol.GetNodeInfo.Response()
+    info.name = "n" * 80
+    info.hardware_version.certificate_of_authenticity = [7] * 255
+    frames = encode(info, 5, 3, dest_node_id=10)
+    assert len(frames) <= MAX_TRANSFER_FRAMES
+    done = [r.feed(f, 1.0) for f in frames][-1]
+    assert done is not None and str(done.payload.name) == "n" * 80
