@@ -100,6 +100,10 @@ class BusHealth:
     non_finite: int = 0
     """Transfers dropped for a NaN or infinite reading (float16 carries both): a board
     sending only those is as good as silent, so they do not keep its sensor fresh."""
+    off_globe: int = 0
+    """Fix2 transfers with a latitude beyond ±90° or a longitude beyond ±180° (int37
+    fields hold ±687°): dropped like the NaN ones; the first fix's would raise where the
+    navigation's local frame is made."""
     esc: dict[int, EscState] = field(default_factory=dict)
 
 
@@ -275,15 +279,20 @@ class CanBoards:
     def _on_fix(self, t: transport.Transfer) -> None:
         m = t.payload
         vn, ve = float(m.ned_velocity[0]), float(m.ned_velocity[1])
+        lat_deg, lon_deg = m.latitude_deg_1e8 / 1e8, m.longitude_deg_1e8 / 1e8
+        if not (abs(lat_deg) < 90.0 and abs(lon_deg) <= 180.0):
+            self.health.off_globe += 1
+            return
         if not self._accept(t, self.config.gps_node, "gps", vn, ve, float(m.pdop)):
             return
         cov = [float(c) for c in m.covariance]
-        eph = math.sqrt(cov[0] + cov[1]) if len(cov) >= 2 else math.nan  # drms, 1 σ
+        var_m2 = cov[0] + cov[1] if len(cov) >= 2 else math.nan
+        eph = math.sqrt(var_m2) if var_m2 >= 0 else math.nan  # drms, 1 σ; < 0: garbage
         fix_type = {3: 3, 2: 2}.get(int(m.status), 1)  # GPS_FIX_TYPE: 1 = no fix
         stamp_us = int(m.timestamp.usec)
         fix_time = stamp_us / 1e6 if self.config.shared_timebase and stamp_us else None
         self._pending.gps.append(GpsFix(
-            self.clock.now_s(), m.latitude_deg_1e8 / 1e8, m.longitude_deg_1e8 / 1e8,
+            self.clock.now_s(), lat_deg, lon_deg,
             m.height_msl_mm / 1000.0, fix_type, int(m.sats_used), float(m.pdop),
             math.hypot(vn, ve), math.atan2(ve, vn) % (2 * math.pi), eph, fix_time))
 

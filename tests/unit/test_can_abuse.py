@@ -158,3 +158,20 @@ def test_a_transfer_that_never_ends_is_dropped_at_the_largest_transfer_size() ->
     assert len(frames) <= MAX_TRANSFER_FRAMES
     done = [r.feed(f, 1.0) for f in frames][-1]
     assert done is not None and str(done.payload.name) == "n" * 80
+
+
+def test_a_fix_off_the_globe_or_with_a_negative_covariance_does_not_raise(rig: CanRig) -> None:
+    run(rig, 1.0)
+    gnss = rig.nodes.gnss
+    gnss.broadcast(uavcan.equipment.gnss.Fix2(  # int37 latitude: 600°
+        latitude_deg_1e8=600 * 10**8, longitude_deg_1e8=8 * 10**8, sats_used=10, status=3,
+        pdop=1.0))
+    gnss.broadcast(uavcan.equipment.gnss.Fix2(  # before: math domain error in sqrt
+        latitude_deg_1e8=30 * 10**8, longitude_deg_1e8=-96 * 10**8, sats_used=10, status=3,
+        pdop=1.0, covariance=[-4.0, -4.0, 1.0]))
+    frames = run(rig, 0.2)
+    fixes = [g for f in frames for g in f.gps]
+    assert rig.can_boards.health.off_globe == 1
+    assert all(abs(g.lat_deg) < 90 for g in fixes)
+    odd = [g for g in fixes if g.lat_deg == 30.0]
+    assert len(odd) == 1 and math.isnan(odd[0].eph_m)  # accuracy unknown, not imaginary
