@@ -76,7 +76,9 @@ class NodeMonitor:
 
         def on_info(response: object | None) -> None:
             if response is not None:
-                entry.name = response.name.decode()  # type: ignore[attr-defined]
+                # a name not in UTF-8 is a broken board to name, not a reason to raise
+                entry.name = bytes(response.name).decode(  # type: ignore[attr-defined]
+                    "utf-8", errors="replace")
                 self._say(entry, "named")
 
         self.node.request(dronecan.uavcan.protocol.GetNodeInfo.Request(), entry.node_id,

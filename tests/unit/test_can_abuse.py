@@ -175,3 +175,24 @@ def test_a_fix_off_the_globe_or_with_a_negative_covariance_does_not_raise(rig: C
     assert all(abs(g.lat_deg) < 90 for g in fixes)
     odd = [g for g in fixes if g.lat_deg == 30.0]
     assert len(odd) == 1 and math.isnan(odd[0].eph_m)  # accuracy unknown, not imaginary
+
+
+def test_a_node_whose_name_is_not_utf8_is_named_with_replacements(rig: CanRig) -> None:
+    run(rig, 0.5)
+    bus = can.Bus(interface="virtual", channel=rig.channel)
+    rogue = CanNode(bus, 42, rig.world.clock, "org.rogue")
+
+    def info(_request: object) -> object:
+        response = uavcan.protocol.GetNodeInfo.Response()
+        response.name = bytes([0xFF, 0xFE]) + b"esc"
+        return response
+
+    rogue.serve(uavcan.protocol.GetNodeInfo, info)
+    try:
+        for _ in range(20):  # before: UnicodeDecodeError out of the boards' read
+            rogue.tick()
+            rogue.poll()
+            run(rig, 0.1)
+    finally:
+        bus.shutdown()
+    assert rig.can_boards.monitor.nodes[42].name == "\ufffd\ufffdesc"
