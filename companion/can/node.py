@@ -8,6 +8,7 @@ Bus errors propagate to the owner, which decides what a lost bus means.
 
 from __future__ import annotations
 
+import logging
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from companion.can.transfers import PRIORITY_DEFAULT, Reassembler, data_type, en
 from companion.clock import Clock
 
 uavcan = dronecan.uavcan
+log = logging.getLogger(__name__)
 
 NODE_STATUS_PERIOD_S = 1.0  # the spec's upper bound is 1 s; 3 s of silence is offline
 REQUEST_TIMEOUT_S = 1.0
@@ -47,6 +49,9 @@ class NodeCounters:
     transfers_rx: int = 0
     ignored: int = 0
     """Valid transfers of types nobody here handles."""
+    handler_errors: int = 0
+    """Transfers whose handler raised: dropped, and each data type's first logged with
+    its traceback (a decoded payload can still hold what a handler did not expect)."""
     id_collisions: int = 0
     """Frames with our node id that are not echoes of ours: another node uses the id.
     They are dropped (whoever sent them is not us)."""
@@ -84,6 +89,7 @@ class CanNode:
         self._handlers: dict[tuple[int, bool], Callable[[transport.Transfer], Any]] = {}
         self._pending: list[_Pending] = []
         self._sent: deque[tuple[int, bytes]] = deque(maxlen=ECHO_MEMORY)
+        self._handler_failed: set[int] = set()
         self.serve(uavcan.protocol.GetNodeInfo, self._node_info)
 
     # ------------------------------------------------------------ handlers
@@ -173,8 +179,18 @@ class CanNode:
                 self.counters.id_collisions += 1
             return
         transfer = self.reassembler.feed(msg, now_s)
-        if transfer is not None:
+        if transfer is None:
+            return
+        try:
             self._dispatch(transfer)
+        except (can.CanError, OSError):
+            raise  # a response that could not be sent: the bus's owner decides
+        except Exception:
+            self.counters.handler_errors += 1
+            if transfer.data_type_id not in self._handler_failed:
+                self._handler_failed.add(transfer.data_type_id)
+                log.exception("CAN node %d: handler for data type %d from node %d failed",
+                              self.node_id, transfer.data_type_id, transfer.source_node_id)
 
     def tick(self) -> None:
         """NodeStatus when due, and the timeouts of unanswered requests."""

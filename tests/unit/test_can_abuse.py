@@ -196,3 +196,16 @@ def test_a_node_whose_name_is_not_utf8_is_named_with_replacements(rig: CanRig) -
     finally:
         bus.shutdown()
     assert rig.can_boards.monitor.nodes[42].name == "\ufffd\ufffdesc"
+
+
+def test_a_handler_that_raises_drops_its_transfer_and_the_bus_goes_on(rig: CanRig) -> None:
+    """The last net under the handlers: whatever a payload makes one raise, the boards'
+    read does not raise and the other sensors carry on."""
+    def broken(_t: object) -> None:
+        raise KeyError("a payload the handler did not expect")
+
+    rig.can_boards.node.subscribe(uavcan.equipment.ahrs.MagneticFieldStrength2, broken)
+    frames = run(rig, 1.0)  # before: KeyError out of read()
+    counters = rig.can_boards.node.counters
+    assert counters.handler_errors >= 3  # CAN_MAG_RATE 4 Hz
+    assert sum(len(f.imu) for f in frames) >= 90 and not any(f.compass for f in frames)
