@@ -192,6 +192,11 @@ class Signing:
         self.key = self._load_key()
         saved = self._load_timestamp()
         start = ticks_from_unix_us(config.unix_us())
+        if start > TIMESTAMP_MAX - RESTART_MARGIN_TICKS:
+            # a clock past 2104 (a flat RTC reads garbage): no 6-byte timestamp counts that
+            # far, so it says nothing; the saved value, or the first signed frame, sets it
+            log.warning("UTC clock beyond the signing timestamp's range, ignored")
+            start = 0
         if saved is not None:
             start = max(start, saved + RESTART_MARGIN_TICKS)
         self._base_ticks = start

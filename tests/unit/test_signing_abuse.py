@@ -73,3 +73,17 @@ def test_disabling_signing_when_the_key_file_cannot_be_removed_keeps_the_key(
     assert s.accept(off, 0) and s.handle(off, 0)  # raised IsADirectoryError before
     assert s.active and said[-1].startswith("Signing: key not saved")
     assert signature_ok(bytes(s.pack(heartbeat(), 0)), KEY)
+
+
+def test_a_utc_clock_past_the_48_bit_range_does_not_break_every_frame(tmp_path: Path) -> None:
+    (tmp_path / KEY_FILE).write_text(KEY.hex() + "\n")
+    year_2110_us = 4_417_977_600 * 1_000_000
+    s = Signing(ParamStore(all_params()), 1, 1, SimClock(), LOOPBACK,
+                SigningConfig.for_state_dir(tmp_path, unix_us=lambda: year_2110_us),
+                lambda sev, text: None)
+    frame = bytes(s.pack(heartbeat(), 0))  # raised struct.error before
+    assert signature_ok(frame, KEY)
+    # the first good signed frame heard sets the clock, as after any restart
+    gcs_frame = heartbeat().pack(signer(KEY, UTC_TICKS))
+    assert s.accept(heard(gcs_frame), 0)
+    assert int.from_bytes(bytes(s.pack(heartbeat(), 0))[-12:-6], "little") > UTC_TICKS
