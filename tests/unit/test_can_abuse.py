@@ -11,6 +11,8 @@ from collections.abc import Iterator
 import can
 import dronecan
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.can.node import CanNode
 from sim.can_nodes import Fault
@@ -209,3 +211,60 @@ def test_a_handler_that_raises_drops_its_transfer_and_the_bus_goes_on(rig: CanRi
     counters = rig.can_boards.node.counters
     assert counters.handler_errors >= 3  # CAN_MAG_RATE 4 Hz
     assert sum(len(f.imu) for f in frames) >= 90 and not any(f.compass for f in frames)
+
+
+FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=32)
+
+
+@st.composite
+def sensor_messages(draw: st.DrawFn) -> list[tuple[str, object]]:
+    """Each sensor message with any field values its DSDL types can carry."""
+    f3 = st.lists(FLOATS, min_size=3, max_size=3)
+    out: list[tuple[str, object]] = []
+    for _ in range(draw(st.integers(1, 4))):
+        kind = draw(st.sampled_from(["imu", "mag", "fix", "battery", "esc"]))
+        if kind == "imu":
+            msg: object = uavcan.equipment.ahrs.RawIMU(accelerometer_latest=draw(f3),
+                                                       rate_gyro_latest=draw(f3))
+        elif kind == "mag":
+            msg = uavcan.equipment.ahrs.MagneticFieldStrength2(sensor_id=0,
+                                                               magnetic_field_ga=draw(f3))
+        elif kind == "fix":
+            msg = uavcan.equipment.gnss.Fix2(
+                latitude_deg_1e8=draw(st.integers(-(2**36), 2**36 - 1)),
+                longitude_deg_1e8=draw(st.integers(-(2**36), 2**36 - 1)),
+                height_msl_mm=draw(st.integers(-(2**26), 2**26 - 1)),
+                ned_velocity=draw(f3), sats_used=draw(st.integers(0, 63)),
+                status=draw(st.integers(0, 3)), pdop=draw(FLOATS),
+                covariance=draw(st.lists(FLOATS, max_size=6)))
+        elif kind == "battery":
+            msg = uavcan.equipment.power.BatteryInfo(
+                voltage=draw(FLOATS), current=draw(FLOATS),
+                state_of_charge_pct=draw(st.integers(0, 127)))
+        else:
+            msg = uavcan.equipment.esc.Status(
+                esc_index=draw(st.integers(0, 31)), rpm=draw(st.integers(-(2**17), 2**17 - 1)),
+                voltage=draw(FLOATS), current=draw(FLOATS), temperature=draw(FLOATS),
+                error_count=draw(st.integers(0, 2**32 - 1)))
+        out.append((kind, msg))
+    return out
+
+
+_FUZZ_RIG: list[CanRig] = []
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(sensor_messages())
+def test_no_sensor_payload_makes_the_boards_raise_or_hand_on_a_non_finite_reading(
+        messages: list[tuple[str, object]]) -> None:
+    if not _FUZZ_RIG:
+        _FUZZ_RIG.append(CanRig())
+    rig = _FUZZ_RIG[0]
+    n = rig.nodes
+    sender = {"imu": n.imu, "mag": n.compass, "fix": n.gnss, "battery": n.esc, "esc": n.esc}
+    for kind, msg in messages:
+        sender[kind].broadcast(msg)  # type: ignore[attr-defined]
+    frames = run(rig, 0.02)
+    assert all(finite_frame(f) for f in frames)
+    assert all(abs(g.lat_deg) < 90 and abs(g.lon_deg) <= 180 for f in frames for g in f.gps)
+    assert all(math.isfinite(e.voltage_v) for e in rig.can_boards.health.esc.values())
