@@ -18,7 +18,7 @@ from autopilot_bridge.landing_target import landing_target_message
 from autopilot_bridge.modes import STANDARD_MODE, base_mode_flags
 from autopilot_bridge.router import LinkStats
 from companion.autopilot import Autopilot
-from companion.boards import GpsFix
+from companion.boards import BatteryReading, GpsFix
 from companion.clock import unix_time_us
 from companion.disturbance import HEALTH_CODE, Health
 from companion.modes import Mode
@@ -71,6 +71,19 @@ def gps_raw_int_message(gps: GpsFix | None) -> object:
     return M.MAVLink_gps_raw_int_message(
         max(0, round(epoch_s * 1e6)), gps.fix_type, lat, lon, alt, hdop, UINT16_UNKNOWN, vel,
         cog, min(gps.satellites, 254), alt, h_acc_mm, 0, 0, 0, 0)
+
+
+def battery_fields(b: BatteryReading | None) -> tuple[int, int, int]:
+    """(mV, cA, %) as SYS_STATUS and BATTERY_STATUS carry them (uint16, int16, int8), or
+    their "unknown" values. Saturated at the fields' ends: a reading past them (a 70 V
+    pack, a garbage 500 A) made pack() raise on every telemetry tick."""
+    if b is None:
+        return 0xFFFF, -1, -1
+    voltage_mv = max(0, min(0xFFFE, round(b.voltage_v * 1000)))
+    current_ca = max(-32768, min(32767, round(b.current_a * 100)))
+    remaining = (max(0, min(100, round(b.remaining_pct))) if math.isfinite(b.remaining_pct)
+                 else -1)
+    return voltage_mv, current_ca, remaining
 
 
 class TelemetryBuilder:
@@ -153,9 +166,7 @@ class TelemetryBuilder:
         watched, failing = ap.failsafes.sys_status_bits()
         present = SENSORS | watched
         health = (health | (watched & ~SENSORS)) & ~failing
-        voltage_mv = int(battery.voltage_v * 1000) if battery else 0xFFFF
-        current_ca = int(battery.current_a * 100) if battery else -1
-        remaining = int(battery.remaining_pct) if battery else -1
+        voltage_mv, current_ca, remaining = battery_fields(battery)
         drop_rate_cpct, errors_comm, handler_errors = comm_errors(self.link_counters())
         return M.MAVLink_sys_status_message(
             present, present, health, 0, voltage_mv, current_ca, remaining, drop_rate_cpct,
@@ -215,10 +226,10 @@ class TelemetryBuilder:
             return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL,
                                                     M.MAV_BATTERY_TYPE_LIPO, 0x7FFF, volts, -1,
                                                     -1, -1, -1, 0, 0, [0] * 4, 0, 0)
-        volts[0] = int(b.voltage_v * 1000)
+        volts[0], current_ca, remaining = battery_fields(b)
         return M.MAVLink_battery_status_message(
             0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 0x7FFF, volts,
-            int(b.current_a * 100), -1, -1, int(b.remaining_pct), 0,
+            current_ca, -1, -1, remaining, 0,
             M.MAV_BATTERY_CHARGE_STATE_OK, [0] * 4, 0, 0)
 
     def home_position(self) -> object | None:

@@ -316,8 +316,10 @@ class CanBoards:
         if not self._finite(float(m.voltage), float(m.current), float(m.state_of_charge_pct)):
             return
         self._last_s["battery"] = self.clock.now_s()
-        self._pending.battery.append(BatteryReading(
-            self.clock.now_s(), float(m.voltage), float(m.current), float(m.state_of_charge_pct)))
+        soc = int(m.state_of_charge_pct)
+        self._pending.battery.append(BatteryReading(  # 127 (or any past 100): unknown
+            self.clock.now_s(), float(m.voltage), float(m.current),
+            math.nan if soc > 100 else float(soc)))
 
     def _on_esc_status(self, t: transport.Transfer) -> None:
         m = t.payload

@@ -54,8 +54,10 @@ def finite_frame(frame) -> bool:  # type: ignore[no-untyped-def]
     values = [v for s in frame.imu for v in (*s.accel_m_s2, *s.gyro_rad_s)]
     values += [c.heading_rad for c in frame.compass]
     values += [g.speed_m_s for g in frame.gps] + [g.course_rad for g in frame.gps]
-    values += [b.voltage_v for b in frame.battery] + [b.remaining_pct for b in frame.battery]
-    return all(math.isfinite(v) for v in values)
+    values += [b.voltage_v for b in frame.battery] + [b.current_a for b in frame.battery]
+    charge_ok = all(math.isnan(b.remaining_pct) or 0 <= b.remaining_pct <= 100
+                    for b in frame.battery)  # NaN: the board said it does not know
+    return all(math.isfinite(v) for v in values) and charge_ok
 
 
 def test_non_finite_readings_are_dropped_and_counted_and_good_ones_flow(rig: CanRig) -> None:
@@ -268,3 +270,39 @@ def test_no_sensor_payload_makes_the_boards_raise_or_hand_on_a_non_finite_readin
     assert all(finite_frame(f) for f in frames)
     assert all(abs(g.lat_deg) < 90 and abs(g.lon_deg) <= 180 for f in frames for g in f.gps)
     assert all(math.isfinite(e.voltage_v) for e in rig.can_boards.health.esc.values())
+
+
+def test_a_battery_beyond_what_sys_status_can_carry_is_saturated_not_a_crash(
+        rig: CanRig) -> None:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot_bridge.link import open_link
+    from autopilot_bridge.router import Router
+    from companion.clock import WallClock
+    from companion.runtime import build_boat
+    from tests.sitl.sim_process import free_udp_port
+
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    boat = build_boat(rig.boards, rig.world.clock, router, WallClock(), None, system_id=1)
+    try:
+        for _ in range(50):
+            rig.step()
+            boat.autopilot.step()
+        rig.nodes.esc.broadcast(uavcan.equipment.power.BatteryInfo(  # a 70 V pack at 500 A
+            voltage=70.0, current=500.0, state_of_charge_pct=127))  # 127: charge unknown
+        for _ in range(5):
+            rig.step()
+            boat.autopilot.step()
+        assert boat.autopilot.nav.battery is not None
+        assert boat.autopilot.nav.battery.voltage_v == 70.0
+        mav = mavlink.MAVLink(None)
+        sys_status = boat.vehicle.telemetry.sys_status()
+        battery = boat.vehicle.telemetry.battery_status()
+        # before: struct.error out of pack on every tick; and 127 % charge shown
+        decoded = mavlink.MAVLink(None).decode(bytearray(sys_status.pack(mav)))
+        assert (decoded.voltage_battery, decoded.current_battery,
+                decoded.battery_remaining) == (65534, 32767, -1)
+        decoded = mavlink.MAVLink(None).decode(bytearray(battery.pack(mav)))
+        assert decoded.voltages[0] == 65534 and decoded.battery_remaining == -1
+    finally:
+        router.close()
