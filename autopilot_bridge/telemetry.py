@@ -64,7 +64,9 @@ def gps_raw_int_message(gps: GpsFix | None) -> object:
     hdop = min(round(gps.hdop * 100), UINT16_UNKNOWN - 1) if solved else UINT16_UNKNOWN
     vel = min(round(gps.speed_m_s * 100), UINT16_UNKNOWN - 1) if solved else UINT16_UNKNOWN
     cog = round(math.degrees(gps.course_rad) * 100) % 36000 if solved else UINT16_UNKNOWN
-    h_acc_mm = min(round(gps.eph_m * 1000), 0xFFFFFFFF)
+    # NaN: the receiver gave no covariance (common on DroneCAN); 0 is the field's "not
+    # given", the value an extension field takes when a sender leaves it out
+    h_acc_mm = min(round(gps.eph_m * 1000), 0xFFFFFFFF) if math.isfinite(gps.eph_m) else 0
     # Without a solution the receiver's held position is no position: none is claimed.
     lat, lon, alt = (int(gps.lat_deg * 1e7), int(gps.lon_deg * 1e7), int(gps.alt_m * 1000)) \
         if solved else (0, 0, 0)

@@ -306,3 +306,32 @@ def test_a_battery_beyond_what_sys_status_can_carry_is_saturated_not_a_crash(
         assert decoded.voltages[0] == 65534 and decoded.battery_remaining == -1
     finally:
         router.close()
+
+
+def test_a_fix_without_covariance_reaches_the_gcs_as_gps_raw_int(rig: CanRig) -> None:
+    """Many receivers leave Fix2's covariance empty: the accuracy is unknown (NaN), and
+    GPS_RAW_INT carries it as 0 (not given); before, round(NaN) raised every tick."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from autopilot_bridge.link import open_link
+    from autopilot_bridge.router import Router
+    from companion.clock import WallClock
+    from companion.runtime import build_boat
+    from tests.sitl.sim_process import free_udp_port
+
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    boat = build_boat(rig.boards, rig.world.clock, router, WallClock(), None, system_id=1)
+    rig.nodes.set_fault(rig.nodes.gnss, Fault.SILENT)  # only our fix from here on
+    try:
+        rig.nodes.gnss.broadcast(uavcan.equipment.gnss.Fix2(
+            latitude_deg_1e8=30 * 10**8, longitude_deg_1e8=-96 * 10**8, sats_used=9,
+            status=3, pdop=1.2, ned_velocity=[1.0, 0.0, 0.0]))
+        for _ in range(5):
+            rig.step()
+            boat.autopilot.step()
+        msg = boat.vehicle.telemetry.gps_raw_int()
+        decoded = mavlink.MAVLink(None).decode(bytearray(msg.pack(mavlink.MAVLink(None))))
+        assert (decoded.lat, decoded.lon, decoded.h_acc, decoded.vel) == (
+            300_000_000, -960_000_000, 0, 100)
+    finally:
+        router.close()
