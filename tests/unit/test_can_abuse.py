@@ -252,16 +252,18 @@ def sensor_messages(draw: st.DrawFn) -> list[tuple[str, object]]:
     return out
 
 
-_FUZZ_RIG: list[CanRig] = []
+@pytest.fixture(scope="module")
+def fuzz_rig() -> Iterator[CanRig]:
+    r = CanRig()
+    yield r
+    r.close()
 
 
 @settings(max_examples=60, deadline=None, derandomize=True, database=None)
 @given(sensor_messages())
 def test_no_sensor_payload_makes_the_boards_raise_or_hand_on_a_non_finite_reading(
-        messages: list[tuple[str, object]]) -> None:
-    if not _FUZZ_RIG:
-        _FUZZ_RIG.append(CanRig())
-    rig = _FUZZ_RIG[0]
+        fuzz_rig: CanRig, messages: list[tuple[str, object]]) -> None:
+    rig = fuzz_rig
     n = rig.nodes
     sender = {"imu": n.imu, "mag": n.compass, "fix": n.gnss, "battery": n.esc, "esc": n.esc}
     for kind, msg in messages:
