@@ -233,9 +233,14 @@ class VisionPipeline:
         image = self.annotated()
         if image is None or self.snapshot_dir is None or self.frame is None:
             return None
-        self.snapshot_dir.mkdir(parents=True, exist_ok=True)
         path = self.snapshot_dir / f"vision-{round(self.frame.capture_s * 1000):09d}ms.jpg"
-        if not cv2.imwrite(str(path), image):
+        try:  # a full disk or a file where the folder should be: no picture, no crash
+            self.snapshot_dir.mkdir(parents=True, exist_ok=True)
+            written = cv2.imwrite(str(path), image)
+        except (OSError, cv2.error) as e:
+            log.warning("could not write %s: %s", path, e)
+            return None
+        if not written:
             log.warning("could not write %s", path)
             return None
         self.snapshots.append(path)

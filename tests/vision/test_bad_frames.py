@@ -49,3 +49,19 @@ def test_a_frame_unlike_the_camera_model_is_dropped_and_the_track_goes_on(spoil)
     s.run(1.0)
     last = s.samples[-1]
     assert last.report.found and on_target(last.report, last.truths[1])
+
+
+def test_a_snapshot_into_a_folder_that_cannot_be_made_is_no_crash(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """IMAGE_START_CAPTURE from a GCS while the snapshot folder's place holds a file."""
+    s = scene({0: still(0.0, 0.0, 0.0), 1: still(3.5, 0.8, EAST)}, latency_s=0.3)
+    blocker = tmp_path / "vision"
+    blocker.write_text("not a folder")
+    s.pipeline.snapshot_dir = blocker
+    s.run(1.0)
+    s.pipeline.request_snapshot()
+    s.pipeline.step()  # before: FileExistsError out of step() (the runner logged it)
+    assert s.pipeline.snapshots == [] and blocker.read_text() == "not a folder"
+    s.pipeline.snapshot_dir = tmp_path / "ok"
+    s.pipeline.request_snapshot()
+    s.run(0.2)
+    assert len(s.pipeline.snapshots) == 1 and s.pipeline.snapshots[0].stat().st_size > 1000
