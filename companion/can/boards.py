@@ -38,6 +38,7 @@ from companion.boards import (
     GpsFix,
     ImuSample,
     SensorFrame,
+    clamp_demand,
 )
 from companion.can.node import HEALTH_OK, HEALTH_WARNING, CanNode
 from companion.can.node_monitor import NodeEntry, NodeMonitor
@@ -96,6 +97,13 @@ class BusHealth:
     """Times the bus was lost (an adapter exception)."""
     open_attempts: int = 0
     last_error: str = ""
+    non_finite: int = 0
+    """Transfers dropped for a NaN or infinite reading (float16 carries both): a board
+    sending only those is as good as silent, so they do not keep its sensor fresh."""
+    off_globe: int = 0
+    """Fix2 transfers with a latitude beyond ±90° or a longitude beyond ±180° (int37
+    fields hold ±687°): dropped like the NaN ones; the first fix's would raise where the
+    navigation's local frame is made."""
     esc: dict[int, EscState] = field(default_factory=dict)
 
 
@@ -116,6 +124,7 @@ class CanBoards:
         self._retry_s = RECONNECT_S
         self._retry_at_s = -math.inf
         self._last_s: dict[str, float] = {}
+        self._collisions_said = 0
         self._build(config, None)
         self._connect()
 
@@ -145,7 +154,7 @@ class CanBoards:
         return frame
 
     def command_thrusters(self, left: float, right: float) -> None:
-        self._demand = (max(-1.0, min(1.0, left)), max(-1.0, min(1.0, right)))
+        self._demand = (clamp_demand(left), clamp_demand(right))
         self._send_command()
 
     # ------------------------------------------------------- SupervisedBoards
@@ -186,6 +195,10 @@ class CanBoards:
                 self._send_command()
         except (can.CanError, OSError) as e:
             self._lost(e)
+        collisions = self.node.counters.id_collisions
+        if collisions and not self._collisions_said:
+            self._say("CRITICAL", f"CAN node id {self.node.node_id} used by another node")
+        self._collisions_said = collisions
         self.monitor.check()
 
     def _send_command(self) -> None:
@@ -245,8 +258,11 @@ class CanBoards:
             self._say("INFO", f"CAN node {entry.node_id}: {entry.name}")
 
     # ------------------------------------------------------------- messages
-    def _accept(self, t: transport.Transfer, wanted: int, sensor: str) -> bool:
+    def _accept(self, t: transport.Transfer, wanted: int, sensor: str,
+                *readings: float) -> bool:
         if wanted and t.source_node_id != wanted:
+            return False
+        if not self._finite(*readings):
             return False
         if self.health.bus_off:  # frames flow again: the controller recovered
             self.health.bus_off = False
@@ -254,44 +270,61 @@ class CanBoards:
         self._last_s[sensor] = self.clock.now_s()
         return True
 
+    def _finite(self, *readings: float) -> bool:
+        if all(math.isfinite(r) for r in readings):
+            return True
+        self.health.non_finite += 1
+        return False
+
     def _on_fix(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.gps_node, "gps"):
-            return
         m = t.payload
         vn, ve = float(m.ned_velocity[0]), float(m.ned_velocity[1])
+        lat_deg, lon_deg = m.latitude_deg_1e8 / 1e8, m.longitude_deg_1e8 / 1e8
+        if not (abs(lat_deg) < 90.0 and abs(lon_deg) <= 180.0):
+            self.health.off_globe += 1
+            return
+        if not self._accept(t, self.config.gps_node, "gps", vn, ve, float(m.pdop)):
+            return
         cov = [float(c) for c in m.covariance]
-        eph = math.sqrt(cov[0] + cov[1]) if len(cov) >= 2 else math.nan  # drms, 1 σ
+        var_m2 = cov[0] + cov[1] if len(cov) >= 2 else math.nan
+        eph = math.sqrt(var_m2) if var_m2 >= 0 else math.nan  # drms, 1 σ; < 0: garbage
         fix_type = {3: 3, 2: 2}.get(int(m.status), 1)  # GPS_FIX_TYPE: 1 = no fix
         stamp_us = int(m.timestamp.usec)
         fix_time = stamp_us / 1e6 if self.config.shared_timebase and stamp_us else None
         self._pending.gps.append(GpsFix(
-            self.clock.now_s(), m.latitude_deg_1e8 / 1e8, m.longitude_deg_1e8 / 1e8,
+            self.clock.now_s(), lat_deg, lon_deg,
             m.height_msl_mm / 1000.0, fix_type, int(m.sats_used), float(m.pdop),
             math.hypot(vn, ve), math.atan2(ve, vn) % (2 * math.pi), eph, fix_time))
 
     def _on_mag(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.mag_node, "compass"):
-            return
         bx, by = float(t.payload.magnetic_field_ga[0]), float(t.payload.magnetic_field_ga[1])
+        if not self._accept(t, self.config.mag_node, "compass", bx, by):
+            return
         self._pending.compass.append(
             CompassReading(self.clock.now_s(), math.atan2(-by, bx) % (2 * math.pi)))
 
     def _on_imu(self, t: transport.Transfer) -> None:
-        if not self._accept(t, self.config.imu_node, "imu"):
-            return
         m = t.payload
-        self._pending.imu.append(ImuSample(
-            self.clock.now_s(), tuple(float(a) for a in m.accelerometer_latest),  # type: ignore[arg-type]
-            tuple(float(w) for w in m.rate_gyro_latest)))  # type: ignore[arg-type]
+        accel = tuple(float(a) for a in m.accelerometer_latest)
+        gyro = tuple(float(w) for w in m.rate_gyro_latest)
+        if not self._accept(t, self.config.imu_node, "imu", *accel, *gyro):
+            return
+        self._pending.imu.append(ImuSample(self.clock.now_s(), accel, gyro))  # type: ignore[arg-type]
 
     def _on_battery(self, t: transport.Transfer) -> None:
-        self._last_s["battery"] = self.clock.now_s()
         m = t.payload
-        self._pending.battery.append(BatteryReading(
-            self.clock.now_s(), float(m.voltage), float(m.current), float(m.state_of_charge_pct)))
+        if not self._finite(float(m.voltage), float(m.current), float(m.state_of_charge_pct)):
+            return
+        self._last_s["battery"] = self.clock.now_s()
+        soc = int(m.state_of_charge_pct)
+        self._pending.battery.append(BatteryReading(  # 127 (or any past 100): unknown
+            self.clock.now_s(), float(m.voltage), float(m.current),
+            math.nan if soc > 100 else float(soc)))
 
     def _on_esc_status(self, t: transport.Transfer) -> None:
         m = t.payload
+        if not self._finite(float(m.voltage), float(m.current)):
+            return
         self.health.esc[int(m.esc_index)] = EscState(
             self.clock.now_s(), int(m.rpm), float(m.voltage), float(m.current),
             int(m.error_count))

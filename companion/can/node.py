@@ -8,6 +8,8 @@ Bus errors propagate to the owner, which decides what a lost bus means.
 
 from __future__ import annotations
 
+import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -21,11 +23,14 @@ from companion.can.transfers import PRIORITY_DEFAULT, Reassembler, data_type, en
 from companion.clock import Clock
 
 uavcan = dronecan.uavcan
+log = logging.getLogger(__name__)
 
 NODE_STATUS_PERIOD_S = 1.0  # the spec's upper bound is 1 s; 3 s of silence is offline
 REQUEST_TIMEOUT_S = 1.0
 POLL_MAX_FRAMES = 2000
 """Frames taken per poll at most: a babbling node cannot hold the loop."""
+ECHO_MEMORY = 64
+"""Frames sent remembered, to tell a bus's echo of ours from another node using our id."""
 
 HEALTH_OK = uavcan.protocol.NodeStatus().HEALTH_OK
 HEALTH_WARNING = uavcan.protocol.NodeStatus().HEALTH_WARNING
@@ -44,6 +49,12 @@ class NodeCounters:
     transfers_rx: int = 0
     ignored: int = 0
     """Valid transfers of types nobody here handles."""
+    handler_errors: int = 0
+    """Transfers whose handler raised: dropped, and each data type's first logged with
+    its traceback (a decoded payload can still hold what a handler did not expect)."""
+    id_collisions: int = 0
+    """Frames with our node id that are not echoes of ours: another node uses the id.
+    They are dropped (whoever sent them is not us)."""
 
 
 @dataclass
@@ -77,6 +88,8 @@ class CanNode:
         self._transfer_ids: dict[tuple[int, int | None], int] = {}
         self._handlers: dict[tuple[int, bool], Callable[[transport.Transfer], Any]] = {}
         self._pending: list[_Pending] = []
+        self._sent: deque[tuple[int, bytes]] = deque(maxlen=ECHO_MEMORY)
+        self._handler_failed: set[int] = set()
         self.serve(uavcan.protocol.GetNodeInfo, self._node_info)
 
     # ------------------------------------------------------------ handlers
@@ -126,6 +139,7 @@ class CanNode:
                     continue
                 raise
             self.counters.frames_tx += 1
+            self._sent.append((msg.arbitration_id, bytes(msg.data)))
             if self.log is not None:
                 msg.timestamp = now
                 msg.is_rx = False
@@ -158,10 +172,25 @@ class CanNode:
                 self.on_error_frame(msg)
             return
         if msg.is_extended_id and msg.arbitration_id & 0x7F == self.node_id:
-            return  # our own frame echoed (udp_multicast loops back what it sends)
+            key = (msg.arbitration_id, bytes(msg.data))
+            if key in self._sent:
+                self._sent.remove(key)  # our own frame echoed (udp_multicast loops back)
+            else:
+                self.counters.id_collisions += 1
+            return
         transfer = self.reassembler.feed(msg, now_s)
-        if transfer is not None:
+        if transfer is None:
+            return
+        try:
             self._dispatch(transfer)
+        except (can.CanError, OSError):
+            raise  # a response that could not be sent: the bus's owner decides
+        except Exception:
+            self.counters.handler_errors += 1
+            if transfer.data_type_id not in self._handler_failed:
+                self._handler_failed.add(transfer.data_type_id)
+                log.exception("CAN node %d: handler for data type %d from node %d failed",
+                              self.node_id, transfer.data_type_id, transfer.source_node_id)
 
     def tick(self) -> None:
         """NodeStatus when due, and the timeouts of unanswered requests."""
