@@ -26,6 +26,11 @@ from params import Notice, ParamError, ParamStore, ParamType, StateWriteError
 
 PARAM_VALUE_BYTES = 37  # a MAVLink 2 PARAM_VALUE frame with the id untrimmed
 FAST_LINK_MSGS_S = 4000.0
+BURST_MAX_MSGS = 256.0
+"""The most PARAM_VALUEs sent in one go (≈10 kB, well inside a UDP socket's buffer): a
+fast link gets the whole catalogue at once instead of waiting a loop tick per 64."""
+BURST_WINDOW_S = 0.05
+"""A burst is this much of the link's pace."""
 
 
 def encode_value(value: float, ptype: ParamType, bytewise: bool) -> float:
@@ -130,9 +135,10 @@ class ParamService:
         if not self._queue:
             return
         if self._last_s is None:
-            self._tokens = min(64.0, self.rate_msgs_s * 0.05) or 1.0
+            self._tokens = min(BURST_MAX_MSGS, self.rate_msgs_s * BURST_WINDOW_S) or 1.0
         else:
-            self._tokens = min(64.0, self._tokens + (now_s - self._last_s) * self.rate_msgs_s)
+            self._tokens = min(BURST_MAX_MSGS,
+                               self._tokens + (now_s - self._last_s) * self.rate_msgs_s)
         self._last_s = now_s
         while self._queue and self._tokens >= 1.0:
             self._send_index(self._queue.popleft())

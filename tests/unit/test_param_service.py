@@ -105,3 +105,15 @@ def test_integer_whose_bits_are_a_signalling_nan_keeps_its_value() -> None:
     s.deliver(frame_with_value_bytes("OFFSET_CM", struct.pack("<i", -5_000_000),
                                      M.MAV_PARAM_TYPE_INT32))
     assert s.store.get("OFFSET_CM") == -5_000_000
+
+
+def test_a_fast_link_gets_the_whole_catalogue_in_one_burst() -> None:
+    """With ~100 parameters, a burst capped at 64 left the rest for the next loop tick:
+    10 ms of a 0.4 ms download at real time."""
+    from tests.unit.vehicle_harness import VehicleHarness
+
+    with VehicleHarness() as h:
+        out = h.deliver(M.MAVLink_param_request_list_message(1, 1))
+        values = [m for m in out if m.get_type() == "PARAM_VALUE"]
+        assert len(all_params()) > 64
+        assert len(values) == len(all_params())
