@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from companion.geo import distance_bearing
+from mission.chain import CHAIN_COMMANDS
 from mission.items import (
     DO_CHANGE_SPEED,
     DO_JUMP,
@@ -78,6 +79,7 @@ class MissionExecutor:
         self._arrived_at_s: float | None = None
         self._jumps_done: dict[int, int] = {}
         self._final_target: NavTarget | None = None
+        self._held_at: NavTarget | None = None
 
     @property
     def has_items(self) -> bool:
@@ -88,6 +90,7 @@ class MissionExecutor:
         self.finished = False
         self._final_target = None
         self._arrived_at_s = None
+        self._held_at = None
         self._jumps_done.clear()
 
     def step(
@@ -126,6 +129,7 @@ class MissionExecutor:
     def _advance(self, events: list[MissionEvent], to: int | None = None) -> None:
         self.current = self.current + 1 if to is None else to
         self._arrived_at_s = None
+        self._held_at = None
         if self.current < len(self.items):
             events.append(CurrentChanged(self.current))
 
@@ -134,6 +138,12 @@ class MissionExecutor:
         home: tuple[float, float], default_radius_m: float, events: list[MissionEvent],
     ) -> tuple[NavTarget | None, _Status]:
         cmd = item.command
+        if cmd in CHAIN_COMMANDS:
+            # Not run yet (issue 11's executor): keep station where the item found her and
+            # never complete it, rather than sail onto a docking target's planned position.
+            if self._held_at is None:
+                self._held_at = NavTarget(lat, lon, default_radius_m, loiter=True)
+            return self._held_at, _Status.RUNNING
         if cmd == DO_CHANGE_SPEED:
             if item.param2 > 0:
                 events.append(SpeedChanged(item.param2))

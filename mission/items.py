@@ -13,6 +13,7 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.limits import SPEED_MAX_M_S
+from mission.chain import CHAIN_COMMANDS, CHAIN_NAV_COMMANDS, SPECS, enum_values
 
 
 class MissionType(IntEnum):
@@ -39,14 +40,17 @@ RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT
 
 NAV_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH})
 ACCEPTED_COMMANDS: dict[MissionType, frozenset[int]] = {
-    MissionType.MISSION: NAV_COMMANDS | {DO_JUMP, DO_CHANGE_SPEED, DO_SET_HOME},
+    MissionType.MISSION: NAV_COMMANDS | {DO_JUMP, DO_CHANGE_SPEED, DO_SET_HOME} | CHAIN_COMMANDS,
     MissionType.FENCE: frozenset({
         FENCE_POLYGON_VERTEX_INCLUSION, FENCE_POLYGON_VERTEX_EXCLUSION,
         FENCE_CIRCLE_INCLUSION, FENCE_CIRCLE_EXCLUSION,
     }),
     MissionType.RALLY: frozenset({RALLY_POINT}),
 }
-POSITIONED_COMMANDS = NAV_COMMANDS | ACCEPTED_COMMANDS[MissionType.FENCE] | {RALLY_POINT}
+POSITIONED_COMMANDS = (NAV_COMMANDS | ACCEPTED_COMMANDS[MissionType.FENCE] | {RALLY_POINT}
+                       | CHAIN_NAV_COMMANDS)
+MOVING_COMMANDS = NAV_COMMANDS | CHAIN_NAV_COMMANDS
+"""Items that take the boat somewhere (a DO_JUMP loop needs one)."""
 
 # MAV_FRAME values for a position given as latitude/longitude (float or degE7 forms).
 GLOBAL_FRAMES = frozenset({
@@ -131,7 +135,8 @@ def check_item(item: MissionItem, mission_type: MissionType) -> MissionResult:
     a NaN where a value is required (NaN is the spec's "unset" only for optional
     params), a jump that is not a whole item number or repeat count, a position
     outside the globe, and DO_SET_HOME / DO_CHANGE_SPEED values the matching commands
-    would refuse.
+    would refuse. The chain-formation items are held to the ranges their dialect
+    declares (`_check_chain`).
     """
     if item.command not in ACCEPTED_COMMANDS[mission_type]:
         return MissionResult.UNSUPPORTED
@@ -169,6 +174,32 @@ def check_item(item: MissionItem, mission_type: MissionType) -> MissionResult:
         return MissionResult.INVALID_PARAM2
     if cmd == NAV_LOITER_TIME and not item.param1 >= 0:
         return MissionResult.INVALID_PARAM1
+    if cmd in CHAIN_COMMANDS:
+        return _check_chain(item)
+    return MissionResult.ACCEPTED
+
+
+def _check_chain(item: MissionItem) -> MissionResult:
+    """A chain-formation item against corral.xml: each declared param 1-4 within its
+    minValue/maxValue, whole where the increment is 1, one of its enum's values, NaN only
+    where NaN is the declared default. Params the dialect leaves reserved are ignored, as
+    the spec says a receiver should."""
+    spec = SPECS[item.command]
+    values = (item.param1, item.param2, item.param3, item.param4)
+    for index, (value, result) in enumerate(zip(values, _PARAM_RESULTS, strict=False), 1):
+        p = spec.param(index)
+        if p is None:
+            continue
+        if math.isnan(value):
+            if not p.nan_allowed:
+                return result
+            continue
+        if not p.min_value <= value <= p.max_value or (p.whole and not _whole(value)):
+            return result
+        if p.enum and value not in enum_values(p.enum):
+            return result
+        if p.units == "m/s" and value != 0 and not SPEED_MIN_M_S <= value <= SPEED_MAX_M_S:
+            return result  # 0 is "keep the current speed"; the rest as DO_CHANGE_SPEED
     return MissionResult.ACCEPTED
 
 
@@ -180,7 +211,7 @@ def check_plan(items: list[MissionItem], mission_type: MissionType) -> MissionRe
         if not _whole(item.param1) or not 0 <= item.param1 < len(items):
             return MissionResult.INVALID_PARAM1
         target = int(item.param1)
-        if target <= seq and not any(i.command in NAV_COMMANDS for i in items[target:seq]):
+        if target <= seq and not any(i.command in MOVING_COMMANDS for i in items[target:seq]):
             return MissionResult.INVALID_PARAM1  # a loop of DO items only: spins, never sails
     return MissionResult.ACCEPTED
 
