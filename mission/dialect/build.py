@@ -26,19 +26,25 @@ PYMAVLINK_XML_DIR = Path(pymavlink.__file__).resolve().parent / "dialects" / "v2
 INCLUDED_XML = ("common.xml", "standard.xml", "minimal.xml")  # common's include chain
 
 
-def generate_python(out_dir: Path) -> Path:
+def generate_python(out_dir: Path, xml_path: Path = XML_PATH) -> Path:
     """Generate the MAVLink 2 Python module into `out_dir`; returns its path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp)
-        shutil.copyfile(XML_PATH, src / XML_PATH.name)
+        shutil.copyfile(xml_path, src / XML_PATH.name)
         for name in INCLUDED_XML:
             shutil.copyfile(PYMAVLINK_XML_DIR / name, src / name)
         out = out_dir / MODULE_PATH.name
-        opts = mavgen.Opts(str(out), wire_protocol="2.0", language="Python3")
+        # Validated against mavschema.xsd with its strict SI unit list (lxml is a pymavlink
+        # dependency), so a misspelt attribute or unit fails the build, not a GCS later.
+        opts = mavgen.Opts(str(out), wire_protocol="2.0", language="Python3",
+                           validate=True, strict_units=True)
         log = io.StringIO()
-        with contextlib.redirect_stdout(log):  # mavgen narrates every step on stdout
-            ok = mavgen.mavgen(opts, [str(src / XML_PATH.name)])
+        try:
+            with contextlib.redirect_stdout(log):  # mavgen narrates every step on stdout
+                ok = mavgen.mavgen(opts, [str(src / XML_PATH.name)])
+        except SystemExit:  # how mavgen reports an XML that fails its schema
+            ok = False
         if not ok or not out.exists():
             raise RuntimeError(f"mavgen failed on {XML_PATH.name}:\n{log.getvalue()}")
     return out

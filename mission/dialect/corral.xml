@@ -17,7 +17,6 @@
     (ardupilotmega uses 42000-42999, ASLUAV 40001-41999). tests/unit/test_dialect.py checks it.
   -->
   <include>common.xml</include>
-  <dialect>0</dialect>
   <enums>
     <enum name="CORRAL_APPROACH_SIDE">
       <description>Which side of the target boat a docking boat comes in on (the boom connector sits at the stern, the camera looks over the bow).</description>

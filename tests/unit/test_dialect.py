@@ -8,6 +8,7 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
 from pymavlink.dialects.v20 import all as mav_all
 from pymavlink.dialects.v20 import ardupilotmega, common
 
@@ -126,3 +127,11 @@ def test_qgc_metadata_is_current_and_loads_under_qgcs_rules() -> None:
     side = infos[31101]["param3"]
     assert side["enumValues"] == "0,1,2,3" and side["enumStrings"] == "Any,Port,Starboard,Stern"
     assert infos[31102]["param2"]["units"] == "m/s"
+
+
+def test_a_misspelt_unit_in_the_dialect_fails_the_build(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.xml"
+    bad.write_text(XML_PATH.read_text(encoding="utf-8").replace('units="m/s"', 'units="knots"'),
+                   encoding="utf-8")
+    with pytest.raises(RuntimeError, match="mavgen failed"):
+        generate_python(tmp_path / "out", bad)
