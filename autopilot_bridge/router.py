@@ -24,6 +24,7 @@ from companion.clock import Clock
 
 Handler = Callable[[object, int], None]
 NoticeHandler = Callable[[str], None]
+LocalHandler = Callable[[object], None]
 log = logging.getLogger(__name__)
 
 
@@ -60,6 +61,8 @@ class Router:
         self._registered: dict[object, tuple[_LinkState, int]] = {}
         self._handlers: list[Handler] = []
         self._notice_handlers: list[NoticeHandler] = []
+        self._local: list[tuple[int, LocalHandler]] = []
+        self._local_parser = new_parser()
         self.clock = clock
         self.tlog = tlog
         self._tlog_said = False
@@ -99,6 +102,16 @@ class Router:
         """`handler(text)` when a link goes down, comes back or refuses peers."""
         self._notice_handlers.append(handler)
 
+    def subscribe_local(self, system_id: int, handler: LocalHandler) -> None:
+        """`handler(msg)` for every frame another vehicle of this process sends.
+
+        The vehicles of one process share this router as boats share a radio channel:
+        what one sends, the others hear, as a MAVLink router forwards a frame to every
+        channel but the one it came in on; so a frame is never echoed to its sender
+        (the handler registered under the frame's own source system).
+        """
+        self._local.append((system_id, handler))
+
     def send(self, frame: bytes, link: int | None = None) -> None:
         """Send one frame on `link`, or on every link when None."""
         targets = self._links if link is None else [self._links[link]]
@@ -107,6 +120,25 @@ class Router:
             state.stats.sent += 1
         if self.tlog:
             self.tlog.write(frame)
+        if len(self._local) > 1 and (link is None or link == 0):  # once per frame, signed or not
+            self._deliver_locally(frame)
+
+    def _deliver_locally(self, frame: bytes) -> None:
+        try:
+            msgs = self._local_parser.parse_buffer(frame) or []
+        except Exception:
+            self._local_parser = new_parser()
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            for system_id, handler in self._local:
+                if system_id == msg.get_srcSystem():
+                    continue
+                try:
+                    handler(msg)
+                except Exception:
+                    log.exception("error handling local %s", msg.get_type())
 
     def poll(self, timeout_s: float) -> int:
         """Wait up to `timeout_s` for data; dispatch it; return messages handled."""
