@@ -69,6 +69,17 @@ class BatteryReading:
     remaining_pct: float
 
 
+@dataclass(frozen=True)
+class ContactReading:
+    """The bow's contact switch: True while the hull touches another (the dock's end).
+
+    On a boat a microswitch or a thruster current spike; on the simulator its contact
+    sensor (`sim.fleet.ContactSensor`)."""
+
+    time_s: float
+    touching: bool
+
+
 @dataclass
 class SensorFrame:
     """Everything the boards delivered since the previous read, oldest first."""
@@ -77,6 +88,7 @@ class SensorFrame:
     compass: list[CompassReading] = field(default_factory=list)
     imu: list[ImuSample] = field(default_factory=list)
     battery: list[BatteryReading] = field(default_factory=list)
+    contact: list[ContactReading] = field(default_factory=list)
 
 
 class Boards(Protocol):

@@ -70,6 +70,12 @@ class ContactSensor:
     def docked(self, a: int, b: int) -> bool:
         return tuple(sorted((a, b))) in self.touching
 
+    def touching_any(self, boat: int, since_s: float = float("inf")) -> bool:
+        """Boat `boat`'s hull touches another's, or touched it after `since_s`: what a
+        latching contact switch on it reads (a bump between two reads is not missed)."""
+        return any(boat in pair for pair in self.touching) or any(
+            boat in ev.boats and ev.time_s > since_s for ev in reversed(self.events))
+
 
 class Mooring:
     """Holds a boat on station with a soft spring to the bottom: a docking target at rest."""

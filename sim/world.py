@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from companion.boards import BatteryReading, SensorFrame, clamp_demand
+from companion.boards import BatteryReading, ContactReading, SensorFrame, clamp_demand
 from companion.clock import SimClock
 from companion.geo import LocalFrame
 from sim.environment import RHO_WATER_KG_M3, Environment, EnvironmentSpec
@@ -225,9 +225,13 @@ class SimBoards:
 
     def __init__(self, boat: SimBoat) -> None:
         self.boat = boat
+        self.contact: Callable[[], ContactReading] | None = None
+        """The contact sensor, once the fleet has one (`sim.sitl` wires it)."""
 
     def read(self) -> SensorFrame:
         frame, self.boat.pending = self.boat.pending, SensorFrame()
+        if self.contact is not None:
+            frame.contact.append(self.contact())
         return frame
 
     def command_thrusters(self, left: float, right: float) -> None:
