@@ -22,6 +22,7 @@ STANDARD_MODE: dict[Mode, int] = {
     Mode.AUTO: mavlink.MAV_STANDARD_MODE_MISSION,
     Mode.RTL: mavlink.MAV_STANDARD_MODE_SAFE_RECOVERY,
     Mode.GUIDED: mavlink.MAV_STANDARD_MODE_NON_STANDARD,
+    Mode.DOCK: mavlink.MAV_STANDARD_MODE_NON_STANDARD,  # Rover's DOCK number, our partner
 }
 FROM_STANDARD_MODE: dict[int, Mode] = {
     std: mode for mode, std in STANDARD_MODE.items()
@@ -30,7 +31,7 @@ FROM_STANDARD_MODE: dict[int, Mode] = {
 # AVAILABLE_MODES.mode_name: the case ArduPilot Rover and QGroundControl show.
 MODE_NAMES: dict[Mode, str] = {
     Mode.MANUAL: "Manual", Mode.HOLD: "Hold", Mode.LOITER: "Loiter",
-    Mode.AUTO: "Auto", Mode.RTL: "RTL", Mode.GUIDED: "Guided",
+    Mode.AUTO: "Auto", Mode.RTL: "RTL", Mode.GUIDED: "Guided", Mode.DOCK: "Dock",
 }
 
 # PX4 custom-mode layout: (main, sub) → our mode.
@@ -97,7 +98,7 @@ def base_mode_flags(mode: Mode, armed: bool) -> int:
         flags |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     if mode in (Mode.AUTO, Mode.RTL):
         flags |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-    if mode in (Mode.AUTO, Mode.RTL, Mode.GUIDED, Mode.LOITER):
+    if mode in (Mode.AUTO, Mode.RTL, Mode.GUIDED, Mode.LOITER, Mode.DOCK):
         flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
     return flags
 

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
 from autopilot_bridge.component_metadata import ComponentMetadata
 from autopilot_bridge.dialect import mavlink
+from autopilot_bridge.dock_command import DockCommand
 from autopilot_bridge.ftp_server import FtpServer, burst_packets_for
 from autopilot_bridge.identity import COMPONENT_ID, Identity
 from autopilot_bridge.mission_service import MissionService
@@ -64,11 +65,13 @@ class MavlinkVehicle:
                                        not self.identity.is_ardupilot, self.reply,
                                        self.statustext, self._set_interval,
                                        self._request_message)
+        self.dock = DockCommand(autopilot, sysid, COMPONENT_ID, self.reply, self.statustext)
         self.gcs_link = GcsHeartbeatLost(autopilot.params, link_clock)
         autopilot.failsafes.register(self.gcs_link)
         self.metadata = ComponentMetadata.in_temporary_directory(autopilot.params.defs)
         self.ftp = FtpServer(self.metadata.directory)
         router.subscribe(self.handle)
+        router.subscribe_local(sysid, self.hear_local)
         router.subscribe_notices(lambda text: self.statustext(M.MAV_SEVERITY_WARNING, text))
 
     @property
@@ -106,6 +109,7 @@ class MavlinkVehicle:
         if not self.signing.accept(msg, link) or self.signing.handle(msg, link):
             return  # refused (and counted) by the signing gate, or SETUP_SIGNING
         now = self.clock.now_s()
+        self._note_partner(msg)
         self._origin = link
         if len(self._routes) >= MAX_ROUTES:
             self._routes.clear()  # forged ids by the thousand: forget, relearn as they speak
@@ -114,7 +118,7 @@ class MavlinkVehicle:
                 and (getattr(msg, "_signed", False) or not self.signing.required)):
             self.gcs_link.heard()  # the GCS failsafe's clock: a spoofed heartbeat is no GCS
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
-                or self.commands.handle(msg, now)):
+                or self.dock.handle(msg, now) or self.commands.handle(msg, now)):
             return
         kind = msg.get_type()  # type: ignore[attr-defined]
         if kind == "SET_MODE":
@@ -130,6 +134,19 @@ class MavlinkVehicle:
             if msg.target == self.system_id:  # type: ignore[attr-defined]
                 self.ap.manual_control(_axis(msg.x), _axis(msg.r))  # type: ignore[attr-defined]
 
+    def hear_local(self, msg: object) -> None:
+        """A frame another vehicle of this process sent (the router's local bus)."""
+        self._note_partner(msg)
+
+    def _note_partner(self, msg: object) -> None:
+        """Another system's own position report, for the dock's loop B (`Partners`)."""
+        if msg.get_type() != "GLOBAL_POSITION_INT":  # type: ignore[attr-defined]
+            return
+        src = msg.get_srcSystem()  # type: ignore[attr-defined]
+        if src != self.system_id:
+            self.ap.partners.heard(src, msg.lat / 1e7, msg.lon / 1e7,  # type: ignore[attr-defined]
+                                   self.ap.clock.now_s())
+
     def update(self) -> None:
         now = self.clock.now_s()
         while self.ap.events:
@@ -142,6 +159,7 @@ class MavlinkVehicle:
                 self.streams.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT)
             elif isinstance(ev, HomeChanged):  # GCSs redraw home at once, not at 0.2 Hz
                 self.streams.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
+        self.dock.update(now)
         self.streams.update(now)
         self.signing.update(now)
         self.params.update(now)

@@ -21,10 +21,12 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mixer
-from companion.boards import Boards, SupervisedBoards
+from companion.boards import Boards, ContactReading, SupervisedBoards
 from companion.clock import Clock
 from companion.compensator import Compensator, CompensatorGains
 from companion.disturbance import DisturbanceEstimator, Health
+from companion.docking.dock_mode import DockEnd, DockLoop
+from companion.docking.partners import Partners
 from companion.failsafe import Failsafes
 from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
@@ -34,6 +36,7 @@ from companion.loop_rates import (
     GUIDANCE,
     INNER_LOOP,
     SENSOR_READ,
+    VISUAL_SERVO,
     LoopRate,
     Schedule,
 )
@@ -51,6 +54,7 @@ from companion.modes import Mode
 from companion.navigation import Navigation
 from companion.setpoints import STOP, HeadingSpeed, Setpoint
 from companion.target_loops import Arrived, OuterLoopEvent
+from companion.vision.pipeline import NOT_YET
 from mission.items import MissionItem, MissionType
 from mission.store import MissionStore
 from params import ParamDef, ParamStore, ParamType
@@ -143,6 +147,12 @@ class Autopilot:
         self.setpoint: Setpoint = STOP
         self.vision: VisionPipeline | None = None
         """The camera's target pipeline (`companion.vision`), when the boat has one."""
+        self.partners = Partners()
+        """Other boats' positions as heard over MAVLink (the bridge fills it)."""
+        self.contact: ContactReading | None = None
+        """The hull's contact switch, as last read."""
+        self.dock_loop: DockLoop | None = None
+        """The dock in progress or last ended (DOCK mode), for the dock command's ACKs."""
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
         self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,
@@ -166,7 +176,8 @@ class Autopilot:
     def loop_tasks(self) -> tuple[tuple[LoopRate, Callable[[], None]], ...]:
         """The loop-rate table bound to the methods that run it, in the order of a tick."""
         return ((SENSOR_READ, self.read_sensors), (FAILSAFE, self.failsafes.update),
-                (GUIDANCE, self.outer_loop), (INNER_LOOP, self.inner_loop))
+                (GUIDANCE, self.outer_loop), (VISUAL_SERVO, self.servo_loop),
+                (INNER_LOOP, self.inner_loop))
 
     def step(self) -> None:
         """Run every loop that is due on the autopilot's clock."""
@@ -183,6 +194,8 @@ class Autopilot:
             est.imu(sample, self.thrust, self.nav.heading_at(sample.time_s))
         for fix in frame.gps:
             est.gps(fix)
+        if frame.contact:
+            self.contact = frame.contact[-1]
         if self.supervised is not None:
             for notice in self.supervised.notices():
                 self.say(Severity[notice.severity], notice.text)
@@ -195,6 +208,15 @@ class Autopilot:
         """The active mode's outer loop: a fresh setpoint for the inner loop."""
         now = self.clock.now_s()
         self.setpoint = self.modes.setpoint(self.nav.state(now), now)
+        dock = self.dock_loop
+        if self.mode is Mode.DOCK and dock is not None and dock.end is not None:
+            self.say(Severity.INFO if dock.end.success else Severity.WARNING, dock.end.reason)
+            self.set_mode(Mode.HOLD)
+
+    def servo_loop(self) -> None:
+        """DOCK's outer loop again at the visual servo's rate (the GPS loop runs at 2 Hz)."""
+        if self.mode is Mode.DOCK:
+            self.outer_loop()
 
     def inner_loop(self) -> None:
         """Setpoint to thrust: the heading/speed loop (or the sticks) through the mixer."""
@@ -274,7 +296,7 @@ class Autopilot:
         self.armed = True
         self._motor_test = None
         self.say(Severity.INFO, "Armed" + (" (forced)" if force else ""))
-        if self.mode.is_autonomous:
+        if self.mode.is_autonomous and self.mode is not Mode.DOCK:
             self._enter(self.mode)
         return ACCEPTED
 
@@ -295,6 +317,8 @@ class Autopilot:
             return failed("AUTO needs a mission")
         if mode is Mode.RTL and self.home is None:
             return failed("RTL needs a home position")
+        if mode is Mode.DOCK and self.mode is not Mode.DOCK:
+            return failed("DOCK needs a dock command (USER_1)")
         changed = mode is not self.mode
         self._enter(mode)
         if changed:
@@ -303,7 +327,12 @@ class Autopilot:
 
     def _enter(self, mode: Mode) -> None:
         """A fresh outer loop for `mode`, flown at once rather than at its next tick."""
+        dock = self.dock_loop
+        if dock is not None and dock.end is None and mode is not Mode.DOCK:
+            dock.end = DockEnd(False, f"Dock: ended by {mode.name}", self.clock.now_s())
         self.modes.enter(mode, self.clock.now_s(), self.executor)
+        if mode is Mode.DOCK and dock is not None and dock.end is None:
+            self.modes.loop = dock
         self.outer_loop()
 
     def start_mission(self, first: int | None = None) -> Outcome:
@@ -339,6 +368,37 @@ class Autopilot:
         self.modes.go_to(lat_deg, lon_deg)
         self.outer_loop()
         return ACCEPTED
+
+    def dock(self, partner: int, timeout_s: float) -> Outcome:
+        """DOCK with system `partner`: approach, acquire, servo, contact (`DockLoop`)."""
+        now = self.clock.now_s()
+        if not self.nav.has_position(now):
+            return failed("dock needs a GPS position")
+        if self.partners.position(partner) is None:
+            return denied(f"dock: system {partner} not heard")
+        if self.dock_loop is not None and self.dock_loop.end is None:
+            self.dock_loop.end = DockEnd(False, "Dock: replaced by a new dock", now)
+        self.dock_loop = DockLoop(
+            partner, timeout_s, now, self.nav, self.params, self.partners,
+            lambda: self.cruise_speed_m_s,
+            lambda: self.vision.report if self.vision is not None else NOT_YET,
+            lambda: self.contact is not None and self.contact.touching)
+        changed = self.mode is not Mode.DOCK
+        self.modes.mode = Mode.DOCK  # so that _enter keeps the new loop
+        self._enter(Mode.DOCK)
+        if changed:
+            self.say(Severity.INFO, f"Mode DOCK with system {partner}")
+        return ACCEPTED
+
+    def cancel_dock(self) -> bool:
+        """Stop the dock in progress (COMMAND_CANCEL): HOLD. False when there is none."""
+        dock = self.dock_loop
+        if dock is None or dock.end is not None:
+            return False
+        dock.end = DockEnd(False, "Dock: cancelled", self.clock.now_s())
+        self.set_mode(Mode.HOLD)
+        self.say(Severity.INFO, "Dock cancelled: HOLD")
+        return True
 
     def set_speed(self, speed_m_s: float) -> Outcome:
         if not 0 < speed_m_s <= SPEED_MAX_M_S:

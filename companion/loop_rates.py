@@ -23,8 +23,9 @@ SENSOR_READ = LoopRate("sensor_read", 100.0)
 INNER_LOOP = LoopRate("inner_loop", 20.0)
 GUIDANCE = LoopRate("guidance", 2.0)  # the paper's GPS rate: heading updates every 0.5 s
 FAILSAFE = LoopRate("failsafe", 10.0)  # a cause is acted on within 0.1 s of its timeout
+VISUAL_SERVO = LoopRate("visual_servo", 20.0)  # Table 1's 50 ms base sampling (DOCK only)
 
-LOOP_RATES = (SENSOR_READ, FAILSAFE, GUIDANCE, INNER_LOOP)  # in the order they run within a tick
+LOOP_RATES = (SENSOR_READ, FAILSAFE, GUIDANCE, VISUAL_SERVO, INNER_LOOP)  # in the order they run within a tick
 
 
 class Schedule:

@@ -11,6 +11,7 @@ loop (a leg's integral, a held heading, stale sticks) carries over:
 | GUIDED | station keeping where she is, then each go-to            |
 | RTL    | go to home, then station keeping there                   |
 | AUTO   | the mission (`target_loops.MissionLoop`); once done, LOITER |
+| DOCK   | the dock (`docking.dock_mode.DockLoop`), which the dock command installs |
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class ModeManager:
         self.loop = None
         self.manual = ManualLoop(now_s, self.params.get("MANUAL_TIMEOUT")) \
             if mode is Mode.MANUAL else None
-        if mode is Mode.MANUAL or mode is Mode.HOLD or not self.nav.has_position(now_s):
+        if mode in (Mode.MANUAL, Mode.HOLD, Mode.DOCK) or not self.nav.has_position(now_s):
             return
         follower = TargetFollower(self.nav, self.params, self.cruise_m_s)
         lat, lon = self.nav.position()

@@ -13,10 +13,11 @@ class Mode(IntEnum):
     MANUAL = 0
     HOLD = 4
     LOITER = 5
+    DOCK = 8
     AUTO = 10
     RTL = 11
     GUIDED = 15
 
     @property
     def is_autonomous(self) -> bool:
-        return self in (Mode.AUTO, Mode.RTL, Mode.GUIDED, Mode.LOITER)
+        return self in (Mode.AUTO, Mode.RTL, Mode.GUIDED, Mode.LOITER, Mode.DOCK)

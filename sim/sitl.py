@@ -13,6 +13,7 @@ from pathlib import Path
 from autopilot_bridge.link import Link, open_link
 from autopilot_bridge.router import Router
 from autopilot_bridge.tlog import TelemetryLog
+from companion.boards import ContactReading
 from companion.camera import CameraConfig
 from companion.clock import WallClock
 from companion.runtime import SLOW_WORK_LATENCY_S, Boat, Runner, build_boat
@@ -73,6 +74,10 @@ class Sitl:
             if self.can:
                 self.can.configure(self.boats[-1])
         self.contacts = ContactSensor(self.world)
+        for b in self.boats:  # each hull's contact switch, read through the boards seam
+            if isinstance(b.autopilot.boards, SimBoards):
+                b.autopilot.boards.contact = ContactSwitch(self.world, self.contacts,
+                                                           b.autopilot.boards.boat.index)
         self.cameras: list[Camera] = []
         if cameras or vision or record_dir is not None:
             for sim_boat, b in zip(self.world.boats, self.boats, strict=True):
@@ -159,6 +164,23 @@ class Sitl:
             self.can.close()
         if self.recorder:
             self.recorder.close()
+
+
+class ContactSwitch:
+    """One hull's contact switch on the simulator's contact sensor, latched between reads
+    (`SimBoards.contact`): a boat that bumps and bounces off between two reads touched."""
+
+    def __init__(self, world: World, contacts: ContactSensor, boat_index: int) -> None:
+        self.world = world
+        self.contacts = contacts
+        self.boat_index = boat_index
+        self._last_read_s = world.time_s
+
+    def __call__(self) -> ContactReading:
+        now = self.world.time_s
+        touching = self.contacts.touching_any(self.boat_index, since_s=self._last_read_s)
+        self._last_read_s = now
+        return ContactReading(now, touching)
 
 
 def camera_spec(config: CameraConfig) -> CameraSpec:

@@ -38,7 +38,9 @@ def test_actions_file_has_only_the_keys_qgc_reads() -> None:
 
 
 def test_every_action_is_accepted_and_sets_the_mode_it_names() -> None:
-    expected = {f"Mode: {name}": mode for mode, name in MODE_NAMES.items()}
+    # DOCK needs a partner: the dock command (USER_1) enters it, not a mode button.
+    expected = {f"Mode: {name}": mode for mode, name in MODE_NAMES.items()
+                if mode is not Mode.DOCK}
     expected |= {"Start mission": Mode.AUTO, "Return to launch": Mode.RTL,
                  "Standard mode: Mission": Mode.AUTO, "Standard mode: Safe recovery": Mode.RTL}
     actions = load()

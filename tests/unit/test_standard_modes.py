@@ -54,7 +54,8 @@ def test_modes_are_listed_one_index_at_a_time_with_the_names_qgc_shows() -> None
         modes = advertised(h)
     assert [m.mode_index for m in modes] == list(range(1, len(Mode) + 1))
     assert [(m.custom_mode, m.mode_name) for m in modes] == [
-        (0, "Manual"), (4, "Hold"), (5, "Loiter"), (10, "Auto"), (11, "RTL"), (15, "Guided")]
+        (0, "Manual"), (4, "Hold"), (5, "Loiter"), (8, "Dock"), (10, "Auto"), (11, "RTL"),
+            (15, "Guided")]
     assert set(MODE_NAMES.values()) == {m.mode_name for m in modes}
 
 

@@ -1,0 +1,151 @@
+"""DOCK: approach another boat on its GPS reports, acquire it, servo into contact.
+
+The outer loop of the DOCK mode (paper Fig. 7): `LoopSwitch` chooses between loop B,
+line-of-sight guidance (`guidance.LineOfSight`) towards the partner's last heard
+GLOBAL_POSITION_INT, and loop A, the visual servo on the vision report (IBVS, Eq. 7,
+or the PID baseline; `DOCK_LAW`). The inner loop is the cascade's, unchanged. The dock
+ends in contact (the hull's contact reading, through the boards seam) or aborts on
+`DOCK_TIMEOUT` or on the target unseen for `DOCK_ABORT_S` once it had been acquired;
+the mode then goes to HOLD and the reason is said (`Autopilot._on_dock_end`).
+
+Progress as the command protocol reports it: 0–24 approach (by distance closed),
+25 acquired (loop A), 50–99 servo (by range closed), 100 contact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from companion.camera import CameraConfig
+from companion.docking.ibvs import (
+    IbvsGains,
+    depth_m,
+    heading_speed_setpoint,
+    normalised,
+    servo_from_pixels,
+)
+from companion.docking.loop_switch import Loop, LoopSwitch, SwitchConfig
+from companion.docking.partners import Partners
+from companion.docking.pid_servo import PidGains, PidServo
+from companion.guidance import LineOfSight
+from companion.navigation import BodyState, Navigation
+from companion.setpoints import STOP, Setpoint
+from companion.vision.pipeline import TargetReport
+from params import ParamDef, ParamStore, ParamType
+
+PARAMS = (
+    ParamDef("DOCK_TIMEOUT", ParamType.REAL32, 60.0, 1.0, 600.0, "s",
+             "Docking: abort to HOLD when no contact this long after the dock command."),
+    ParamDef("DOCK_ABORT_S", ParamType.REAL32, 5.0, 0.5, 60.0, "s",
+             "Docking: abort to HOLD when the acquired target is unseen this long."),
+    ParamDef("DOCK_LAW", ParamType.INT32, 0, 0, 1, "",
+             "Docking: the visual servo of loop A.", values=((0, "IBVS"), (1, "PID"))),
+    ParamDef("DOCK_GPS_STALE", ParamType.REAL32, 3.0, 0.2, 30.0, "s",
+             "Docking: loop B stops when the partner's position is older than this."),
+)
+
+LAW_IBVS, LAW_PID = 0, 1
+RELEG_M = 0.5  # loop B draws a new leg when the partner has moved this far
+
+
+@dataclass(frozen=True)
+class DockEnd:
+    success: bool
+    reason: str
+    time_s: float
+
+
+class DockLoop:
+    """One dock with system `partner`, from the command to contact or abort."""
+
+    def __init__(self, partner: int, timeout_s: float, now_s: float, nav: Navigation,
+                 params: ParamStore, partners: Partners, cruise_m_s: Callable[[], float],
+                 vision: Callable[[], TargetReport], touching: Callable[[], bool]) -> None:
+        self.partner = partner
+        self.started_s = now_s
+        self.deadline_s = now_s + timeout_s
+        self.nav = nav
+        self.params = params
+        self.partners = partners
+        self.cruise_m_s = cruise_m_s
+        self.vision = vision
+        self.touching = touching
+        self.switch = LoopSwitch(SwitchConfig.from_params(params))
+        self.camera = CameraConfig.from_params(params)
+        self.ibvs = IbvsGains.from_params(params)
+        self.pid = PidServo(PidGains.from_params(params), self.ibvs)
+        self.end: DockEnd | None = None
+        self.progress = 0
+        self.acquired = False
+        self._leg: LineOfSight | None = None
+        self._leg_end: tuple[float, float] | None = None
+        self._start_m: float | None = None
+        self._acq_range_m: float | None = None
+        self._last_seen_s: float | None = None
+        self._last: Setpoint = STOP
+
+    def update(self, state: BodyState) -> Setpoint:
+        now = state.time_s
+        if self.end is not None:
+            return STOP
+        if self.touching():
+            self.progress = 100
+            return self._finish(True, f"Dock: contact with {self.partner} after "
+                                      f"{now - self.started_s:.1f} s", now)
+        if now >= self.deadline_s:
+            return self._finish(False, f"Dock: timeout, no contact with {self.partner}", now)
+        report = self.vision()
+        loop = self.switch.update(report, now)
+        if self.switch.last_seen_s is not None:
+            self._last_seen_s = self.switch.last_seen_s
+        if loop is Loop.VISION:
+            self.acquired = True
+        if self.acquired and (self._last_seen_s is None
+                              or now - self._last_seen_s > self.params.get("DOCK_ABORT_S")):
+            return self._finish(False, f"Dock: target {self.partner} lost", now)
+        if loop is Loop.VISION:
+            return self._servo(report, state)
+        return self._approach(state)
+
+    def _approach(self, state: BodyState) -> Setpoint:
+        fix = self.partners.position(self.partner)
+        if fix is None or fix.age_s(state.time_s) > self.params.get("DOCK_GPS_STALE"):
+            self._last = STOP
+            return STOP  # nothing fresh to steer to: wait (the timeout bounds the wait)
+        end = self.nav.to_ne_m(fix.lat_deg, fix.lon_deg)
+        here = (state.north_m, state.east_m)
+        if self._leg is None or self._leg_end is None or math.dist(end, self._leg_end) > RELEG_M:
+            self._leg = LineOfSight(here, end, self.params, self.cruise_m_s)
+            self._leg_end = end
+        distance = math.dist(here, end)
+        if self._start_m is None:
+            self._start_m = max(distance, 1e-3)
+        if not self.acquired:
+            self.progress = max(self.progress, min(24, int(24 * (1 - distance / self._start_m))))
+        self._last = self._leg.update(state)
+        return self._last
+
+    def _servo(self, report: TargetReport, state: BodyState) -> Setpoint:
+        fresh = report.found and report.age_s(state.time_s) <= self.switch.cfg.stale_s
+        if not fresh or report.centroid_px is None or report.range_m is None:
+            return self._last  # between sightings: hold the last servo command
+        u_px, v_px = report.centroid_px
+        if self._acq_range_m is None:
+            self._acq_range_m = max(report.range_m - self.ibvs.standoff_m, 1e-3)
+        closed = 1 - (report.range_m - self.ibvs.standoff_m) / self._acq_range_m
+        self.progress = max(self.progress, 25 if closed <= 0 else 50 + min(49, int(49 * closed)))
+        if int(self.params.get("DOCK_LAW")) == LAW_PID:
+            x, y = normalised(u_px, v_px, self.camera)
+            cmd = self.pid.update(x, depth_m(report.range_m, x, y), report.capture_s)
+            self._last = heading_speed_setpoint(cmd, state.heading_rad, self.ibvs)
+        else:
+            self._last = servo_from_pixels(u_px, v_px, report.range_m, state.heading_rad,
+                                           self.ibvs, self.camera)
+        return self._last
+
+    def _finish(self, success: bool, reason: str, now_s: float) -> Setpoint:
+        self.end = DockEnd(success, reason, now_s)
+        self._last = STOP
+        return STOP
