@@ -7,6 +7,11 @@ least every `PROGRESS_EVERY_S`, then once with the final result: ACCEPTED on con
 FAILED with the reason in a STATUSTEXT (timeout, target lost, another mode), or
 CANCELLED after COMMAND_CANCEL. A NaN, a fraction, our own id, an id outside 1..255 or
 a system never heard is DENIED before anything moves.
+
+COMMAND_CANCEL (message 80) is in MAVLink's development.xml, which pymavlink's dialects
+do not include yet, so the router cannot parse it today; until the dialect carries it,
+the same cancel is asked with the dock command itself, param1 = 0 ("dock with no one"),
+and answered by the running dock's final ACK, CANCELLED (nothing running: DENIED).
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ M = mavlink
 DOCK_COMMAND = M.MAV_CMD_USER_1
 PROGRESS_EVERY_S = 1.0
 BROADCAST = 0
+# MAV_RESULT_CANCELLED is 6 in MAVLink's common.xml; the pymavlink we pin predates it
+# (its MAV_RESULT jumps from IN_PROGRESS 5 to COMMAND_LONG_ONLY 7): its name when it has it.
+MAV_RESULT_CANCELLED = getattr(M, "MAV_RESULT_CANCELLED", 6)
+CANCEL_PARAM1 = 0  # the dock command with no partner: cancel (see above)
 
 
 @dataclass
@@ -57,6 +66,9 @@ class DockCommand:
         if not self._addressed(msg):
             return True
         source = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        if msg.param1 == CANCEL_PARAM1 and self._running is not None:  # type: ignore[attr-defined]
+            self._cancel(msg)
+            return True
         reason = self._refusal(msg.param1, msg.param2)  # type: ignore[attr-defined]
         if reason is None:
             timeout_s = msg.param2 or self.ap.params.get("DOCK_TIMEOUT")  # type: ignore[attr-defined]
@@ -93,7 +105,7 @@ class DockCommand:
         if dock.end is not None:
             self._running = None
             if run.cancelled:
-                result = M.MAV_RESULT_CANCELLED
+                result = MAV_RESULT_CANCELLED
             elif dock.end.success:
                 result = M.MAV_RESULT_ACCEPTED
             else:

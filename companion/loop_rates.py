@@ -25,7 +25,8 @@ GUIDANCE = LoopRate("guidance", 2.0)  # the paper's GPS rate: heading updates ev
 FAILSAFE = LoopRate("failsafe", 10.0)  # a cause is acted on within 0.1 s of its timeout
 VISUAL_SERVO = LoopRate("visual_servo", 20.0)  # Table 1's 50 ms base sampling (DOCK only)
 
-LOOP_RATES = (SENSOR_READ, FAILSAFE, GUIDANCE, VISUAL_SERVO, INNER_LOOP)  # in the order they run within a tick
+# In the order they run within a tick.
+LOOP_RATES = (SENSOR_READ, FAILSAFE, GUIDANCE, VISUAL_SERVO, INNER_LOOP)
 
 
 class Schedule:
