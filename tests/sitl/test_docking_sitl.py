@@ -103,8 +103,19 @@ def test_the_partner_is_heard_from_its_own_position_reports_and_no_frame_is_echo
         assert math.hypot(north - own_n - truth_n, east - own_e) < bound_m
 
 
-def test_a_boat_commanded_to_dock_makes_contact_and_reports_it(scene: Scene, caplog) -> None:
+@pytest.mark.parametrize("scenario", ["calm", "river"])
+def test_a_boat_commanded_to_dock_makes_contact_and_reports_it(scenario: str, caplog) -> None:
+    """In `river` the partner drifts freely with the current and the wind; GPS error is on
+    in both (σ 1.5 m per axis per receiver)."""
     caplog.set_level(logging.INFO, logger="corral.docking.switch")
+    scene = Scene(seed=1, scenario=scenario)
+    try:
+        _dock_and_check(scene, caplog)
+    finally:
+        scene.close()
+
+
+def _dock_and_check(scene: Scene, caplog) -> None:
     scene.ready()
     t0 = scene.sitl.world.time_s
     scene.command(2, 30)
