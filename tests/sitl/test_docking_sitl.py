@@ -25,7 +25,8 @@ GAP_M = 4.0
 
 
 class Scene:
-    def __init__(self, seed: int = 1, scenario: str = "calm") -> None:
+    def __init__(self, seed: int = 1, scenario: str = "calm", gap_m: float = GAP_M,
+                 turned_away_rad: float = 0.0) -> None:
         port = free_loopback_port()
         self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common",
                                               source_system=255, source_component=190)
@@ -33,8 +34,8 @@ class Scene:
                          vision=True, scenario=SCENARIOS[scenario])
         for i, boat in enumerate(self.sitl.world.boats):  # a column heading north
             body = boat.hull.body
-            body.position = (0.0, GAP_M * i)
-            body.angle = math.pi / 2
+            body.position = (0.0, gap_m * i)
+            body.angle = math.pi / 2 - (turned_away_rad if i == 0 else 0.0)
             body.velocity = (0.0, 0.0)
             boat.hull.after_step = (0.0, 0.0, body.angle)
         self.ap = self.sitl.boats[0].autopilot
@@ -137,6 +138,29 @@ def _dock_and_check(scene: Scene, caplog) -> None:
     assert any("outer loop A" in r.getMessage() for r in caplog.records)
     docking_s = contacts[0].time_s - t0
     assert docking_s < 15.0
+
+
+def test_loop_b_brings_a_boat_that_cannot_see_its_partner_to_where_it_can() -> None:
+    """8 m apart, the docking boat turned 57° away: the partner is out of its camera
+    until GPS guidance (loop B) has turned it and closed in."""
+    scene = Scene(seed=2, gap_m=8.0, turned_away_rad=1.0)
+    try:
+        scene.ready()
+        assert not scene.ap.vision.report.found
+        t0 = scene.sitl.world.time_s
+        scene.command(2, 40)
+        for _ in range(80):
+            scene.run(0.5)
+            if any(a.result != M.MAV_RESULT_IN_PROGRESS for a in scene.acks()):
+                break
+        assert scene.acks()[-1].result == M.MAV_RESULT_ACCEPTED
+        assert any(c.boats == (0, 1) for c in scene.sitl.contacts.events)
+        first = scene.ap.dock_loop.switch.switches[0]
+        assert first.to.value == "A" and first.time_s - t0 > 1.0  # B steered first
+        progress = [a.progress for a in scene.acks() if a.result == M.MAV_RESULT_IN_PROGRESS]
+        assert any(0 < p < 25 for p in progress)  # approach progress while in B
+    finally:
+        scene.close()
 
 
 def test_a_dock_in_progress_is_cancelled_and_the_boat_holds(scene: Scene) -> None:
