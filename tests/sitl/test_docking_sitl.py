@@ -188,6 +188,13 @@ def test_bad_dock_commands_are_denied_and_nothing_moves(scene: Scene) -> None:
         assert [a.result for a in new] == [M.MAV_RESULT_DENIED], params
         assert scene.ap.mode is Mode.HOLD, params
     assert scene.sitl.world.boats[0].hull.command == (0.0, 0.0)
+    # DOCK by mode number alone has no partner: refused, not entered.
+    scene.gcs.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.DOCK))
+    scene.run(0.3)
+    set_mode_acks = [m for _, m in scene.heard
+                     if m.get_type() == "COMMAND_ACK" and m.command == M.MAVLINK_MSG_ID_SET_MODE]
+    assert [a.result for a in set_mode_acks] == [M.MAV_RESULT_FAILED]
+    assert scene.ap.mode is Mode.HOLD
 
 
 def test_a_dock_that_never_sees_its_partner_times_out_into_hold(scene: Scene) -> None:
