@@ -28,7 +28,7 @@ from sim.link_emulator import ImpairmentSpec, LinkEmulator
 from tests.sitl.sim_process import SimProcess
 from tests.unit.test_component_metadata import px4_crc32
 
-QGC_MODE_NAMES = ["Manual", "Hold", "Loiter", "Auto", "RTL", "Guided"]
+QGC_MODE_NAMES = ["Manual", "Hold", "Loiter", "Dock", "Auto", "RTL", "Guided"]
 
 
 def mftp_get(ftp: MAVFTP, uri: str) -> bytes:
