@@ -325,7 +325,7 @@ class PositionLost:
         if gps.fix_type < mavlink.GPS_FIX_TYPE_2D_FIX:
             return f"no fix, {gps.satellites} satellites"
         eph_max = self.params.get("FS_POS_EPH_MAX")
-        if gps.eph_m > eph_max:
+        if not gps.eph_m <= eph_max:  # NaN: a receiver that cannot say is not trusted
             return f"accuracy {gps.eph_m:.1f} m > {eph_max:g} m"
         return None
 

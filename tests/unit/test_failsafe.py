@@ -513,3 +513,22 @@ def test_a_fence_breach_does_not_clear_because_the_gps_went_out(scene) -> None: 
     scene.run(8.0)
     assert "Fence" in scene.ap.failsafes.triggered
     assert "Fence failsafe cleared" not in scene.texts(out_s)
+
+
+@pytest.mark.parametrize("eph_m", [math.nan, math.inf, 9.0])
+def test_a_fix_whose_accuracy_is_unknown_or_poor_is_no_position(eph_m: float) -> None:
+    """A receiver reporting eph NaN cannot be trusted more than one reporting 9 m: both
+    trip FS_POS_EPH_MAX (8 m); NaN once slipped through `eph > max`."""
+    from companion.boards import GpsFix
+    from companion.failsafe import PositionLost
+    from companion.navigation import Navigation
+    from params import ParamStore
+    from params.catalog import all_params
+
+    nav = Navigation()
+    good = GpsFix(0.0, 30.0, -96.0, 0.0, 3, 12, 0.9, 0.0, 0.0, 2.0)
+    nav.update(SensorFrame(gps=[good]))
+    lost = PositionLost(nav, ParamStore(all_params(), None))
+    assert lost.check(0.5) is None
+    nav.update(SensorFrame(gps=[dataclasses.replace(good, time_s=1.0, eph_m=eph_m)]))
+    assert lost.check(1.5) is not None and "accuracy" in lost.check(1.5)
