@@ -123,7 +123,7 @@ class CommandService:
         result, severity, reason = self._execute(cmd)
         self._ack(cmd, result)
         if reason:
-            self._statustext(severity, reason[:50])
+            self._statustext(severity, reason)
         if result == M.MAV_RESULT_ACCEPTED:
             for action in self._after_ack:  # e.g. the requested message: after its ACK
                 try:

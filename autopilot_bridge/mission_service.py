@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.param_service import notice_severity
+from companion.fence import Fence, FenceError
 from mission.items import (
     DO_SET_HOME,
     GLOBAL_FRAMES,
@@ -326,7 +327,7 @@ class MissionService:
         if result is not MissionResult.ACCEPTED:
             self._end(up, result, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
-                             f"Mission item {seq} refused: {result.name}"[:50])
+                             f"Mission item {seq} refused: {result.name}")
             return
         assert isinstance(item, MissionItem)
         up.items.append(item)
@@ -341,6 +342,15 @@ class MissionService:
             self._end(up, result, now_s)
             self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Mission refused: {result.name}")
             return
+        if up.mission_type is MissionType.FENCE:
+            # Zones are checked here, not only when the failsafe builds them: a fence that
+            # makes none would be stored, reported "not enforced", and guard nothing.
+            try:
+                Fence.from_items(up.items)
+            except FenceError as e:
+                self._end(up, MissionResult.INVALID, now_s)
+                self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Fence refused: {e}")
+                return
         self._end(up, MissionResult.ACCEPTED, now_s)
         self._commit(up.mission_type, up.items, partner)
 
@@ -585,7 +595,7 @@ class MissionService:
             self._send_ack(partner, MissionResult.ERROR, mtype)
             reason = e.reason if isinstance(e, StateWriteError) else "would not load back"
             self._statustext(mavlink.MAV_SEVERITY_ERROR,
-                             f"{mtype.name.capitalize()} not saved: {reason}"[:50])
+                             f"{mtype.name.capitalize()} not saved: {reason}")
             return False
         return True
 

@@ -167,7 +167,7 @@ class ParamService:
         refusal = self._type_refusal(name, msg.param_type)  # type: ignore[attr-defined]
         if refusal is not None:
             self._send_index(self.store.index_of(name))
-            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}")
             return
         value = decode_value(wire_value_bytes(msg), msg.param_type, d.type,  # type: ignore[attr-defined]
                              self.bytewise)
@@ -183,9 +183,9 @@ class ParamService:
             unsaved = f"{name} unchanged: {e.reason}"
         self._send_index(self.store.index_of(name))  # always echo: the old value if refused
         if refusal is not None:
-            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}"[:50])
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, f"Param refused: {refusal}")
         elif unsaved is not None:
-            self._statustext(mavlink.MAV_SEVERITY_ERROR, unsaved[:50])
+            self._statustext(mavlink.MAV_SEVERITY_ERROR, unsaved)
         elif d.reboot_required and self.store.get(name) != before:
             self._statustext(mavlink.MAV_SEVERITY_NOTICE, f"{name}: takes effect after reboot")
 
@@ -203,7 +203,7 @@ class ParamService:
         if name in self.store:
             self._send_index(self.store.index_of(name))  # the unchanged value
         self._statustext(mavlink.MAV_SEVERITY_WARNING,
-                         f"Param set to all ignored: target {self.system_id}"[:50])
+                         f"Param set to all ignored: target {self.system_id}")
 
     def _send_index(self, index: int) -> None:
         d = self.store.defs[index]

@@ -35,6 +35,25 @@ MAX_ROUTES = 1024  # peers remembered for replies (the links themselves hold 16 
 AXIS_UNUSED = 32767  # MANUAL_CONTROL: INT16_MAX marks an axis the sender does not drive
 
 
+def statustext_chunks(text: str) -> list[bytes]:
+    """`text` in UTF-8 pieces of at most STATUSTEXT_MAX bytes, never splitting a character;
+    a text that fills its last piece exactly gets an empty one after it, so the receiver
+    sees the NUL that ends a chunked message."""
+    data = text.encode()
+    if len(data) <= STATUSTEXT_MAX:
+        return [data]
+    chunks: list[bytes] = []
+    while data:
+        cut = min(STATUSTEXT_MAX, len(data))
+        while cut < len(data) and (data[cut] & 0xC0) == 0x80:  # inside a character
+            cut -= 1
+        chunks.append(data[:cut])
+        data = data[cut:]
+    if len(chunks[-1]) == STATUSTEXT_MAX:
+        chunks.append(b"")
+    return chunks
+
+
 class MavlinkVehicle:
     def __init__(self, autopilot: Autopilot, router: Router, link_clock: Clock,
                  signing: SigningConfig | None = None) -> None:
@@ -42,6 +61,7 @@ class MavlinkVehicle:
         self.router = router
         self.clock = link_clock
         self.frames_sent = 0  # before the services: they may speak as they are built
+        self._statustext_id = 0
         self.identity = Identity.from_params(autopilot.params)
         sysid = self.identity.system_id
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
@@ -101,7 +121,18 @@ class MavlinkVehicle:
             self.send_on(link, msg)
 
     def statustext(self, severity: int, text: str) -> None:
-        self.send(M.MAVLink_statustext_message(severity, text[:STATUSTEXT_MAX].encode(), 0, 0))
+        for msg in self._statustexts(severity, text):
+            self.send(msg)
+
+    def _statustexts(self, severity: int, text: str) -> list[object]:
+        """One STATUSTEXT, or a text longer than its 50 bytes as MAVLink 2 chunks (one
+        `id`, `chunk_seq` from 0, the last ending in NUL), which QGC and MAVSDK join."""
+        chunks = statustext_chunks(text)
+        if len(chunks) == 1:
+            return [M.MAVLink_statustext_message(severity, chunks[0], 0, 0)]
+        self._statustext_id = self._statustext_id % 0xFFFF + 1  # never 0: that is "alone"
+        return [M.MAVLink_statustext_message(severity, c, self._statustext_id, i)
+                for i, c in enumerate(chunks)]
 
     def handle(self, msg: object, link: int) -> None:
         if msg.get_srcSystem() == self.system_id:  # type: ignore[attr-defined]
@@ -205,8 +236,8 @@ class MavlinkVehicle:
             self.send_on(self._origin, M.MAVLink_message_interval_message(msg_id,
                                                                           change.granted_us))
             text = f"msg {msg_id}: rate capped to {1e6 / change.granted_us:.3g} Hz on link"
-            self.send_on(self._origin, M.MAVLink_statustext_message(
-                M.MAV_SEVERITY_INFO, text[:STATUSTEXT_MAX].encode(), 0, 0))
+            for part in self._statustexts(M.MAV_SEVERITY_INFO, text):
+                self.send_on(self._origin, part)
         return True
 
     def _ftp(self, msg: object, link: int, now_s: float) -> None:

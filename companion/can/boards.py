@@ -235,7 +235,7 @@ class CanBoards:
         self.health.losses += 1
         self.health.open_attempts = 0
         self.health.last_error = str(error)
-        self._say("CRITICAL", f"CAN bus lost: {error}"[:50])
+        self._say("CRITICAL", f"CAN bus lost: {error}")
         try:
             if bus is not None:
                 bus.shutdown()

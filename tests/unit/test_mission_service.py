@@ -609,3 +609,27 @@ def test_the_next_item_is_asked_for_before_this_one_is_checked() -> None:
     assert out[0].seq == 2 and out[1].type == M.MAV_MISSION_INVALID_PARAM1
     assert h.deliver(h.item(2)) == []
     assert h.store.get(MissionType.MISSION) == []
+
+
+def _fence_vertex(h: Harness, seq: int, count: int, lat_e7: int, lon_e7: int):  # type: ignore[no-untyped-def]
+    return M.MAVLink_mission_item_int_message(
+        1, 1, seq, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 0, 1,
+        count, 0, 0, 0, lat_e7, lon_e7, 0, M.MAV_MISSION_TYPE_FENCE)
+
+
+def test_a_fence_that_makes_no_zone_is_refused_at_upload_and_the_old_one_kept() -> None:
+    """Three vertices on one line enclose no water: refused with MAV_MISSION_INVALID and
+    the reason, not stored to be reported "not enforced" later."""
+    h = Harness()
+    good = [(306190000, -963390000), (306200000, -963390000), (306200000, -963380000)]
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, M.MAV_MISSION_TYPE_FENCE))
+    for seq, (lat, lon) in enumerate(good):
+        out = h.deliver(_fence_vertex(h, seq, 3, lat, lon))
+    assert out[-1].type == M.MAV_MISSION_ACCEPTED
+    line = [(306190000, -963390000), (306195000, -963390000), (306200000, -963390000)]
+    h.deliver(M.MAVLink_mission_count_message(1, 1, 3, M.MAV_MISSION_TYPE_FENCE))
+    for seq, (lat, lon) in enumerate(line):
+        out = h.deliver(_fence_vertex(h, seq, 3, lat, lon))
+    assert out[-1].get_type() == "MISSION_ACK" and out[-1].type == M.MAV_MISSION_INVALID
+    assert [(i.x, i.y) for i in h.store.get(MissionType.FENCE)] == good
+    assert any(t.startswith("Fence refused") and "encloses no water" in t for t in h.texts)

@@ -1,0 +1,40 @@
+"""Long STATUSTEXTs go out as MAVLink 2 chunks instead of being cut at 50 bytes."""
+
+from __future__ import annotations
+
+from hypothesis import given
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot_bridge.vehicle import STATUSTEXT_MAX, statustext_chunks
+
+
+def test_a_short_text_is_one_message() -> None:
+    assert statustext_chunks("Dock: contact with 2 after 6.3 s") == [
+        b"Dock: contact with 2 after 6.3 s"]
+
+
+def test_a_text_filling_its_last_chunk_gets_an_empty_one_for_the_nul() -> None:
+    chunks = statustext_chunks("x" * 100)
+    assert chunks == [b"x" * 50, b"x" * 50, b""]
+
+
+@given(st.text(min_size=0, max_size=400))
+def test_chunks_rejoin_to_the_text_and_each_fits_the_field(text: str) -> None:
+    chunks = statustext_chunks(text)
+    assert all(len(c) <= STATUSTEXT_MAX for c in chunks)
+    assert b"".join(chunks).decode() == text  # no character split between chunks
+    for c in chunks:
+        c.decode()
+
+
+def test_the_chunks_pack_and_parse_as_statustext_with_one_id() -> None:
+    """Through the wire format, as a GCS reassembles them (id, chunk_seq, NUL end)."""
+    text = "Fence refused: fence item 0: polygon of 3 vertices encloses no water"
+    chunks = statustext_chunks(text)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    parser = mavlink.MAVLink(None)
+    got = [parser.parse_char(mavlink.MAVLink_statustext_message(4, c, 7, i).pack(mav))
+           for i, c in enumerate(chunks)]
+    assert [m.chunk_seq for m in got] == list(range(len(chunks))) and {m.id for m in got} == {7}
+    assert "".join(m.text for m in got) == text
