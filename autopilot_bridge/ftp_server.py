@@ -121,6 +121,8 @@ class Session:
     peer: Peer
     content: bytes
     last_used_s: float
+    trusted: bool = True
+    """Opened by a signed peer, or with signing not required (`FtpServer.handle`)."""
 
 
 class Jail:
@@ -201,26 +203,30 @@ class FtpServer:
         so a retried open (its ACK was lost) gets the same session, not a second one."""
 
     def handle(self, payload: bytes, peer: Peer, now_s: float,
-               burst_packets: int = BURST_PACKETS) -> list[bytes]:
-        """The replies to one request from `peer` at `now_s` (seconds, any monotonic clock)."""
+               burst_packets: int = BURST_PACKETS, trusted: bool = True) -> list[bytes]:
+        """The replies to one request from `peer` at `now_s` (seconds, any monotonic clock).
+
+        `trusted` is False for an unsigned peer while signing is required: it may still
+        read, but an open from a trusted peer takes its session when all are in use, so
+        an unsigned listener cannot hold the GCS out by keeping four sessions busy."""
         req = Request.parse(payload)
         if req.opcode in (M.MAV_FTP_OPCODE_ACK, M.MAV_FTP_OPCODE_NAK):
             return []  # a reply, not a request: answering it could start a loop
         if req.size > DATA_MAX:
             return [self._nak(req, M.MAV_FTP_ERR_INVALIDDATASIZE)]
         try:
-            return self._dispatch(req, peer, now_s, burst_packets)
+            return self._dispatch(req, peer, now_s, burst_packets, trusted)
         except FtpRefused as e:
             return [self._nak(req, e.error)]
 
     # ------------------------------------------------------------ operations
     def _dispatch(self, req: Request, peer: Peer, now_s: float,
-                  burst_packets: int) -> list[bytes]:
+                  burst_packets: int, trusted: bool = True) -> list[bytes]:
         op = req.opcode
         if op == M.MAV_FTP_OPCODE_NONE:
             return [self._ack(req)]
         if op == M.MAV_FTP_OPCODE_OPENFILERO:
-            return [self._open(req, peer, now_s)]
+            return [self._open(req, peer, now_s, trusted)]
         if op == M.MAV_FTP_OPCODE_READFILE:
             return [self._read(req, peer, now_s)]
         if op == M.MAV_FTP_OPCODE_BURSTREADFILE:
@@ -244,15 +250,15 @@ class FtpServer:
             raise FtpRefused(M.MAV_FTP_ERR_FILEPROTECTED)
         raise FtpRefused(M.MAV_FTP_ERR_UNKNOWNCOMMAND)
 
-    def _open(self, req: Request, peer: Peer, now_s: float) -> bytes:
+    def _open(self, req: Request, peer: Peer, now_s: float, trusted: bool = True) -> bytes:
         key = req.data[:req.size] + req.seq.to_bytes(2, "little")
         last = self._last_open.get(peer)
         if last is not None and last[0] == key and last[1] in self.sessions \
                 and self.sessions[last[1]].peer == peer:
             return last[2]
         content = self.jail.read(self._path(req))
-        sid = self._free_session(now_s)
-        self.sessions[sid] = Session(peer, content, now_s)
+        sid = self._free_session(now_s, trusted)
+        self.sessions[sid] = Session(peer, content, now_s, trusted)
         out = self._ack(req, session=sid, data=struct.pack("<I", len(content)))
         # Only the opens whose session is still theirs can be retried: the others are
         # forgotten, so a sweep of system ids does not grow this table without end.
@@ -319,10 +325,15 @@ class FtpServer:
         session.last_used_s = now_s
         return session
 
-    def _free_session(self, now_s: float) -> int:
+    def _free_session(self, now_s: float, trusted: bool = True) -> int:
         for sid in range(MAX_SESSIONS):
             if sid not in self.sessions:
                 return sid
+        untrusted = [s for s, sess in self.sessions.items() if not sess.trusted]
+        if trusted and untrusted:
+            sid = min(untrusted, key=lambda s: self.sessions[s].last_used_s)
+            del self.sessions[sid]
+            return sid
         idle_sid = min(self.sessions, key=lambda s: self.sessions[s].last_used_s)
         if now_s - self.sessions[idle_sid].last_used_s < SESSION_IDLE_S:
             raise FtpRefused(M.MAV_FTP_ERR_NOSESSIONSAVAILABLE)

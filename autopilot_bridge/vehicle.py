@@ -247,7 +247,8 @@ class MavlinkVehicle:
             return
         peer = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
         burst = burst_packets_for(self.router.bytes_per_s(link))
-        for payload in self.ftp.handle(bytes(msg.payload), peer, now_s, burst):  # type: ignore[attr-defined]
+        trusted = bool(getattr(msg, "_signed", False)) or not self.signing.required
+        for payload in self.ftp.handle(bytes(msg.payload), peer, now_s, burst, trusted):  # type: ignore[attr-defined]
             self.send_on(link, M.MAVLink_file_transfer_protocol_message(0, *peer, list(payload)))
 
     def _request_message(self, msg_id: int, cmd: object) -> Callable[[], None] | None:

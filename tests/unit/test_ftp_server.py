@@ -186,6 +186,27 @@ def test_sessions_run_out_until_one_has_been_idle_long_enough(tree: Path) -> Non
     assert parse(late)[2] == M.MAV_FTP_OPCODE_ACK
 
 
+def test_an_unsigned_peer_holding_every_session_cannot_keep_a_signed_gcs_out(tree: Path) -> None:
+    """With signing required, unsigned peers may read, but a trusted (signed) open takes
+    the least recently used of their sessions; the spoofer's session is then invalid."""
+    server = FtpServer(tree)
+    spoofer = (77, 190)
+    sessions = []
+    for i in range(MAX_SESSIONS):
+        [r] = server.handle(op(M.MAV_FTP_OPCODE_OPENFILERO, 2 * i, data=b"data.bin"), spoofer,
+                            float(i), trusted=False)
+        sessions.append(parse(r)[1])
+    [refused] = server.handle(op(M.MAV_FTP_OPCODE_OPENFILERO, 50, data=b"data.bin"), spoofer,
+                              5.0, trusted=False)
+    assert nak_error(refused) == M.MAV_FTP_ERR_NOSESSIONSAVAILABLE  # no eviction among equals
+    got = open_ro(server, "data.bin", seq=100, now_s=5.0)  # a trusted GCS, within 30 s
+    _, sid, opcode, *_ = parse(got)
+    assert opcode == M.MAV_FTP_OPCODE_ACK and sid == sessions[0]  # the oldest unsigned one
+    [stale] = server.handle(op(M.MAV_FTP_OPCODE_READFILE, 60, sid, 0, DATA_MAX), spoofer, 6.0,
+                            trusted=False)
+    assert nak_error(stale) == M.MAV_FTP_ERR_INVALIDSESSION
+
+
 # ------------------------------------------------------------ malformed requests
 def test_malformed_and_write_requests_get_the_right_nak(tree: Path) -> None:
     server = FtpServer(tree)
