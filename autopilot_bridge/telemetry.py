@@ -41,6 +41,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_CURRENT_MODE: 1.0,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,  # the disturbance values, one name in turn
+    M.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: 1.0,  # only from boards with ESCs (CAN)
 }
 
 SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -50,6 +51,11 @@ SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
 
 
 UINT16_UNKNOWN = 0xFFFF
+
+
+def _saturate(value: float, top: int) -> int:
+    """A reading as an unsigned field of maximum `top`: clamped, never wrapped."""
+    return 0 if not value > 0 else min(top, round(value))
 
 
 def gps_raw_int_message(gps: GpsFix | None) -> object:
@@ -113,6 +119,7 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_CURRENT_MODE: self.current_mode,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.identity.autopilot_version,
             M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self.named_value_float,
+            M.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4: self.esc_telemetry,
             # Not streamed by default: a GCS asks for it with SET_MESSAGE_INTERVAL.
             M.MAVLINK_MSG_ID_LANDING_TARGET: lambda: landing_target_message(self.ap.vision),
         }
@@ -186,6 +193,26 @@ class TelemetryBuilder:
         value = {"DIST_X": d_x, "DIST_Y": d_y,
                  "DIST_HLTH": float(HEALTH_CODE[ap.disturbance.health(ap.clock.now_s())])}[name]
         return M.MAVLink_named_value_float_message(self._boot_ms(), name.encode(), value)
+
+    def esc_telemetry(self) -> object | None:
+        """ESC_TELEMETRY_1_TO_4 (ArduPilot's, which QGC and MAVProxy show; pymavlink 2.4.50
+        has no ESC_STATUS) for ESCs 0-3 as last reported; None while no ESC has been heard
+        (the simulator's in-process boards have none). Fields saturate to their uint16/uint8
+        ranges; rpm is a magnitude there (a reversing thruster shows its speed); an ESC never
+        heard, or a field it does not measure (total charge), reads 0."""
+        escs = self.ap.supervised.escs() if self.ap.supervised is not None else {}
+        shown = {i: e for i, e in escs.items() if 0 <= i < 4}
+        if not shown:
+            return None
+        temp, volts, amps, rpm, count = ([0] * 4 for _ in range(5))
+        for i, e in shown.items():
+            c = e.temperature_k - 273.15
+            temp[i] = _saturate(c, 0xFF) if math.isfinite(c) else 0
+            volts[i] = _saturate(e.voltage_v * 100, 0xFFFF)
+            amps[i] = _saturate(abs(e.current_a) * 100, 0xFFFF)
+            rpm[i] = _saturate(abs(e.rpm), 0xFFFF)
+            count[i] = e.reports & 0xFFFF
+        return M.MAVLink_esc_telemetry_1_to_4_message(temp, volts, amps, [0] * 4, rpm, count)
 
     def global_position_int(self) -> object | None:
         nav = self.ap.nav

@@ -116,6 +116,20 @@ class BoardsNotice:
     text: str
 
 
+@dataclass(frozen=True)
+class EscReading:
+    """What one thruster's ESC last said about itself (DroneCAN esc.Status)."""
+
+    time_s: float
+    rpm: int
+    voltage_v: float
+    current_a: float
+    error_count: int
+    temperature_k: float = float("nan")
+    reports: int = 1
+    """esc.Status messages heard from this ESC so far."""
+
+
 @runtime_checkable
 class SupervisedBoards(Protocol):
     """Boards that watch their own bus (the CAN boards). The autopilot relays `notices` as
@@ -128,6 +142,10 @@ class SupervisedBoards(Protocol):
 
     @property
     def outputs_ok(self) -> bool: ...
+
+    def escs(self) -> dict[int, EscReading]:
+        """The ESCs heard so far by index (0 left, 1 right), each with its last report."""
+        ...
 
     def stale_sensors(self) -> dict[str, bool]:
         """Per sensor ("gps", "compass", "imu", "battery"): True when its board has gone

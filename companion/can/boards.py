@@ -35,6 +35,7 @@ from companion.boards import (
     BatteryReading,
     BoardsNotice,
     CompassReading,
+    EscReading,
     GpsFix,
     ImuSample,
     SensorFrame,
@@ -79,17 +80,6 @@ class CanBoardsConfig:
 
 
 @dataclass
-class EscState:
-    """What one ESC last said in esc.Status."""
-
-    time_s: float
-    rpm: int
-    voltage_v: float
-    current_a: float
-    error_count: int
-
-
-@dataclass
 class BusHealth:
     up: bool = False
     bus_off: bool = False
@@ -104,7 +94,7 @@ class BusHealth:
     """Fix2 transfers with a latitude beyond ±90° or a longitude beyond ±180° (int37
     fields hold ±687°): dropped like the NaN ones; the first fix's would raise where the
     navigation's local frame is made."""
-    esc: dict[int, EscState] = field(default_factory=dict)
+    esc: dict[int, EscReading] = field(default_factory=dict)
 
 
 class CanBoards:
@@ -161,6 +151,9 @@ class CanBoards:
     def notices(self) -> list[BoardsNotice]:
         out, self._notices = self._notices, []
         return out
+
+    def escs(self) -> dict[int, EscReading]:
+        return dict(self.health.esc)
 
     @property
     def outputs_ok(self) -> bool:
@@ -325,6 +318,10 @@ class CanBoards:
         m = t.payload
         if not self._finite(float(m.voltage), float(m.current)):
             return
-        self.health.esc[int(m.esc_index)] = EscState(
+        index = int(m.esc_index)
+        before = self.health.esc.get(index)
+        temperature_k = float(m.temperature)
+        self.health.esc[index] = EscReading(
             self.clock.now_s(), int(m.rpm), float(m.voltage), float(m.current),
-            int(m.error_count))
+            int(m.error_count), temperature_k if math.isfinite(temperature_k) else math.nan,
+            before.reports + 1 if before else 1)

@@ -337,3 +337,32 @@ def test_a_fix_without_covariance_reaches_the_gcs_as_gps_raw_int(rig: CanRig) ->
             300_000_000, -960_000_000, 0, 100)
     finally:
         router.close()
+
+
+def test_esc_reports_reach_the_gcs_as_esc_telemetry(rig: CanRig) -> None:
+    """The thruster board's esc.Status (index 0 left, 1 right) goes out as
+    ESC_TELEMETRY_1_TO_4; what it says is the simulated board's: rpm = |demand| x 3000,
+    4 A per unit demand, 300 K."""
+    from pymavlink.dialects.v20 import all as mavlink
+
+    from autopilot_bridge.link import open_link
+    from autopilot_bridge.router import Router
+    from companion.clock import WallClock
+    from companion.runtime import build_boat
+    from tests.sitl.sim_process import free_udp_port
+
+    router = Router([open_link(f"udpout:127.0.0.1:{free_udp_port()}")], WallClock())
+    boat = build_boat(rig.boards, rig.world.clock, router, WallClock(), None, system_id=1)
+    try:
+        assert boat.vehicle.telemetry.esc_telemetry() is None  # nothing heard yet
+        run(rig, 1.0, 0.5, -0.25)  # commanded through the CAN boards, as the mixer would
+        msg = boat.vehicle.telemetry.esc_telemetry()
+        mav = mavlink.MAVLink(None)
+        decoded = mavlink.MAVLink(None).decode(bytearray(msg.pack(mav)))
+        assert abs(decoded.rpm[0] - 1500) <= 1 and abs(decoded.rpm[1] - 750) <= 1
+        assert decoded.current[:2] == [200, 100]  # cA
+        assert decoded.temperature[:2] == [27, 27]  # 300 K
+        assert decoded.voltage[0] > 0 and decoded.count[0] >= 1
+        assert decoded.rpm[2:] == [0, 0] and decoded.count[2:] == [0, 0]
+    finally:
+        router.close()
