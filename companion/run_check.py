@@ -22,10 +22,10 @@ def check(config: dict[str, Any], path: Path | None) -> int:
     ok: list[str] = []
     warnings: list[str] = []
     errors: list[str] = []
-    _boards(config.get("boards", {}), ok, warnings, errors)
+    state = Path(config.get("state", {}).get("dir", "state/run"))
+    _boards(config.get("boards", {}), _saved_params(state), ok, warnings, errors)
     _camera(config.get("camera", {}), ok, errors)
     _links(config.get("links", {}).get("urls", []), ok, errors)
-    state = Path(config.get("state", {}).get("dir", "state/run"))
     _state(state, ok, errors)
     if "dir" in config.get("log", {}):
         _writable("log.dir", Path(config["log"]["dir"]), ok, errors)
@@ -43,7 +43,16 @@ def check(config: dict[str, Any], path: Path | None) -> int:
     return 0 if not errors else 2
 
 
-def _boards(boards: dict[str, Any], ok: list[str], warnings: list[str],
+def _saved_params(state: Path) -> ParamStore:
+    """The parameters the boat will boot with (its defaults when the file is absent or
+    bad: `_state` reports a bad file under its own key)."""
+    try:
+        return ParamStore(all_params(), state / "params.parm")
+    except (ValueError, OSError):
+        return ParamStore(all_params(), None)
+
+
+def _boards(boards: dict[str, Any], params: ParamStore, ok: list[str], warnings: list[str],
             errors: list[str]) -> None:
     kind = boards.get("kind", "sim")
     if kind == "sim":
@@ -52,16 +61,18 @@ def _boards(boards: dict[str, Any], ok: list[str], warnings: list[str],
     if kind != "can":
         errors.append(f"boards.kind = {kind!r}: expected 'sim' or 'can'")
         return
+    from companion.can.boards import CanBoardsConfig
     from companion.can.bus import BusError
     from companion.can.service import check_can
 
     try:
-        fine, warned = check_can(boards)
+        fine, warned, wrong = check_can(boards, CanBoardsConfig.from_params(params))
     except BusError as e:
         errors.append(str(e))
         return
     ok.extend(fine)
     warnings.extend(warned)
+    errors.extend(wrong)
 
 
 def _camera(camera: dict[str, Any], ok: list[str], errors: list[str]) -> None:

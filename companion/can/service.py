@@ -73,12 +73,20 @@ def open_can_boards(boards_config: dict[str, Any], bus_log: Path | None = None) 
     return OpenedBoards(boards, clock, configure=configure, close=close)
 
 
-def check_can(boards_config: dict[str, Any]) -> tuple[list[str], list[str]]:
-    """Open the bus and listen: what is fine, and warnings. `BusError` if it will not open."""
+ROLE_PARAMS = ("CAN_GPS_NODE", "CAN_MAG_NODE", "CAN_IMU_NODE", "CAN_ESC_NODE")
+
+
+def check_can(boards_config: dict[str, Any], expected: CanBoardsConfig | None = None,
+              ) -> tuple[list[str], list[str], list[str]]:
+    """Open the bus and listen: what is fine, warnings and errors. `BusError` if it will
+    not open. `expected` holds the node ids the parameters name: a node already using the
+    companion's own id is an error (two nodes with one id corrupt each other's
+    multi-frame transfers), a board id nobody answers to is a warning."""
+    expected = expected or CanBoardsConfig()
     spec = bus_spec(boards_config)
     bus = open_named(spec)
     clock = WallClock()
-    boards = CanBoards(lambda: bus, clock, CanBoardsConfig())
+    boards = CanBoards(lambda: bus, clock, expected)
     try:
         end = clock.now_s() + CHECK_LISTEN_S
         while clock.now_s() < end:
@@ -98,4 +106,18 @@ def check_can(boards_config: dict[str, Any]) -> tuple[list[str], list[str]]:
                      f"health {HEALTH_NAMES.get(entry.health, entry.health)}")
     if boards.node.counters.error_frames:
         warnings.append(f"CAN bus {spec}: {boards.node.counters.error_frames} error frames")
-    return lines, warnings
+    errors = []
+    own = expected.node_id
+    if boards.node.counters.id_collisions or own in nodes:
+        errors.append(f"CAN_NODE_ID = {own}: another node already sends as node {own}; "
+                      "DroneCAN node ids must be unique on a bus")
+    roles = (expected.gps_node, expected.mag_node, expected.imu_node, expected.esc_node)
+    for name, node_id in zip(ROLE_PARAMS, roles, strict=True):
+        if node_id == 0:
+            continue
+        if node_id == own:
+            errors.append(f"{name} = {node_id}: that is the companion's own CAN_NODE_ID")
+        elif nodes and node_id not in nodes:
+            warnings.append(f"{name} = {node_id}: no such node heard; heard "
+                            + ", ".join(str(n) for n in sorted(nodes)))
+    return lines, warnings, errors
