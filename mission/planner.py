@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import shapely
 from scipy.optimize import linear_sum_assignment
-from shapely.geometry import LineString, MultiPoint, Point, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import substring
 
@@ -313,9 +313,12 @@ class _Outline:
         """Arc position of the outline point furthest in direction (ux, uy)."""
         if self.circle_r_m is not None:
             return self.locate(ux, uy)
-        coords = np.asarray(self.line.coords)
-        k = int(np.argmax(coords @ np.array([ux, uy])))
-        return self.locate(*coords[k])
+        coords = np.asarray(self.line.coords)[:-1]
+        reach = coords @ np.array([ux, uy])
+        # A flat side facing that way: its middle, not whichever end comes first.
+        tied = coords[reach >= reach.max() - 1e-6 * max(1.0, abs(reach.max()))]
+        x, y = tied.mean(axis=0)
+        return self.locate(float(x), float(y))
 
 
 @dataclass
@@ -429,7 +432,8 @@ class _Router:
                 hull = self.detour
             else:
                 entry = key
-                hull = orient(MultiPoint([*boundary.coords, key]).convex_hull, 1.0)
+                corners = np.vstack([np.asarray(boundary.coords), [key]])
+                hull = orient(shapely.multipoints(corners).convex_hull, 1.0)
             self._hulls[key] = (LineString(hull.exterior.coords), entry)
         return self._hulls[key]
 
