@@ -159,6 +159,10 @@ class Region:
                               f"got {len(distinct)}")
         polygon = Polygon([tuple(p[:2]) for p in exterior_lon_lat],
                           [[tuple(p[:2]) for p in h] for h in holes])
+        local = cls(name, polygon).local_polygon()
+        if shapely.multipoints(local.exterior.coords).convex_hull.area < MIN_AREA_M2:
+            raise RegionError(f"{name}: the {what} has an area under {MIN_AREA_M2:g} m²: "
+                              "its vertices nearly lie on a line")
         if not polygon.is_valid:
             raise RegionError(f"{name}: the {what} is not a simple polygon "
                               f"({explain_validity(polygon)}; x is longitude, y latitude)")
@@ -166,8 +170,8 @@ class Region:
         region = cls(name, polygon)
         local = region.local_polygon()
         if local.area < MIN_AREA_M2:
-            raise RegionError(f"{name}: the {what} has an area of {local.area:.3g} m² "
-                              f"(under {MIN_AREA_M2:g} m²): its vertices nearly lie on a line")
+            raise RegionError(f"{name}: the {what} encloses {local.area:.3g} m², under "
+                              f"{MIN_AREA_M2:g} m²")
         x0, y0, x1, y1 = local.bounds
         if max(x1 - x0, y1 - y0) > MAX_EXTENT_M:
             raise RegionError(f"{name}: {max(x1 - x0, y1 - y0):.0f} m across, wider than "
