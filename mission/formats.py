@@ -64,32 +64,32 @@ def degrees_text(value: int) -> str:
     return f"{sign}{whole}.{frac:07d}"
 
 
-def read_text(path: Path) -> str:
-    """A text file's contents as UTF-8 (a BOM is skipped), or MissionFileError saying why
-    not: missing, too large, empty, binary, or not UTF-8 (with the line)."""
+def read_text(path: Path, error: type[MissionFileError] = MissionFileError) -> str:
+    """A text file's contents as UTF-8 (a BOM is skipped), or `error` saying why not:
+    missing, too large, empty, binary, or not UTF-8 (with the line)."""
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
-        raise MissionFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
     if len(data) > MAX_FILE_BYTES:
-        raise MissionFileError(f"{path}: {len(data)} bytes, over the {MAX_FILE_BYTES} "
+        raise error(f"{path}: {len(data)} bytes, over the {MAX_FILE_BYTES} "
                                "a mission file may have")
     if not data.strip():
-        raise MissionFileError(f"{path}: the file is empty")
+        raise error(f"{path}: the file is empty")
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise MissionFileError(f"{path}: binary data (a NUL byte at offset {nul}), "
+        raise error(f"{path}: binary data (a NUL byte at offset {nul}), "
                                "not a mission file")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
-        raise MissionFileError(
+        raise error(
             f"{path}: line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 (a Latin-1 "
             "or other 8-bit file? save it as UTF-8)") from None
 
 
-def write_text(path: Path, text: str) -> None:
+def write_text(path: Path, text: str, error: type[MissionFileError] = MissionFileError) -> None:
     """Write through a temporary file and rename, so a failure leaves any old file whole."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -101,4 +101,4 @@ def write_text(path: Path, text: str) -> None:
         os.replace(tmp, path)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
-        raise MissionFileError(f"{path}: cannot write: {exc.strerror or exc}") from None
+        raise error(f"{path}: cannot write: {exc.strerror or exc}") from None

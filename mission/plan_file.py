@@ -130,7 +130,7 @@ def write_plan(path: Path | str, plan_or_items: PlanFile | Sequence[MissionItem]
         text = json.dumps(plan_to_json(plan), indent=4, allow_nan=False) + "\n"
     except ValueError as exc:
         raise PlanFileError(f"{path}: {exc}") from None
-    write_text(Path(path), text)
+    write_text(Path(path), text, PlanFileError)
 
 
 def plan_to_json(plan: PlanFile) -> dict[str, Any]:
@@ -205,7 +205,7 @@ _BARE_CONSTANT = re.compile(r"-?\b(NaN|Infinity)\b")
 
 def read_plan(path: Path | str) -> PlanFile:
     """Read a .plan; PlanFileError names the file and the line or field that is wrong."""
-    text = read_text(Path(path))
+    text = read_text(Path(path), PlanFileError)
     return plan_from_json_text(text, str(path))
 
 

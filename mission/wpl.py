@@ -49,13 +49,13 @@ def write_wpl(path: Path | str, items: Sequence[MissionItem]) -> None:
             *(_number_text(v) for v in values[:4]),
             _xy_text(it.x, it.frame), _xy_text(it.y, it.frame), _number_text(it.z),
             str(int(it.autocontinue)))))
-    write_text(Path(path), "\n".join(lines) + "\n")
+    write_text(Path(path), "\n".join(lines) + "\n", WplError)
 
 
 def read_wpl(path: Path | str,
              mission_type: MissionType = MissionType.MISSION) -> list[MissionItem]:
     """Read a QGC WPL 110 file; WplError names the file and the line that is wrong."""
-    text = read_text(Path(path))
+    text = read_text(Path(path), WplError)
     lines = text.splitlines()
     header = lines[0].strip()
     if header != HEADER:
