@@ -77,7 +77,7 @@ class PlanFile:
     def fence_items(self) -> list[MissionItem]:
         """The fence as MAV_MISSION_TYPE_FENCE items, as QGC and MAVSDK upload it: one
         vertex item per polygon corner (param1 = the vertex count), one item per circle
-        (param1 = the radius)."""
+        (param1 = the radius); autocontinue 0, as MAVSDK's importer makes them."""
         out: list[MissionItem] = []
         for shape in self.fence:
             if isinstance(shape, FencePolygon):
@@ -86,14 +86,14 @@ class PlanFile:
                 for lat, lon in shape.vertices_lat_lon_deg:
                     out.append(item(len(out), M.MAV_FRAME_GLOBAL, cmd,
                                     float(len(shape.vertices_lat_lon_deg)),
-                                    x=round(lat * 1e7), y=round(lon * 1e7),
+                                    x=round(lat * 1e7), y=round(lon * 1e7), autocontinue=0,
                                     mission_type=MissionType.FENCE))
             else:
                 cmd = (M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if shape.inclusion
                        else M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION)
                 out.append(item(len(out), M.MAV_FRAME_GLOBAL, cmd, float(shape.radius_m),
                                 x=round(shape.centre_lat_deg * 1e7),
-                                y=round(shape.centre_lon_deg * 1e7),
+                                y=round(shape.centre_lon_deg * 1e7), autocontinue=0,
                                 mission_type=MissionType.FENCE))
         return out
 
@@ -101,7 +101,8 @@ class PlanFile:
         """Rally points as MAV_MISSION_TYPE_RALLY items (relative-altitude frame)."""
         return [item(k, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_RALLY_POINT,
                      x=round(p.lat_deg * 1e7), y=round(p.lon_deg * 1e7), z=float(p.alt_m),
-                     mission_type=MissionType.RALLY) for k, p in enumerate(self.rally)]
+                     autocontinue=0, mission_type=MissionType.RALLY)
+                for k, p in enumerate(self.rally)]
 
 
 def fence_around(region: Region, inclusion: bool = False) -> FenceShape:
