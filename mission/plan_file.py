@@ -344,20 +344,29 @@ def _bool(v: object, where: str) -> bool:
 
 
 def _whole(v: object, where: str, lo: int, hi: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-            or v != int(v) or not lo <= v <= hi:
-        raise _FieldError(where, f"must be a whole number {lo}..{hi}, not {v!r}")
+    if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi \
+            or v != int(v):
+        raise _FieldError(where, f"must be a whole number {lo}..{hi}, not {_short(v)}")
     return int(v)
 
 
 def _number(v: object, where: str, lo: float = -math.inf, hi: float = math.inf) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise _FieldError(where, f"must be a number, not {_kind(v)}")
-    if not math.isfinite(v):
+    try:
+        f = float(v)
+    except OverflowError:
+        raise _FieldError(where, f"{_short(v)} is too large for a number") from None
+    if not math.isfinite(f):
         raise _FieldError(where, f"{v} is not a finite number")
-    if not lo <= v <= hi:
+    if not lo <= f <= hi:
         raise _FieldError(where, f"{v} outside {lo:g}..{hi:g}")
-    return float(v)
+    return f
+
+
+def _short(v: object) -> str:
+    text = repr(v)
+    return text if len(text) <= 24 else text[:20] + "..."
 
 
 def _number_or_nan(v: object, where: str) -> float:

@@ -58,7 +58,7 @@ from companion.geo import LocalFrame
 from mission import chain
 from mission.items import SPEED_MIN_M_S, MissionItem, MissionResult, MissionType, check_item, item
 from mission.plan_file import PlanFile
-from mission.regions import Region
+from mission.regions import Region, RegionError
 
 BOOM_FILL = 0.8
 """Chord over boom length: a fifth of the boom is slack, so it sags instead of pulling the
@@ -220,6 +220,10 @@ def _check_inputs(region: Region, boats: Sequence[BoatStart], boom_length_m: flo
                   clearance_m: float) -> None:
     if not isinstance(region, Region):
         raise PlanError(f"region must be a mission.regions.Region, not {type(region).__name__}")
+    try:  # a Region built by hand, bypassing its constructors' checks
+        Region.from_shapely(region.polygon, region.name)
+    except RegionError as exc:
+        raise PlanError(f"region: {exc}") from None
     n = len(boats)
     if not BOATS_MIN <= n <= BOATS_MAX:
         raise PlanError(f"{n} boats: a ring takes {BOATS_MIN} to {BOATS_MAX}")

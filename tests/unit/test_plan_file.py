@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pymap3d
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from autopilot_bridge.dialect import mavlink as M
 from mission import chain
@@ -19,6 +21,7 @@ from mission.plan_file import (
     PlanFileError,
     RallyPoint,
     fence_around,
+    plan_from_json_text,
     read_plan,
     write_plan,
 )
@@ -181,3 +184,28 @@ def test_a_bad_file_names_the_line_or_field(tmp_path: Path, text: bytes, match: 
 def test_a_missing_file_says_so(tmp_path: Path) -> None:
     with pytest.raises(PlanFileError, match="cannot read"):
         read_plan(tmp_path / "nowhere.plan")
+
+
+# Any JSON at all, and any edit of a good file: the reader answers with PlanFileError or a
+# PlanFile, never another exception.
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.just(10**400) | st.floats(allow_nan=False)
+    | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=8), inner,
+                                                                 max_size=5),
+    max_leaves=20)
+
+
+@settings(max_examples=100, deadline=None)
+@given(doc=_json, where=st.sampled_from(["fileType", "version", "mission", "mission.version",
+                                         "mission.items", "mission.items.0",
+                                         "mission.items.0.params", "mission.items.0.params.4",
+                                         "mission.items.0.frame", "mission.plannedHomePosition",
+                                         "geoFence", "geoFence.polygons", "geoFence.circles",
+                                         "rallyPoints.points", "mission.items.0.command"]))
+def test_no_json_makes_the_reader_fail_any_other_way(doc: object, where: str) -> None:
+    for text in (json.dumps(doc), edited(where, doc)):
+        try:
+            plan_from_json_text(text)
+        except PlanFileError:
+            pass

@@ -262,6 +262,18 @@ def test_bad_inputs_get_a_clear_plan_error(kwargs: dict, match: str) -> None:
                        args.pop("boom_count"), **args)
 
 
+@pytest.mark.parametrize(("polygon", "match"), [
+    (Polygon(), "the polygon is empty"),
+    (Polygon([(LON0, LAT0), (LON0 + 1e-4, LAT0 + 1e-4), (LON0 + 1e-4, LAT0),
+              (LON0, LAT0 + 1e-4)]), "Self-intersection"),
+    (Polygon([(LON0, LAT0), (LON0 + 1e-4, LAT0), (LON0 + 2e-4, LAT0)]), "on a line"),
+])
+def test_a_region_built_by_hand_is_still_checked(polygon: Polygon, match: str) -> None:
+    boats = boats_at([(-60.0, 5.0 * i) for i in range(3)])
+    with pytest.raises(PlanError, match=match):
+        plan_formation(Region("by hand", polygon), boats, 30.0, 3)
+
+
 # --- properties -------------------------------------------------------------------------
 
 @st.composite
@@ -327,7 +339,7 @@ def test_straight_transit_legs_never_cross(n: int, ring_dist: float, spread: flo
     boats = boats_at([(ring_dist * math.cos(spread * a), ring_dist * math.sin(spread * a))
                       for a in seed_angles[:n]])
     plan = plan_formation(Region.from_circle(LAT0, LON0, 10.0), boats, 60.0, n)
-    keep_out = Point(0, 0).buffer(10.0 + CLEAR - 0.01, quad_segs=64)
+    keep_out = Point(0, 0).buffer(10.0 + CLEAR + 0.05, quad_segs=64)  # a hair more: ties
     legs = [(en(*r[0]), en(*r[-1])) for r in plan.routes.values() if len(r) == 2]
     for i, (a0, a1) in enumerate(legs):
         for b0, b1 in legs[i + 1:]:

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pymap3d
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink import mavwp
 
 from autopilot_bridge.dialect import mavlink as M
@@ -140,3 +142,20 @@ def test_an_infinite_param_is_refused_and_the_old_file_kept(tmp_path: Path) -> N
     with pytest.raises(WplError, match=r"items\[0\]: an infinite param"):
         write_wpl(path, [item(0, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, math.inf)])
     assert path.read_text(encoding="utf-8") == GOOD
+
+
+@settings(max_examples=100, deadline=None)
+@given(lines=st.lists(st.lists(st.sampled_from(["0", "1", "16", "-1", "nan", "inf", "1e400",
+                                                "30.6", "x", "", "9" * 30, "2.5"]),
+                               min_size=10, max_size=13), max_size=4),
+       raw=st.binary(max_size=40))
+def test_no_line_makes_the_reader_fail_any_other_way(tmp_path_factory: pytest.TempPathFactory,
+                                                     lines: list[list[str]], raw: bytes) -> None:
+    path = tmp_path_factory.mktemp("wpl") / "m.txt"
+    for data in (("QGC WPL 110\n" + "\n".join("\t".join(f) for f in lines)).encode(),
+                 b"QGC WPL 110\n" + raw):
+        path.write_bytes(data)
+        try:
+            read_wpl(path)
+        except WplError:
+            pass
