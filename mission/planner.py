@@ -63,9 +63,10 @@ from mission.regions import Region, RegionError
 BOOM_FILL = 0.8
 """Chord over boom length: a fifth of the boom is slack, so it sags instead of pulling the
 boats together (the chain contract)."""
-CLEARANCE_M = 3.0
-"""Closest a planned chord or transit leg comes to the spill: WP_RADIUS (2 m) a boat may
-be off its point, plus half its 1 m hull, plus half a metre of GPS error."""
+CLEARANCE_M = 2.0
+"""Closest a planned chord or transit leg comes to the spill: half the 1 m hull, plus
+1.5 m for the boat's cross-track error on the chord and its station-keeping error with
+GPS noise (WP_RADIUS, 2 m, is how close counts as arrived, not how well a boat holds)."""
 MIN_SPACING_M = 4.0
 """Closest two stations: two WP_RADIUS circles side by side."""
 MIN_FILL = 0.25
@@ -210,6 +211,25 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         region=region, perimeter_m=ring.outline.length_m, margin_m=ring.margin_m,
         spacing_m=ring.outline.length_m / n, chords_m=tuple(ring.chords_m),
         clearance_m=ring.clearance_m, routes=routes, current_toward_rad=current_toward_rad)
+
+
+def largest_circle_radius_m(n: int, boom_length_m: float, fill: float = BOOM_FILL,
+                            clearance_m: float = CLEARANCE_M) -> float:
+    """The largest circular spill (radius, m) n booms of boom_length_m can ring: for
+    N >= 3 the chord 2(r + clearance) tan(π/N) (see `_ring`) may be fill × L, so
+    r = fill·L / (2 tan(π/N)) − clearance. For N = 2 the lens of the two booms must hold
+    the circle: found numerically. 0 or less: no circle fits. For sizing a scenario."""
+    if not BOATS_MIN <= n <= BOATS_MAX:
+        raise PlanError(f"{n} boats: a ring takes {BOATS_MIN} to {BOATS_MAX}")
+    if n >= 3:
+        return fill * boom_length_m / (2 * math.tan(math.pi / n)) - clearance_m
+    best = -clearance_m
+    for k in range(1, 400):  # chord c; r + m = c/2 with m >= clearance; lens half-width h
+        c = fill * boom_length_m * k / 400
+        pts = [(-c / 2, 0.0), (c / 2, 0.0)]
+        h = _lens_clearance(pts, boom_length_m, Point(0, 0).buffer(1e-3)) + 1e-3
+        best = max(best, min(h, c / 2) - clearance_m)
+    return best
 
 
 # --- checks -----------------------------------------------------------------------------
@@ -370,7 +390,8 @@ def _ring(region: Region, local: Polygon, n: int, boom_length_m: float, fill: fl
     ring = build(m0)
     for _ in range(_MARGIN_STEPS):
         short = clearance_m - ring.clearance_m
-        if short <= 1e-3 or max(ring.chords_m) > 4 * fill * boom_length_m:
+        if short <= 1e-3 or not math.isfinite(short) \
+                or max(ring.chords_m) > 4 * fill * boom_length_m:
             break  # clear enough, or so large it will be refused anyway
         if n >= 3:
             ring = build(ring.margin_m + short / math.cos(math.pi / n) + 1e-3)
@@ -384,18 +405,23 @@ def _lens_clearance(pts: list[tuple[float, float]], boom_length_m: float,
     """N = 2: how far the region stays inside the lens two booms of length L make between
     the stations (negative if it sticks out). Each boom as a circular arc of length L on
     the chord c: with half-angle φ, c/L = sin φ / φ (solved by bisection), radius
-    ρ = c / (2 sin φ); the lens is the overlap of the two discs of radius ρ."""
+    ρ = c / (2 sin φ); the lens is the overlap of the two discs of radius ρ. With slack
+    beyond a semicircle (c/L < 2/π) the semicircles are taken: floppier booms are not
+    counted on to hold more."""
     (x0, y0), (x1, y1) = pts
     c = math.hypot(x1 - x0, y1 - y0)
     if c >= boom_length_m:
         return -math.inf  # taut or short: no lens
-    lo, hi = 1e-9, math.pi
-    for _ in range(60):
-        phi = 0.5 * (lo + hi)
-        if math.sin(phi) / phi > c / boom_length_m:
-            lo = phi
-        else:
-            hi = phi
+    if c / boom_length_m <= 2 / math.pi:
+        phi = math.pi / 2  # semicircles: more slack than that is not counted on
+    else:
+        lo, hi = 1e-9, math.pi / 2
+        for _ in range(60):
+            phi = 0.5 * (lo + hi)
+            if math.sin(phi) / phi > c / boom_length_m:
+                lo = phi
+            else:
+                hi = phi
     rho = c / (2 * math.sin(phi))
     d = rho * math.cos(phi)  # chord's midpoint to each disc centre (phi < π/2: beyond)
     mx, my = (x0 + x1) / 2, (y0 + y1) / 2

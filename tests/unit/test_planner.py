@@ -18,11 +18,18 @@ from shapely.geometry import LineString, Point, Polygon
 from autopilot_bridge.dialect import mavlink as M
 from mission import chain
 from mission.items import MissionResult, MissionType, check_item, check_plan
-from mission.planner import BoatStart, FormationPlan, PlanError, plan_formation
+from mission.planner import (
+    CLEARANCE_M,
+    BoatStart,
+    FormationPlan,
+    PlanError,
+    largest_circle_radius_m,
+    plan_formation,
+)
 from mission.regions import Region
 
 LAT0, LON0 = 30.6190, -96.3390
-CLEAR = 3.0  # the planner's default clearance_m
+CLEAR = CLEARANCE_M  # 2 m
 
 
 def at(north_m: float, east_m: float) -> tuple[float, float]:
@@ -57,9 +64,10 @@ def square(half_m: float) -> Region:
 
 def test_circle_stations_divide_the_circumference_and_chords_clear_the_spill() -> None:
     # R = 20 m, N = 6: the chord's distance from the centre is R' cos(π/6), which must be
-    # R + 3 m, so R' = 23 / 0.866025 = 26.5581 m; arcs 2πR'/6 = 27.812 m; chords
-    # 2R' sin(π/6) = R' = 26.558 m, under 0.8 × 40 m.
-    r_prime = 23.0 / math.cos(math.pi / 6)
+    # R + 2 m, so R' = 22 / 0.866025 = 25.4034 m; arcs 2πR'/6 = 26.602 m; chords
+    # 2R' sin(π/6) = R' = 25.403 m, under 0.8 × 40 m.
+    r_prime = 22.0 / math.cos(math.pi / 6)
+    assert r_prime == pytest.approx(25.4034, abs=1e-4)
     plan = plan_formation(Region.from_circle(LAT0, LON0, 20.0),
                           boats_at([(-60.0, 5.0 * i) for i in range(6)]), 40.0, 6)
     assert plan.perimeter_m == pytest.approx(2 * math.pi * r_prime, abs=1e-6)
@@ -70,24 +78,24 @@ def test_circle_stations_divide_the_circumference_and_chords_clear_the_spill() -
         assert math.hypot(e, n) == pytest.approx(r_prime, abs=1e-3)
     for line in chords_en(plan):
         assert line.length == pytest.approx(r_prime, abs=1e-3)
-        assert line.distance(Point(0, 0)) == pytest.approx(23.0, abs=1e-3)
+        assert line.distance(Point(0, 0)) == pytest.approx(22.0, abs=1e-3)
 
 
 def test_square_stations_sit_mid_corner_with_the_gap_on_the_upstream_side() -> None:
     # A 40 m square, 4 boats, current to the north. The gap is centred on the south side;
     # a quarter of the outline (8·20 + 2πm)/4 on from there is the middle of a corner
     # arc, so the stations are the corners pushed out diagonally by m: (±(20 + m/√2), ±...).
-    # The chords run parallel to the sides, m/√2 off them: m = 3√2 = 4.243 m, chords 46 m.
+    # The chords run parallel to the sides, m/√2 off them: m = 2√2 = 2.828 m, chords 44 m.
     plan = plan_formation(square(20.0), boats_at([(-60.0, 5.0 * i) for i in range(4)]),
                           60.0, 4, current_toward_rad=0.0)
-    assert plan.margin_m == pytest.approx(3 * math.sqrt(2), abs=0.01)
-    assert plan.perimeter_m == pytest.approx(160 + 2 * math.pi * 3 * math.sqrt(2), abs=0.05)
-    assert plan.chords_m == pytest.approx([46.0] * 4, abs=0.01)
-    expected = [(23.0, -23.0), (23.0, 23.0), (-23.0, 23.0), (-23.0, -23.0)]  # (e, n): SE first
+    assert plan.margin_m == pytest.approx(2 * math.sqrt(2), abs=0.01)
+    assert plan.perimeter_m == pytest.approx(160 + 2 * math.pi * 2 * math.sqrt(2), abs=0.05)
+    assert plan.chords_m == pytest.approx([44.0] * 4, abs=0.01)
+    expected = [(22.0, -22.0), (22.0, 22.0), (-22.0, 22.0), (-22.0, -22.0)]  # (e, n): SE first
     for (e, n), (ex, ny) in zip(stations_en(plan), expected, strict=True):
         assert (e, n) == pytest.approx((ex, ny), abs=0.01)
     gap = chords_en(plan)[-1]  # P_3 (SW) to P_0 (SE): the south side, where the current is from
-    assert gap.centroid.y == pytest.approx(-23.0, abs=0.01)
+    assert gap.centroid.y == pytest.approx(-22.0, abs=0.01)
 
 
 @pytest.mark.parametrize("toward_deg", [0.0, 90.0, 200.0, 315.0])
@@ -99,26 +107,26 @@ def test_last_gap_is_centred_on_the_upstream_point_of_a_circle(toward_deg: float
                           current_toward_rad=math.radians(toward_deg))
     mid = chords_en(plan)[-1].interpolate(0.5, normalized=True)
     up = math.radians(toward_deg + 180.0)
-    r_mid = 18.0  # R + clearance, by construction of R'
+    r_mid = 17.0  # R + clearance, by construction of R'
     assert (mid.x, mid.y) == pytest.approx((r_mid * math.sin(up), r_mid * math.cos(up)),
                                            abs=1e-3)
 
 
 def test_a_region_too_large_says_how_much_boom_is_missing() -> None:
-    # R = 100 m, N = 4: R' = 103/cos(45°) = 145.66 m, chords R'√2 = 206.0 m. A boom at
-    # fill 0.8 must be 257.5 m, 227.5 m more than 30 m, four times: 910 m missing.
-    # Enough boats: 206 tan(π/N) <= 24 m, i.e. N >= 27.1, so 28.
+    # R = 100 m, N = 4: R' = 102/cos(45°) = 144.25 m, chords R'√2 = 204.0 m. A boom at
+    # fill 0.8 must be 255.0 m, 225 m more than 30 m, four times: 900 m missing.
+    # Enough boats: 204 tan(π/N) <= 24 m, i.e. N >= 26.8, so 27.
     with pytest.raises(PlanError) as err:
         plan_formation(Region.from_circle(LAT0, LON0, 100.0),
                        boats_at([(-200.0, 5.0 * i) for i in range(4)]), 30.0, 4)
     text = str(err.value)
-    assert "910.0 m of boom is missing" in text
-    assert "booms of 257.5 m" in text and "28 boats" in text
+    assert "900.0 m of boom is missing" in text
+    assert "booms of 255.0 m" in text and "27 boats" in text
 
 
 def test_two_boats_enclose_a_small_spill_in_the_lens_of_their_booms() -> None:
     # Two stations opposite; the two 30 m booms bow out as circular arcs on the chord c:
-    # sin φ / φ = c / L, ρ = c / (2 sin φ), half-width h = ρ(1 − cos φ) >= 3 m + 3 m.
+    # sin φ / φ = c / L, ρ = c / (2 sin φ), half-width h = ρ(1 − cos φ) >= 3 m + 2 m.
     plan = plan_formation(Region.from_circle(LAT0, LON0, 3.0),
                           boats_at([(-30.0, 0.0), (-30.0, 6.0)]), 30.0, 2)
     (x0, y0), (x1, y1) = stations_en(plan)
@@ -129,20 +137,34 @@ def test_two_boats_enclose_a_small_spill_in_the_lens_of_their_booms() -> None:
         phi = (lo + hi) / 2
         lo, hi = (phi, hi) if math.sin(phi) / phi > c / 30.0 else (lo, phi)
     h = c / (2 * math.sin(phi)) * (1 - math.cos(phi))
-    assert h >= 6.0 - 0.01
+    assert h >= 5.0 - 0.01
     assert max(plan.chords_m) <= 24.0
     first, second = plan.order
-    assert [(i.command, i.param1) for i in plan.missions[first]][3:] == [
+    steps = [(i.command, i.param1) for i in plan.missions[first]]
+    assert steps[steps.index((chain.WAIT_FORMATION_START, 1.0)) + 1:] == [
         (chain.NAV_HOLD_DOCK_TARGET, second), (chain.NAV_HOLD_DOCK_TARGET, second),
         (M.MAV_CMD_NAV_LOITER_UNLIM, 0.0)]
 
 
+@pytest.mark.parametrize(("n", "boom_m"), [(2, 30.0), (3, 20.0), (4, 10.0), (6, 10.0),
+                                           (16, 20.0)])
+def test_the_largest_circle_plans_and_a_little_larger_does_not(n: int, boom_m: float) -> None:
+    # N = 4, L = 10 m by hand: 8 / (2 tan 45°) − 2 = 2 m.
+    r = largest_circle_radius_m(n, boom_m)
+    if (n, boom_m) == (4, 10.0):
+        assert r == pytest.approx(2.0)
+    boats = boats_at([(-60.0, 5.0 * i) for i in range(n)])
+    plan_formation(Region.from_circle(LAT0, LON0, r - 0.02), boats, boom_m, n)
+    with pytest.raises(PlanError):
+        plan_formation(Region.from_circle(LAT0, LON0, r + 0.1), boats, boom_m, n)
+
+
 def test_fifty_boats_round_a_large_circle() -> None:
-    # R = 100 m: R' = 103/cos(π/50) = 103.203 m, chords 2R' sin(π/50) = 12.96 m <= 16 m.
+    # R = 100 m: R' = 102/cos(π/50) = 102.202 m, chords 2R' sin(π/50) = 12.84 m <= 16 m.
     boats = boats_at([(-130.0 - 3.0 * (i // 10), 3.0 * (i % 10)) for i in range(50)])
     plan = plan_formation(Region.from_circle(LAT0, LON0, 100.0), boats, 20.0, 50)
     assert sorted(plan.order) == list(range(1, 51))
-    assert max(plan.chords_m) == pytest.approx(2 * 103 / math.cos(math.pi / 50)
+    assert max(plan.chords_m) == pytest.approx(2 * 102 / math.cos(math.pi / 50)
                                                * math.sin(math.pi / 50), abs=1e-3)
     assert all(c <= 16.0 for c in plan.chords_m)
 
