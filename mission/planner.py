@@ -1,6 +1,7 @@
 """The chain-formation planner (paper section 3, issue 11): from a spill region, the boats
 and their booms to one station per boat round the region, the docking order, and one
-mission per boat in the items of `docs/`'s chain contract. Pure: no I/O, no clock.
+mission per boat in the item sequence the chain contract of issue 11 lists (see
+`_missions`). Pure: no I/O, no clock.
 
 How the ring is laid out (decisions the issue leaves open, each with its reason):
 
@@ -525,7 +526,17 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
               pts: list[tuple[float, float]], detours: dict[int, list[tuple[float, float]]],
               boom_length_m: float, formation_id: int, transit_speed_m_s: float,
               approach_speed_m_s: float) -> dict[int, list[MissionItem]]:
-    """Each boat's items, as the chain contract lists them."""
+    """Each boat's items, as the chain contract lists them (s_k = order[k], P_k its station):
+      boat 0:  speed(transit) · WP P_0 · WAIT(F) · HOLD P_0 (s_1) · HOLD P_0 (s_{N-1}) · LOITER P_0
+      boat k:  speed(transit) · WP P_k · WAIT(F) · speed(approach) · DOCK(s_{k-1}) at P_{k-1}
+               · SEPARATE P_k (L) · HOLD P_k (s_{k+1}) · LOITER P_k
+      boat N-1: ... · DOCK(s_{N-2}) at P_{N-2} · SEPARATE P_{N-1} (L) · CLOSE_RING(s_0) at P_0
+               · SEPARATE P_{N-1} (L) · LOITER P_{N-1}
+    with any detour way-points between the first speed and WP P_k. Docks come in over the
+    target's stern (its reel, and the marker the sim paints on the transom), and each hold
+    turns its stern to the boat docking with it (param4, the bearing docker -> holder).
+    NAV_SEPARATE's speed 0 keeps the approach speed; timeouts are the dialect's defaults
+    (300 s for docks, none for the waits and holds)."""
     n = len(order)
     g, f = M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_MISSION
 
