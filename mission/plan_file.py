@@ -125,6 +125,9 @@ def write_plan(path: Path | str, plan_or_items: PlanFile | Sequence[MissionItem]
         if tuple(fence) or tuple(rally) or home_lat_lon_alt is not None:
             raise TypeError("give fence/rally/home inside the PlanFile, or pass items")
         plan = plan_or_items
+    elif hasattr(plan_or_items, "plan_files"):
+        raise TypeError("a FormationPlan holds a mission per boat: write "
+                        "plan.plan_files()[system_id], one file each")
     else:
         plan = PlanFile(tuple(plan_or_items), tuple(fence), tuple(rally), home_lat_lon_alt)
     try:

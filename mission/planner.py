@@ -256,7 +256,8 @@ def _check_inputs(region: Region, boats: Sequence[BoatStart], boom_length_m: flo
     if boom_count < n:
         raise PlanError(f"{n} boats need {n} booms (one each, the ring closes on the last), "
                         f"but boom_count is {boom_count}: {n - boom_count} missing")
-    if not isinstance(formation_id, int) or not 0 <= formation_id <= 255:
+    if not isinstance(formation_id, int) or isinstance(formation_id, bool) \
+            or not 0 <= formation_id <= 255:
         raise PlanError(f"formation_id must be 0..255, not {formation_id!r}")
     if current_toward_rad is not None and not _finite(current_toward_rad):
         raise PlanError(f"current_toward_rad must be finite or None, not {current_toward_rad}")
