@@ -9,6 +9,8 @@ Rows:
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
 
+`--formation`: the real-time factor with booms and oil (`sim.bench_formation`).
+
 `--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
 (`sim.bench_lossy`), and the long soak (`sim.soak`).
 """
@@ -170,7 +172,15 @@ def main(argv: list[str]) -> int:
                    help="lossy rows at these loss rates only, e.g. 0,0.25")
     p.add_argument("--jobs", type=int_in(1, 64), default=1,
                    help="lossy-link cells run at once, each in its own process")
+    p.add_argument("--formation", action="store_true",
+                   help="only the formation rows (sim.bench_formation): 4 boats with booms "
+                        "out and 0/200/500 oil particles, real-time factor")
     args = p.parse_args(argv)
+    if args.formation:
+        from sim import bench_formation
+
+        bench_formation.run(min(args.sim_seconds, 60.0))
+        return 0
     if args.can:
         from sim import bench_can
 

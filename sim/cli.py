@@ -15,14 +15,16 @@ from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl, open_links
+from sim.world_file import WorldFileError, load_world
 
 DEFAULT_GCS = "udpout:127.0.0.1:14550"  # where QGroundControl listens
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="corral sim", description=__doc__)
-    p.add_argument("--boats", type=int_in(1, MAX_SYSTEM_ID), default=1,
-                   help=f"number of boats, 1..{MAX_SYSTEM_ID} (default 1)")
+    p.add_argument("--boats", type=int_in(1, MAX_SYSTEM_ID), default=None,
+                   help=f"number of boats, 1..{MAX_SYSTEM_ID} (default 1, or as many as "
+                        "--world places)")
     p.add_argument("--gcs", action="append", metavar="URL",
                    help=f"link to a GCS or another system, repeatable (default {DEFAULT_GCS})")
     p.add_argument("--speedup", type=finite_float(0.0), default=1.0,
@@ -59,11 +61,28 @@ def build_parser() -> argparse.ArgumentParser:
                         "frame (default 0.3; the paper's detector took 1.0)")
     p.add_argument("--real-latency", action="store_true",
                    help="with --vision: the detector on a worker thread, its real latency")
+    p.add_argument("--world", type=Path, metavar="FILE",
+                   help="a formation's world (JSON, docs/world-file.md): boats' start "
+                        "positions, their boom reels, the spill's oil")
     return p
 
 
 def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
+    world_file = None
+    if args.world is not None:
+        try:
+            world_file = load_world(args.world)
+        except WorldFileError as e:
+            print(f"corral sim: {e}", file=sys.stderr)
+            return 2
+        if args.boats is not None and args.boats != len(world_file.boats):
+            print(f"corral sim: --boats {args.boats}, but {args.world} places "
+                  f"{len(world_file.boats)} boats", file=sys.stderr)
+            return 2
+        args.boats = len(world_file.boats)
+    if args.boats is None:
+        args.boats = 1
     if args.boards_on:
         return boards_only(args)
     try:
@@ -79,7 +98,7 @@ def main(argv: list[str]) -> int:
                     vision=args.vision, gps_outages_per_h=args.gps_outages_per_h,
                     detector_latency_s=None if args.real_latency else (
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
-                        else args.detector_latency))
+                        else args.detector_latency), world_file=world_file)
     except (ParamError, MissionStoreError, SigningKeyError, OSError) as e:  # names the file
         for link in links:
             link.close()
@@ -93,7 +112,8 @@ def main(argv: list[str]) -> int:
     print(f"corral sim: {args.boats} boat(s), system id(s) {ids}, on "
           f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}, "
           f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else "")
-          + (", boards on CAN" if args.can else ""),
+          + (", boards on CAN" if args.can else "")
+          + (f", world {args.world}" if args.world else ""),
           flush=True)
     try:
         sitl.run(args.duration)

@@ -95,33 +95,39 @@ class Mooring:
 class LinearDrag:
     """F = k (V_c − v): the water's linear drag on the small bodies (boom sections, oil).
 
-    One hook per sub-step for all of them: pymunk's batch interface reads every body's
-    velocity and force into one array and writes the forces back, so the cost is a few
-    array operations rather than a Python call per body (with 500 oil particles the loop
-    took 0.37 s per simulated second; this takes about 0.01 s). Bodies not registered (the
-    hulls) are written back unchanged, bit for bit. `spin_keep` < 1 damps a body's spin
-    each sub-step (the boom sections' roll-free yaw in the water).
+    Applied once per world step, for all of them at once, as the exact solution of
+    m v̇ = k (V_c − v) over the step: v ← v + (V_c − v)(1 − e^(−k dt / m)). That is
+    unconditionally stable and, for the bodies here (k dt / m ≤ 0.04), within 2 % of the
+    force applied every sub-step. pymunk's batch interface reads every body's velocity
+    into one array and writes it back, so the cost is a few array operations a step
+    rather than a Python call per body a sub-step (with 500 oil particles that loop took
+    0.37 s per simulated second). Bodies not registered (the hulls) are written back
+    unchanged, bit for bit (their factor is exactly 0). `spin_keep` < 1 damps a body's
+    spin each sub-step (a boom section's yaw in the water).
     """
 
-    _FIELDS_IN = (batch.BodyFields.BODY_ID | batch.BodyFields.VELOCITY
-                  | batch.BodyFields.FORCE | batch.BodyFields.ANGULAR_VELOCITY)
-    _FIELDS_OUT = batch.BodyFields.FORCE | batch.BodyFields.ANGULAR_VELOCITY
+    _FIELDS = (batch.BodyFields.BODY_ID | batch.BodyFields.VELOCITY
+               | batch.BodyFields.ANGULAR_VELOCITY)
+    _FIELDS_OUT = batch.BodyFields.VELOCITY | batch.BodyFields.ANGULAR_VELOCITY
     _of: weakref.WeakKeyDictionary[World, LinearDrag] = weakref.WeakKeyDictionary()
 
     def __init__(self, world: World) -> None:
         self.world = world
-        self._k: dict[int, tuple[float, float]] = {}  # body id -> (k N s/m, spin kept)
+        dt_s, substeps = world.spec.dt_s, world.spec.substeps
+        self._substeps = substeps
+        self._calls = 0
+        self._factor: dict[int, tuple[float, float]] = {}
+        """Body id -> (1 − e^(−k dt / m) for one step, spin kept over one step)."""
+        self._dt_s = dt_s
         self._ids = np.zeros(0, np.uintp)
-        self._k_rows = np.zeros(0)
-        self._spin_rows = np.zeros(0)
+        self._rows = np.zeros((0, 3))
         self._in, self._out = batch.Buffer(), batch.Buffer()
-        lay_in = batch.get_body_layout(self._FIELDS_IN)
+        lay_in = batch.get_body_layout(self._FIELDS)
         lay_out = batch.get_body_layout(self._FIELDS_OUT)
         f = batch.BodyFields
-        self._stride_in, self._stride_out = lay_in.float_stride, lay_out.float_stride
-        self._vel = lay_in[f.VELOCITY][0]
-        self._force_in, self._spin_in = lay_in[f.FORCE][0], lay_in[f.ANGULAR_VELOCITY][0]
-        self._force_out, self._spin_out = lay_out[f.FORCE][0], lay_out[f.ANGULAR_VELOCITY][0]
+        assert lay_in.float_stride == lay_out.float_stride == 3
+        self._cols = (lay_in[f.VELOCITY][0], lay_in[f.ANGULAR_VELOCITY][0])
+        assert self._cols == (lay_out[f.VELOCITY][0], lay_out[f.ANGULAR_VELOCITY][0])
         world.on_substep(before=self._apply)
 
     @classmethod
@@ -133,28 +139,27 @@ class LinearDrag:
         return drag
 
     def add(self, body: pymunk.Body, k_n_s_m: float, spin_keep: float = 1.0) -> None:
-        self._k[body.id] = (k_n_s_m, spin_keep)
+        """Drag `k_n_s_m` on `body`; `spin_keep` of its spin is kept each sub-step."""
+        self._factor[body.id] = (-math.expm1(-k_n_s_m * self._dt_s / body.mass),
+                                 spin_keep ** self._substeps)
 
     def _apply(self, dt_s: float) -> None:
-        if not self._k:
-            return
+        self._calls += 1
+        if not self._factor or (self._calls - 1) % self._substeps:
+            return  # once a step, before its first sub-step
         buf = self._in
         buf.clear()
-        batch.get_space_bodies(self.world.space, self._FIELDS_IN, buf)
+        batch.get_space_bodies(self.world.space, self._FIELDS, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         if not np.array_equal(ids, self._ids):  # a body came or went: the rows moved
             self._ids = ids.copy()
-            rows = [self._k.get(int(i), (0.0, 1.0)) for i in ids]
-            self._k_rows = np.array([r[0] for r in rows])
-            self._spin_rows = np.array([r[1] for r in rows])
-        data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride_in)
-        cx, cy = self.world.environment.current_en_m_s
-        out = np.empty((len(ids), self._stride_out))
-        k, v, f = self._k_rows, self._vel, self._force_in
-        out[:, self._force_out] = data[:, f] + k * (cx - data[:, v])
-        out[:, self._force_out + 1] = data[:, f + 1] + k * (cy - data[:, v + 1])
-        out[:, self._spin_out] = data[:, self._spin_in] * self._spin_rows
-        self._out.set_float_buf(out.ravel())
+            self._rows = np.array([self._factor.get(int(i), (0.0, 1.0)) for i in ids])
+        data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 3).copy()
+        v, w = self._cols
+        vel = data[:, v:v + 2]
+        vel += (np.asarray(self.world.environment.current_en_m_s) - vel) * self._rows[:, :1]
+        data[:, w] *= self._rows[:, 1]
+        self._out.set_float_buf(data.ravel())
         batch.set_space_bodies(self.world.space, self._FIELDS_OUT, self._out)
 
 

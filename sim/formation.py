@@ -35,15 +35,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.fleet import Boom, Contact, ContactSensor, OilSlick, bow_anchor, sample_disc, \
-    sample_polygon, stern_anchor
+from sim.fleet import (
+    Boom,
+    Contact,
+    ContactSensor,
+    OilSlick,
+    bow_anchor,
+    sample_disc,
+    sample_polygon,
+    stern_anchor,
+)
 from sim.world import World
-from sim.world_file import WorldFile
+from sim.world_file import BoatStart, WorldFile
 
 BOW_ZONE_M = 0.3
 """A contact at least this far forward of the docker's centre is on its bow (m)."""
 MAX_CLOSING_M_S = 1.0
 """Fastest closing speed a latch takes (m/s)."""
+
+
+def start_pose(world: World, boat: BoatStart) -> tuple[float, float, float]:
+    """Where a world file starts a boat: north, east (m) in the world's frame, heading."""
+    north, east = world.frame.to_ne_m(boat.lat_deg, boat.lon_deg)
+    return north, east, math.radians(boat.heading_deg)
 
 
 @dataclass(frozen=True)
@@ -108,10 +122,12 @@ class Formation:
     def bow_free(self, boat: int) -> bool:
         return self._bow_free[boat]
 
-    def latch(self, docker: int, target: int, closing_speed_m_s: float = 0.0) -> Latch:
+    def latch(self, docker: int, target: int, closing_speed_m_s: float = 0.0,
+              deployed: bool = False) -> Latch:
         """The contract's rule for D = `docker` touching T = `target` bow-first: the boom
         that joins them, or the reason there is none. Contacts call it; a scripted world
-        (a test) may call it directly."""
+        (a test, the bench) may call it directly, and lay the whole boom out at once
+        (`deployed`)."""
         def refuse(why: str) -> Latch:
             return self._log(Latch(self.world.time_s, docker, target, None, None,
                                    closing_speed_m_s, why))
@@ -136,7 +152,7 @@ class Formation:
                           b.hull.body.local_to_world(bow_anchor(b)))
         # Enough sections off the reel at once to span the gap, the rest as they part.
         boom = Boom(self.world, a, b, self.boom_lengths_m[giver], self.section_m,
-                    initial_sections=math.ceil(gap_m / self.section_m))
+                    deployed=deployed, initial_sections=math.ceil(gap_m / self.section_m))
         self.booms.append(boom)
         self._reel_full[giver] = False
         self._bow_free[receiver] = False

@@ -8,6 +8,7 @@ clock by its fixed dt each tick.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from autopilot_bridge.link import Link, open_link
@@ -20,11 +21,13 @@ from companion.runtime import SLOW_WORK_LATENCY_S, Boat, Runner, build_boat
 from companion.worker import LockstepWorker, ThreadWorker
 from sim.camera import Camera, CameraSpec, marker_image
 from sim.fleet import ContactSensor
+from sim.formation import Formation, start_pose
 from sim.frame_source import SimFrameSource
 from sim.recorder import Recorder
 from sim.scenarios import SCENARIOS, Scenario
 from sim.sensors import SensorSpec
 from sim.world import SimBoards, World, WorldSpec
+from sim.world_file import WorldFile
 
 BOAT_SPACING_M = 6.0
 
@@ -37,7 +40,8 @@ class Sitl:
                  signing_key: Path | None = None, vision: bool = False,
                  detector_latency_s: float | None = SLOW_WORK_LATENCY_S,
                  track_latency_s: float = 0.0,
-                 gps_outages_per_h: float | None = None) -> None:
+                 gps_outages_per_h: float | None = None,
+                 world_file: WorldFile | None = None) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
@@ -48,11 +52,18 @@ class Sitl:
         first's). The detector's results come `detector_latency_s` of simulated time after
         its frame (the paper's 1 s, or a current board's 0.3 s), or at None after its real
         run time on a worker thread; tracker reports `track_latency_s` after theirs.
-        `gps_outages_per_h` overrides the receivers' random outage rate (0: none)."""
+        `gps_outages_per_h` overrides the receivers' random outage rate (0: none).
+        `world_file` (`corral sim --world`) places the boats, their boom reels and the
+        spill's oil (`sim.formation`); its origin is the world's."""
         if boats < 1:
             raise ValueError("need at least one boat")
+        if world_file is not None and len(world_file.boats) != boats:
+            raise ValueError(f"{boats} boats, but the world file places "
+                             f"{len(world_file.boats)}")
         self.scenario = scenario
-        self.world = World(WorldSpec(environment=scenario.environment), seed=seed)
+        self.world = World(WorldSpec(environment=scenario.environment) if world_file is None
+                           else WorldSpec(world_file.origin_lat_deg, world_file.origin_lon_deg,
+                                          scenario.environment), seed=seed)
         self.wall = WallClock()
         self.router = Router(links, self.wall, TelemetryLog(tlog_path) if tlog_path else None)
         self.boats: list[Boat] = []
@@ -64,8 +75,10 @@ class Sitl:
         sensors = SensorSpec() if gps_outages_per_h is None else SensorSpec(
             gps_outage_rate_per_h=gps_outages_per_h)
         for i in range(boats):
-            # Boats start in a line abreast, heading north.
-            sim_boat = self.world.add_boat(0.0, i * BOAT_SPACING_M, 0.0, sensors=sensors)
+            # Boats start in a line abreast, heading north, or where the world file says.
+            north, east, heading = ((0.0, i * BOAT_SPACING_M, 0.0) if world_file is None
+                                    else start_pose(self.world, world_file.boats[i]))
+            sim_boat = self.world.add_boat(north, east, heading, sensors=sensors)
             boat_dir = state_dir / f"boat-{i + 1}" if state_dir else None
             boards = self.can.wire(sim_boat) if self.can else SimBoards(sim_boat)
             self.boats.append(build_boat(boards, self.world.clock, self.router,
@@ -74,6 +87,8 @@ class Sitl:
             if self.can:
                 self.can.configure(self.boats[-1])
         self.contacts = ContactSensor(self.world)
+        self.formation = None if world_file is None else Formation.from_file(
+            self.world, self.contacts, world_file, self.world._spawn_rng())
         for b in self.boats:  # each hull's contact switch, read through the boards seam
             if isinstance(b.autopilot.boards, SimBoards):
                 b.autopilot.boards.contact = ContactSwitch(self.world, self.contacts,
@@ -90,7 +105,10 @@ class Sitl:
                                            self.world.spec.origin_lon_deg],
                     "dt_s": self.world.spec.dt_s,
                     "camera": self.cameras[0].spec.__dict__ if self.cameras else None}
-            self.recorder = Recorder(record_dir, self.world, self.contacts, meta)
+            if world_file is not None:
+                meta["world"] = json.loads(world_file.to_json())
+            self.recorder = Recorder(record_dir, self.world, self.contacts, meta,
+                                     self.formation)
         self.frames_rendered = 0
         worker = None
         if vision and detector_latency_s is None:
