@@ -14,7 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
-import pymunk.batch as batch
+
+try:  # pymunk ≥ 7.3's batch interface (marked experimental there): the array path
+    import pymunk.batch as batch
+
+    _BATCH = hasattr(batch, "get_body_layout") and hasattr(batch, "set_space_bodies")
+except ImportError:  # pragma: no cover - older pymunk: the per-body loop
+    _BATCH = False
 
 from sim.hull import HULL_COLLISION_TYPE
 from sim.world import SimBoat, World
@@ -106,13 +112,13 @@ class LinearDrag:
     spin each sub-step (a boom section's yaw in the water).
     """
 
-    _FIELDS = (batch.BodyFields.BODY_ID | batch.BodyFields.VELOCITY
-               | batch.BodyFields.ANGULAR_VELOCITY)
-    _FIELDS_OUT = batch.BodyFields.VELOCITY | batch.BodyFields.ANGULAR_VELOCITY
     _of: weakref.WeakKeyDictionary[World, LinearDrag] = weakref.WeakKeyDictionary()
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, use_batch: bool = _BATCH) -> None:
+        """`use_batch` False: one body at a time (older pymunk), the same numbers."""
         self.world = world
+        self.use_batch = use_batch
+        self._bodies: list[tuple[pymunk.Body, float, float]] = []
         dt_s, substeps = world.spec.dt_s, world.spec.substeps
         self._substeps = substeps
         self._calls = 0
@@ -121,35 +127,46 @@ class LinearDrag:
         self._dt_s = dt_s
         self._ids = np.zeros(0, np.uintp)
         self._rows = np.zeros((0, 3))
-        self._in, self._out = batch.Buffer(), batch.Buffer()
-        lay_in = batch.get_body_layout(self._FIELDS)
-        lay_out = batch.get_body_layout(self._FIELDS_OUT)
-        f = batch.BodyFields
-        assert lay_in.float_stride == lay_out.float_stride == 3
-        self._cols = (lay_in[f.VELOCITY][0], lay_in[f.ANGULAR_VELOCITY][0])
-        assert self._cols == (lay_out[f.VELOCITY][0], lay_out[f.ANGULAR_VELOCITY][0])
+        if use_batch:
+            f = batch.BodyFields
+            self._fields = f.BODY_ID | f.VELOCITY | f.ANGULAR_VELOCITY
+            self._fields_out = f.VELOCITY | f.ANGULAR_VELOCITY
+            self._in, self._out = batch.Buffer(), batch.Buffer()
+            lay_in = batch.get_body_layout(self._fields)
+            lay_out = batch.get_body_layout(self._fields_out)
+            assert lay_in.float_stride == lay_out.float_stride == 3
+            self._cols = (lay_in[f.VELOCITY][0], lay_in[f.ANGULAR_VELOCITY][0])
+            assert self._cols == (lay_out[f.VELOCITY][0], lay_out[f.ANGULAR_VELOCITY][0])
         world.on_substep(before=self._apply)
 
     @classmethod
-    def of(cls, world: World) -> LinearDrag:
-        """The world's one drag hook, made on first use."""
+    def of(cls, world: World, use_batch: bool = _BATCH) -> LinearDrag:
+        """The world's one drag hook, made on first use (`use_batch` counts only then)."""
         drag = cls._of.get(world)
         if drag is None:
-            drag = cls._of[world] = cls(world)
+            drag = cls._of[world] = cls(world, use_batch)
         return drag
 
     def add(self, body: pymunk.Body, k_n_s_m: float, spin_keep: float = 1.0) -> None:
         """Drag `k_n_s_m` on `body`; `spin_keep` of its spin is kept each sub-step."""
-        self._factor[body.id] = (-math.expm1(-k_n_s_m * self._dt_s / body.mass),
-                                 spin_keep ** self._substeps)
+        factor = (-math.expm1(-k_n_s_m * self._dt_s / body.mass), spin_keep ** self._substeps)
+        self._factor[body.id] = factor
+        self._bodies.append((body, *factor))
 
     def _apply(self, dt_s: float) -> None:
         self._calls += 1
         if not self._factor or (self._calls - 1) % self._substeps:
             return  # once a step, before its first sub-step
+        if not self.use_batch:
+            cx, cy = self.world.environment.current_en_m_s
+            for body, f, spin in self._bodies:
+                vx, vy = body.velocity
+                body.velocity = (vx + (cx - vx) * f, vy + (cy - vy) * f)
+                body.angular_velocity *= spin
+            return
         buf = self._in
         buf.clear()
-        batch.get_space_bodies(self.world.space, self._FIELDS, buf)
+        batch.get_space_bodies(self.world.space, self._fields, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         if not np.array_equal(ids, self._ids):  # a body came or went: the rows moved
             self._ids = ids.copy()
@@ -160,7 +177,7 @@ class LinearDrag:
         vel += (np.asarray(self.world.environment.current_en_m_s) - vel) * self._rows[:, :1]
         data[:, w] *= self._rows[:, 1]
         self._out.set_float_buf(data.ravel())
-        batch.set_space_bodies(self.world.space, self._FIELDS_OUT, self._out)
+        batch.set_space_bodies(self.world.space, self._fields_out, self._out)
 
 
 class Boom:

@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
-from sim.containment import boom_lines, fraction_inside, measure, ring_polygon
 from sim.environment import EnvironmentSpec
 from sim.fleet import ContactSensor, Mooring, bow_anchor, stern_anchor
 from sim.formation import MAX_CLOSING_M_S, Formation
@@ -164,3 +162,21 @@ def test_a_deployed_ten_metre_boom_adds_nine_newtons_in_a_third_of_a_knot() -> N
     # (Not the north part: the boom's pull yaws the hulls a few degrees, and a yawed hull
     # beam-on to the current drags a little along its length too.)
     assert math.isclose(drag_n[0], 3.0 * 10.0 * current_m_s, rel_tol=0.1), drag_n
+
+
+def test_the_batched_drag_moves_booms_and_oil_exactly_as_the_per_body_loop() -> None:
+    from sim.fleet import LinearDrag, OilSlick
+
+    def trajectory(use_batch: bool) -> np.ndarray:
+        w = World(WorldSpec(environment=SCENARIOS["river"].environment), seed=6)
+        LinearDrag.of(w, use_batch=use_batch)
+        a, b = w.add_boat(3.0, 0.0, 0.0), w.add_boat(-3.0, 0.0, 0.0)
+        formation = Formation(w, ContactSensor(w), [8.0, 8.0])
+        formation.latch(1, 0)
+        oil = OilSlick(w, (2.0, 0.0), 1.0, 50, np.random.default_rng(1))
+        run(w, 20.0)
+        sections = [tuple(s.position) for s in formation.booms[0].sections]
+        return np.vstack((oil.positions_en_m(), sections, [a.hull.body.position,
+                                                           b.hull.body.position]))
+
+    assert np.array_equal(trajectory(True), trajectory(False))  # bit for bit
