@@ -83,6 +83,10 @@ def main(argv: list[str]) -> int:
         args.boats = len(world_file.boats)
     if args.boats is None:
         args.boats = 1
+    if args.boards_on and world_file is not None:
+        print("corral sim: --world needs the boats' companions: not with --boards-on",
+              file=sys.stderr)
+        return 2
     if args.boards_on:
         return boards_only(args)
     try:

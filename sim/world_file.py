@@ -29,6 +29,11 @@ from pathlib import Path
 from companion.geo import LocalFrame
 from sim.world import DEFAULT_ORIGIN
 
+try:  # shapely (a dependency) checks a polygon's edges; without it they go unchecked
+    from shapely.geometry import Polygon as _Polygon
+except ImportError:  # pragma: no cover
+    _Polygon = None
+
 MAX_BOATS = 50
 """The planner's range (2..50); one boat is allowed too, for a boom-less world."""
 MAX_PARTICLES = 5000
@@ -255,4 +260,6 @@ class _World:
                          for (x0, y0), (x1, y1) in zip(en, en[1:] + en[:1], strict=True))
         if len(vertices) < 3 or abs(area) < 1e-3:
             raise _FieldError("spill.polygon", "encloses no area")
+        if _Polygon is not None and not _Polygon(en).is_valid:
+            raise _FieldError("spill.polygon", "its edges cross (give the outline in order)")
         return Spill(tuple(vertices), None, None, particles)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from sim.containment import boom_lines, ring_polygon
 from sim.environment import EnvironmentSpec
 from sim.fleet import ContactSensor, Mooring, bow_anchor, stern_anchor
 from sim.formation import MAX_CLOSING_M_S, Formation
@@ -130,6 +131,17 @@ def test_two_boats_already_joined_do_not_latch_again_in_a_bigger_formation() -> 
     assert formation.latch(1, 3).refused == "boat 2's bow already holds a boom"
     assert formation.latch(2, 0).refused == "both reels are empty"
     assert [(b.a.index, b.b.index) for b in formation.booms] == [(0, 1), (2, 3)]
+
+
+def test_two_boats_alone_close_a_ring_of_two_with_the_second_contact() -> None:
+    w = World(CALM, seed=4)
+    w.add_boat(0.0, 0.0, 0.0)
+    w.add_boat(-3.0, 0.0, 0.0)
+    formation = Formation(w, ContactSensor(w), [5.0, 5.0])
+    assert ring_polygon(boom_lines(formation.booms)) is None
+    assert (formation.latch(1, 0).giver, formation.latch(1, 0).giver) == (0, 1)
+    assert [(b.a.index, b.b.index) for b in formation.booms] == [(0, 1), (1, 0)]
+    assert ring_polygon(boom_lines(formation.booms)) is not None
 
 
 def test_a_deployed_ten_metre_boom_adds_nine_newtons_in_a_third_of_a_knot() -> None:

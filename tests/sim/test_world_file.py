@@ -109,6 +109,8 @@ def test_a_bad_field_is_named(path: str, value: object, message: str) -> None:
 @pytest.mark.parametrize(("polygon", "message"), [
     ([[LAT0, LON0], [LAT0, LON0 + 1e-5]], "spill.polygon: 2 vertices; at least 3 needed"),
     ([[LAT0, LON0], [LAT0, LON0 + 1e-5], [LAT0, LON0 + 2e-5]], "spill.polygon: encloses no area"),
+    ([[LAT0, LON0], [LAT0 + 1e-5, LON0 + 3e-5], [LAT0, LON0 + 3e-5], [LAT0 + 2e-5, LON0]],
+     "spill.polygon: its edges cross"),
     ([[LAT0, LON0], [LAT0, LON0 + 1e-5], [LAT0]], "spill.polygon[2]: expected [lat_deg, lon_deg]"),
     ([[LAT0, LON0], [LAT0, LON0 + 1e-5], [LAT0, "x"]],
      "spill.polygon[2].lon_deg: expected a number"),
