@@ -8,9 +8,11 @@ own boom to T's bow. The boom then pays out of its reel as the two separate
 What the simulator counts as a docking contact (decided here; the contract is silent):
 
 * **Bow-first.** The contact point, in the docker's body frame, lies at least
-  `BOW_ZONE_M` forward of its centre: on the pointed bow forward of where the hull
-  outline starts to taper (`Hull.outline`, 0.6 of the half-length), where a latch
-  would sit. A touch elsewhere (side to side, stern to stern) is a bump. When both
+  `BOW_ZONE_M` forward of its centre: in the hull's forward quarter, which is the
+  pointed bow (`Hull.outline` tapers from 0.6 of the half-length) and its shoulders,
+  where a latch would sit. (A boat that comes in 50° off its target's axis meets it
+  flat along the taper, first at the shoulder.) A touch elsewhere (side to side, stern
+  to stern) is a bump. When both
   bows are at the contact (bow to bow), the docker is the boat closing faster along
   the line between them: the one driving in, not the one holding station.
 * **Gently.** The latch is refused above `MAX_CLOSING_M_S` of closing speed: the DOCK
@@ -35,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.containment import boom_lines, ring_order
 from sim.fleet import (
     Boom,
     Contact,
@@ -48,8 +51,9 @@ from sim.fleet import (
 from sim.world import World
 from sim.world_file import BoatStart, WorldFile
 
-BOW_ZONE_M = 0.3
-"""A contact at least this far forward of the docker's centre is on its bow (m)."""
+BOW_ZONE_M = 0.25
+"""A contact at least this far forward of the docker's centre is on its bow (m): the
+forward quarter of the 1 m hull."""
 MAX_CLOSING_M_S = 1.0
 """Fastest closing speed a latch takes (m/s)."""
 
@@ -91,6 +95,7 @@ class Formation:
         """In the order they were latched."""
         self.latches: list[Latch] = []
         self.oil: OilSlick | None = None
+        self._oil_at_closing: np.ndarray | None = None
         self.spill_en_m: list[tuple[float, float]] | None = None
         self._reel_full = [True] * len(world.boats)
         self._bow_free = [True] * len(world.boats)
@@ -112,8 +117,18 @@ class Formation:
                 points = sample_disc((east, north), s.radius_m, s.particles, rng)
             else:
                 points = sample_polygon(polygon, s.particles, rng)
-            formation.oil = OilSlick.at(world, points)
+            if s.release == "ring_closed":
+                formation.release_oil_when_closed(points)
+            else:
+                formation.oil = OilSlick.at(world, points)
         return formation
+
+    def release_oil_when_closed(self, points_en_m: np.ndarray) -> None:
+        """Put the oil in the water only when the ring first closes (the world file's
+        `"release": "ring_closed"`): in a current faster than the chain forms (the river's
+        0.3 m/s carries oil 18 m a minute), oil there from the start is gone long before
+        the last boom latches, and what is measured then is the ring, not the race."""
+        self._oil_at_closing = np.asarray(points_en_m, float).reshape(-1, 2)
 
     # ------------------------------------------------------------------ the latch
     def reel_full(self, boat: int) -> bool:
@@ -156,6 +171,9 @@ class Formation:
         self.booms.append(boom)
         self._reel_full[giver] = False
         self._bow_free[receiver] = False
+        if self._oil_at_closing is not None and ring_order(boom_lines(self.booms)):
+            self.oil = OilSlick.at(self.world, self._oil_at_closing)
+            self._oil_at_closing = None
         return self._log(Latch(self.world.time_s, docker, target, giver, receiver,
                                closing_speed_m_s))
 

@@ -10,7 +10,7 @@ A JSON object (schema version 1, `docs/world-file.md`):
                  "heading_deg": 90.0,                              optional, default 0
                  "boom_length_m": 12.0}, ...],                     optional, per boat
       "spill": {"circle": {"lat_deg": 30.619, "lon_deg": -96.339, "radius_m": 3.0},
-                "particles": 200}                                  optional
+                "particles": 200, "release": "start"}              optional
     }
 
 or `"spill": {"polygon": [[lat, lon], [lat, lon], ...], "particles": 200}`.
@@ -41,6 +41,7 @@ MAX_RANGE_M = 10_000.0
 """Farther than this from the origin is a typo, not a spill: the tangent plane is the
 simulator's world, and a boat 10 km out is beyond anything a formation spans."""
 MAX_BOOM_M = 500.0
+RELEASES = ("start", "ring_closed")
 
 
 class WorldFileError(ValueError):
@@ -63,6 +64,9 @@ class Spill:
     centre_lat_lon_deg: tuple[float, float] | None
     radius_m: float | None
     particles: int
+    release: str = "start"
+    """"start": in the water from the first step; "ring_closed": laid when the ring of
+    booms first closes (`Formation.release_oil_when_closed`)."""
 
     def polygon_en_m(self, frame: LocalFrame) -> list[tuple[float, float]]:
         """The spill's outline in the world's (east, north) metres; a circle as 64 sides."""
@@ -99,7 +103,7 @@ class WorldFile:
                 {"circle": {"lat_deg": s.centre_lat_lon_deg[0],  # type: ignore[index]
                             "lon_deg": s.centre_lat_lon_deg[1],  # type: ignore[index]
                             "radius_m": s.radius_m}})
-            doc["spill"] = {**shape, "particles": s.particles}
+            doc["spill"] = {**shape, "particles": s.particles, "release": s.release}
         return json.dumps(doc, indent=1) + "\n"
 
 
@@ -230,8 +234,12 @@ class _World:
         return BoatStart(lat, lon, heading % 360.0, length)
 
     def _spill(self, s: object) -> Spill:
-        s = _object(s, "spill", {"particles"}, {"circle", "polygon"})
+        s = _object(s, "spill", {"particles"}, {"circle", "polygon", "release"})
         particles = _integer(s["particles"], "spill.particles", 0, MAX_PARTICLES)
+        release = s.get("release", "start")
+        if release not in RELEASES:
+            raise _FieldError("spill.release", f"{release!r} is not one of "
+                              f"{', '.join(map(repr, RELEASES))}")
         if ("circle" in s) == ("polygon" in s):
             raise _FieldError("spill", "give exactly one of 'circle' and 'polygon'")
         if "circle" in s:
@@ -239,7 +247,7 @@ class _World:
             centre = self._position(c["lat_deg"], c["lon_deg"], "spill.circle.")
             radius = _number(c["radius_m"], "spill.circle.radius_m", 0.0, 1000.0,
                              low_inclusive=False)
-            return Spill(None, centre, radius, particles)
+            return Spill(None, centre, radius, particles, release)
         poly = s["polygon"]
         if not isinstance(poly, list):
             raise _FieldError("spill.polygon", f"expected an array, got {_kind(poly)}")
@@ -262,4 +270,4 @@ class _World:
             raise _FieldError("spill.polygon", "encloses no area")
         if _Polygon is not None and not _Polygon(en).is_valid:
             raise _FieldError("spill.polygon", "its edges cross (give the outline in order)")
-        return Spill(tuple(vertices), None, None, particles)
+        return Spill(tuple(vertices), None, None, particles, release)
