@@ -23,12 +23,25 @@ from sim.world_file import BoatStart, Spill, WorldFile
 HULL_LENGTH_M = 1.0
 
 
+def ring_radius_m(boats: int, stern_to_bow_m: float) -> float:
+    """The radius on which boats heading anticlockwise round the circle lie
+    `stern_to_bow_m` from one's stern to the next one's bow.
+
+    Two neighbours stand at ±φ = ±π/N either side of their bisector. Along the chord,
+    boat k is at −R sin φ and its stern half a hull h further along its tangent, which
+    is cos φ of it; boat k + 1's bow likewise from the other end. Across the chord the
+    two are mirror images. So d = 2 (R sin φ − h cos φ), and R = (d/2 + h cos φ) / sin φ.
+    """
+    half = HULL_LENGTH_M / 2
+    s, c = math.sin(math.pi / boats), math.cos(math.pi / boats)
+    return (stern_to_bow_m / 2 + half * c) / s
+
+
 def ring_world(boats: int, boom_m: float, particles: int, fill: float = 0.8,
                section_m: float = 0.5) -> WorldFile:
     """Boats on a circle round a spill at the origin, each heading anticlockwise so that
-    boat k's stern faces boat k + 1's bow `fill` × `boom_m` away."""
-    chord_m = fill * boom_m + HULL_LENGTH_M
-    radius_m = chord_m / (2 * math.sin(math.pi / boats))
+    boat k's stern reel is `fill` × `boom_m` from boat k + 1's bow (where k's boom goes)."""
+    radius_m = ring_radius_m(boats, fill * boom_m)
     frame = LocalFrame(*DEFAULT_ORIGIN)
     starts = []
     for k in range(boats):

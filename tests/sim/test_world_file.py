@@ -149,3 +149,20 @@ def test_corral_sim_refuses_a_bad_world_file_by_name(tmp_path: Path,
     assert sim_main(["--world", str(tmp_path / "none.json")]) == 2
     assert "none.json" in capsys.readouterr().err
     assert load_world(bad).boats  # and the good file is untouched
+
+
+def test_the_bench_ring_puts_each_reel_the_asked_distance_from_the_next_bow() -> None:
+    from sim.bench_formation import ring_world
+    from sim.fleet import bow_anchor, stern_anchor
+    from sim.formation import start_pose
+    from sim.world import World, WorldSpec
+
+    for boats in (3, 4, 6):
+        spec = ring_world(boats, 10.0, 0, fill=0.8)
+        w = World(WorldSpec(spec.origin_lat_deg, spec.origin_lon_deg))
+        hulls = [w.add_boat(*start_pose(w, b)) for b in spec.boats]
+        for k in range(boats):
+            a, b = hulls[k], hulls[(k + 1) % boats]
+            gap = math.dist(a.hull.body.local_to_world(stern_anchor(a)),
+                            b.hull.body.local_to_world(bow_anchor(b)))
+            assert math.isclose(gap, 8.0, abs_tol=1e-3), (boats, k, gap)
