@@ -192,3 +192,43 @@ def test_the_batched_drag_moves_booms_and_oil_exactly_as_the_per_body_loop() -> 
                                                            b.hull.body.position]))
 
     assert np.array_equal(trajectory(True), trajectory(False))  # bit for bit
+
+
+def test_two_boats_loitering_in_the_river_hold_station_with_a_boom_between_them() -> None:
+    """The companion's LOITER, each boat with its end of a deployed 10 m boom, judged by
+    ground truth. Measured over 3 minutes (seed 4): mean distance from the loiter point
+    4.15 and 3.17 m with the boom, 4.22 and 3.31 m without it (the GPS's wandering error
+    is most of it); the boom's pull at the stern or bow, 0.5 m off the centre, is a
+    steady yaw moment the yaw loop answers with about 0.6 of differential thrust."""
+    from companion.autopilot import Autopilot
+    from companion.modes import Mode
+    from mission.store import MissionStore
+    from params import ParamStore
+    from params.catalog import all_params
+
+    w = World(WorldSpec(environment=SCENARIOS["river"].environment), seed=4)
+    boats = [w.add_boat(4.0, 0.0, 0.0), w.add_boat(-4.0, 0.0, 0.0)]
+    aps = [Autopilot(ParamStore(all_params(), None), SimBoards(b), w.clock, MissionStore(None))
+           for b in boats]
+    formation = Formation(w, ContactSensor(w), [10.0, 10.0])
+    formation.latch(1, 0, deployed=True)
+
+    def run(seconds: float) -> None:
+        for _ in range(round(seconds / w.spec.dt_s)):
+            w.step()
+            for ap in aps:
+                ap.step()
+
+    run(3.0)
+    for ap in aps:
+        assert ap.arm().accepted and ap.set_mode(Mode.LOITER).accepted
+    holds = [np.array(b.north_east_m) for b in boats]
+    run(60.0)
+    errors: list[list[float]] = [[], []]
+    for _ in range(120):
+        run(1.0)
+        for k, b in enumerate(boats):
+            errors[k].append(float(np.linalg.norm(np.array(b.north_east_m) - holds[k])))
+    assert formation.booms[0].fully_deployed
+    for e in errors:
+        assert np.mean(e) < 5.0 and max(e) < 8.5, (np.mean(e), max(e))
