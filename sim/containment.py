@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.geo import LocalFrame
 from sim.fleet import Boom, inside
 
 try:  # shapely when installed (the planner's dependency); the even-odd rule otherwise
@@ -43,6 +44,21 @@ def boom_lines(booms: Iterable[Boom]) -> list[BoomLine]:
     """The booms as they lie now."""
     return [BoomLine(b.a.index, b.b.index, tuple(b.points_en_m()), b.deployed_m,
                      b.max_sections * b.section_m) for b in booms]
+
+
+def lines_from_record(record: dict) -> list[BoomLine]:
+    """The booms of one `formation.jsonl` line (`sim.recorder`: system ids there, boat
+    indices here), to work the ring out again from a recording."""
+    return [BoomLine(b["giver"] - 1, b["receiver"] - 1,
+                     tuple((float(x), float(y)) for x, y in b["points_en_m"]),
+                     float(b["deployed_m"]), float(b["length_m"]))
+            for b in record.get("booms", [])]
+
+
+def to_lat_lon(points_en_m: Sequence[tuple[float, float]],
+               frame: LocalFrame) -> list[tuple[float, float]]:
+    """(east, north) metres in the world's frame as (lat, lon) degrees, for the map."""
+    return [frame.to_lat_lon(north, east) for east, north in points_en_m]
 
 
 def ring_order(booms: Sequence[BoomLine]) -> list[BoomLine] | None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from autopilot_bridge.link import open_link
 from companion.geo import LocalFrame
 from sim.cli import main as sim_main
+from sim.containment import lines_from_record, ring_polygon
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
 from sim.world import DEFAULT_ORIGIN
@@ -58,6 +59,9 @@ def test_a_boat_pushed_bow_first_into_another_latches_and_its_autopilot_feels_it
     (recorded,) = [la for line in lines for la in line.get("latches", [])]
     assert (recorded["giver"], recorded["receiver"], recorded["docker"]) == (1, 2, 2)
     assert lines[-1]["booms"][0]["giver"] == 1
+    (line,) = lines_from_record(lines[-1])
+    assert (line.giver, line.receiver, line.length_m) == (0, 1, 6.0)
+    assert ring_polygon(lines_from_record(lines[-1])) is None  # one boom is no ring
     meta = json.loads((tmp_path / "rec" / "meta.json").read_text())
     assert meta["world"]["boats"][2]["heading_deg"] == 90.0
 

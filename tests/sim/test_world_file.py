@@ -11,6 +11,7 @@ import pytest
 
 from companion.geo import LocalFrame
 from sim.cli import main as sim_main
+from sim.containment import to_lat_lon
 from sim.world import DEFAULT_ORIGIN
 from sim.world_file import WorldFileError, load_world, parse_world
 
@@ -54,6 +55,9 @@ def test_a_circle_spill_is_where_the_file_puts_it() -> None:
     cy = sum(p[1] for p in outline) / len(outline)
     assert abs(cx) < 0.01 and math.isclose(cy, north_m, rel_tol=0.01)
     assert all(math.isclose(math.hypot(x - cx, y - cy), 3.0, rel_tol=1e-6) for x, y in outline)
+    lat_lon = to_lat_lon(outline, frame)  # and back to where the file put it
+    assert math.isclose(sum(p[0] for p in lat_lon) / 64, LAT0 + 1e-4, abs_tol=1e-9)
+    assert math.isclose(sum(p[1] for p in lat_lon) / 64, LON0, abs_tol=1e-9)
 
 
 @pytest.mark.parametrize(("doc", "field"), [
