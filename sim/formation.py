@@ -8,13 +8,13 @@ own boom to T's bow. The boom then pays out of its reel as the two separate
 What the simulator counts as a docking contact (decided here; the contract is silent):
 
 * **Bow-first.** The contact point, in the docker's body frame, lies at least
-  `BOW_ZONE_M` forward of its centre: in the hull's forward quarter, which is the
+  `BOW_ZONE` of the hull's length forward of its centre: in the forward quarter, the
   pointed bow (`Hull.outline` tapers from 0.6 of the half-length) and its shoulders,
   where a latch would sit. (A boat that comes in 50° off its target's axis meets it
   flat along the taper, first at the shoulder.) A touch elsewhere (side to side, stern
-  to stern) is a bump. When both
-  bows are at the contact (bow to bow), the docker is the boat closing faster along
-  the line between them: the one driving in, not the one holding station.
+  to stern) is a bump. When both bows are at the contact (bow to bow), the docker is
+  the boat closing faster along the line between them: the one driving in, not the one
+  holding station.
 * **Gently.** The latch is refused above `MAX_CLOSING_M_S` of closing speed: the DOCK
   mode's contacts close at 0.2-0.6 m/s (`docs/docking.md`), and a hull arriving near
   its top speed (1.1 m/s) carries 10 J into the latch; that is a collision, and a real
@@ -51,9 +51,9 @@ from sim.fleet import (
 from sim.world import World
 from sim.world_file import BoatStart, WorldFile
 
-BOW_ZONE_M = 0.25
-"""A contact at least this far forward of the docker's centre is on its bow (m): the
-forward quarter of the 1 m hull."""
+BOW_ZONE = 0.25
+"""A contact at least this share of the hull's length forward of the docker's centre is
+on its bow: the forward quarter (0.25 m on the 1 m hull)."""
 MAX_CLOSING_M_S = 1.0
 """Fastest closing speed a latch takes (m/s)."""
 
@@ -201,11 +201,10 @@ class Formation:
         i, j = contact.boats
         hulls = self.world.boats[i].hull, self.world.boats[j].hull
         px, py = contact.point_en_m
-        fwd = []
+        bow = []
         for h in hulls:
             p = h.body.position
-            fwd.append(h.to_body(px - p.x, py - p.y)[0])
-        bow = [f >= BOW_ZONE_M for f in fwd]
+            bow.append(h.to_body(px - p.x, py - p.y)[0] >= BOW_ZONE * h.spec.length_m)
         if bow[0] and bow[1]:
             # Bow to bow: the docker closes faster along the line between their centres.
             p0, p1 = hulls[0].body.position, hulls[1].body.position
