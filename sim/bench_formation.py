@@ -48,8 +48,8 @@ def ring_world(boats: int, boom_m: float, particles: int, fill: float = 0.8,
         a = 2 * math.pi * k / boats  # bearing from the centre
         lat, lon = frame.to_lat_lon(radius_m * math.cos(a), radius_m * math.sin(a))
         starts.append(BoatStart(lat, lon, math.degrees(a - math.pi / 2) % 360.0, boom_m))
-    spill = Spill(None, DEFAULT_ORIGIN, 0.4 * radius_m, particles) if particles else None
-    return WorldFile(*DEFAULT_ORIGIN, tuple(starts), spill, section_m)
+    spill = Spill.circle(*DEFAULT_ORIGIN, 0.4 * radius_m, particles) if particles else None
+    return WorldFile(*DEFAULT_ORIGIN, tuple(starts), spill, section_m).checked()
 
 
 def real_time_factor(boats: int, sim_s: float, world: WorldFile | None,

@@ -68,6 +68,16 @@ class Spill:
     """"start": in the water from the first step; "ring_closed": laid when the ring of
     booms first closes (`Formation.release_oil_when_closed`)."""
 
+    @classmethod
+    def circle(cls, lat_deg: float, lon_deg: float, radius_m: float, particles: int,
+               release: str = "start") -> Spill:
+        return cls(None, (lat_deg, lon_deg), radius_m, particles, release)
+
+    @classmethod
+    def outline(cls, vertices_lat_lon_deg: list[tuple[float, float]], particles: int,
+                release: str = "start") -> Spill:
+        return cls(tuple(vertices_lat_lon_deg), None, None, particles, release)
+
     def polygon_en_m(self, frame: LocalFrame) -> list[tuple[float, float]]:
         """The spill's outline in the world's (east, north) metres; a circle as 64 sides."""
         if self.polygon_lat_lon_deg is not None:
@@ -86,6 +96,11 @@ class WorldFile:
     boats: tuple[BoatStart, ...]
     spill: Spill | None
     boom_section_m: float
+
+    def checked(self) -> WorldFile:
+        """This world as `corral sim --world` would load it, or `WorldFileError`: for
+        worlds built in code (the station, the demo) before they are written."""
+        return parse_world(self.to_json(), "<world>")
 
     def to_json(self) -> str:
         """The file that loads back as this world (what the station or the demo writes)."""

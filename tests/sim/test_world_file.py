@@ -13,7 +13,7 @@ from companion.geo import LocalFrame
 from sim.cli import main as sim_main
 from sim.containment import to_lat_lon
 from sim.world import DEFAULT_ORIGIN
-from sim.world_file import WorldFileError, load_world, parse_world
+from sim.world_file import BoatStart, Spill, WorldFile, WorldFileError, load_world, parse_world
 
 LAT0, LON0 = DEFAULT_ORIGIN
 
@@ -42,6 +42,16 @@ def test_a_good_file_loads_with_its_defaults_and_round_trips() -> None:
     assert [b.heading_deg for b in w.boats] == [270.0, 0.0]
     assert w.spill is not None and w.spill.particles == 100 and w.boom_section_m == 0.5
     assert parse_world(w.to_json()) == w
+
+
+def test_a_world_built_in_code_is_checked_like_a_file() -> None:
+    boats = (BoatStart(LAT0, LON0, 0.0, 10.0), BoatStart(LAT0, LON0 + 1e-4, 90.0, 10.0))
+    square = [(LAT0, LON0), (LAT0, LON0 + 1e-4), (LAT0 + 1e-4, LON0 + 1e-4), (LAT0 + 1e-4, LON0)]
+    world = WorldFile(LAT0, LON0, boats, Spill.outline(square, 50, "ring_closed"), 0.5)
+    assert world.checked() == world
+    bad = WorldFile(LAT0, LON0, boats, Spill.circle(LAT0, LON0, -1.0, 50), 0.5)
+    with pytest.raises(WorldFileError, match=r"spill\.circle\.radius_m"):
+        bad.checked()
 
 
 def test_a_circle_spill_is_where_the_file_puts_it() -> None:
