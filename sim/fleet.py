@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-try:  # pymunk ≥ 7.3's batch interface (marked experimental there): the array path
+try:  # pymunk 7's batch interface (marked experimental there): the array path
     import pymunk.batch as batch
 
     _BATCH = hasattr(batch, "get_body_layout") and hasattr(batch, "set_space_bodies")
