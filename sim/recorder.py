@@ -31,7 +31,8 @@ from sim.world import World
 TRUTH_PERIOD_S = 0.1
 BOOM_PERIOD_S = 1.0
 OIL_PERIOD_S = 5.0
-"""500 particles are 8 kB a line: at 5 s, 15 minutes of them stay under 2 MB."""
+"""500 particles are 8 kB a line: at 5 s, 1.4 MB in 15 minutes; with four 10 m booms
+every 1 s the file is 2.9 MB in 15 minutes (measured)."""
 
 
 class Recorder:
