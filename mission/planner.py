@@ -36,6 +36,17 @@ How the ring is laid out (decisions the issue leaves open, each with its reason)
   its cost: a boat on the wrong side gets a station near its side. Those detours are
   NAV_WAYPOINTs between the first DO_CHANGE_SPEED and the station's NAV_WAYPOINT, the one
   departure from the contract's item sequence (none when no leg crosses).
+* **Closing the ring (N >= 3): the two boats meet in the last gap.** When the last boat
+  s_{N-1} comes to close the ring, boat N-2's boom, paid out to its full length L, is on
+  its bow; s_0 is held the same way by its own boom to s_1. Had s_0 waited at P_0, the
+  closer would have to reach it from P_{N-2}: 2c·cos(π/N) for chords c, more than L at the
+  contract's spacing for any N >= 4 (the simulator showed boat 3 held 2 m short). So s_0
+  waits for that dock at the meeting point M on the last gap's chord, where the longer of
+  the two tethers (M to P_1, M to P_{N-2}) is least, and each tether must leave
+  `CLOSE_SLACK_M` of boom in hand; then both separate back to their stations while the
+  closer's boom pays out. Boat 0's list is therefore
+  ... HOLD P_0 (s_1) · HOLD M (s_{N-1}) · SEPARATE P_0 (L) · LOITER P_0, and the closer's
+  NAV_CLOSE_RING is at M: the one departure from the contract's sequence besides detours.
 """
 
 from __future__ import annotations
@@ -68,6 +79,9 @@ CLEARANCE_M = 2.0
 """Closest a planned chord or transit leg comes to the spill: half the 1 m hull, plus
 1.5 m for the boat's cross-track error on the chord and its station-keeping error with
 GPS noise (WP_RADIUS, 2 m, is how close counts as arrived, not how well a boat holds)."""
+CLOSE_SLACK_M = 2.0
+"""Boom kept in hand by each of the two boats that meet to close the ring: the closer's
+1 m hull between its bow latch and the target's stern, and 1 m of station-keeping error."""
 MIN_SPACING_M = 4.0
 """Closest two stations: two WP_RADIUS circles side by side."""
 MIN_FILL = 0.25
@@ -114,6 +128,10 @@ class FormationPlan:
     routes: dict[int, list[tuple[float, float]]]
     """System id -> (lat, lon) of the start, any detour points, and the station."""
     current_toward_rad: float | None = None
+    meeting_point: tuple[float, float] | None = None
+    """(lat, lon) where s_0 waits for the ring's closing dock (N >= 3; None for N = 2)."""
+    close_reach_m: float = 0.0
+    """The longer of the two tethers at the meeting point (m); at most L − CLOSE_SLACK_M."""
 
     def plan_files(self) -> dict[int, PlanFile]:
         """Each boat's mission as a QGroundControl .plan (`mission.plan_file.write_plan`),
@@ -175,6 +193,11 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         raise PlanError(_too_large(region, local, boats, ring, boom_length_m, fill,
                                    clearance_m, current_toward_rad, starts_en))
 
+    meet_en, reach_m = _meeting_point(ring.points)
+    if reach_m > boom_length_m - CLOSE_SLACK_M + 1e-9:
+        raise PlanError(_too_large(region, local, boats, ring, boom_length_m, fill,
+                                   clearance_m, current_toward_rad, starts_en))
+
     if ring.clearance_m < clearance_m - 0.01:
         what = ("the lens its 2 slack booms make" if n == 2 else "the ring of chords")
         raise PlanError(f"region {region.name!r}: {what} cannot keep {clearance_m:g} m clear "
@@ -199,8 +222,9 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         detours[b.system_id] = via
         routes[b.system_id] = [(b.lat_deg, b.lon_deg), *via, lat_lon[k]]
 
+    meet = frame.to_lat_lon(meet_en[1], meet_en[0]) if n >= 3 else None
     missions = _missions(order, lat_lon, ring.points, detours, boom_length_m, formation_id,
-                         transit_speed_m_s, approach_speed_m_s)
+                         transit_speed_m_s, approach_speed_m_s, meet, meet_en)
     for sysid, items in missions.items():
         for it in items:
             result = check_item(it, MissionType.MISSION)
@@ -211,7 +235,8 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         missions=missions, boom_length_m=float(boom_length_m), formation_id=formation_id,
         region=region, perimeter_m=ring.outline.length_m, margin_m=ring.margin_m,
         spacing_m=ring.outline.length_m / n, chords_m=tuple(ring.chords_m),
-        clearance_m=ring.clearance_m, routes=routes, current_toward_rad=current_toward_rad)
+        clearance_m=ring.clearance_m, routes=routes, current_toward_rad=current_toward_rad,
+        meeting_point=meet, close_reach_m=reach_m)
 
 
 def largest_circle_radius_m(n: int, boom_length_m: float, fill: float = BOOM_FILL,
@@ -219,11 +244,21 @@ def largest_circle_radius_m(n: int, boom_length_m: float, fill: float = BOOM_FIL
     """The largest circular spill (radius, m) n booms of boom_length_m can ring: for
     N >= 3 the chord 2(r + clearance) tan(π/N) (see `_ring`) may be fill × L, so
     r = fill·L / (2 tan(π/N)) − clearance. For N = 2 the lens of the two booms must hold
-    the circle: found numerically. 0 or less: no circle fits. For sizing a scenario."""
+    the circle: found numerically. 0 or less: no circle fits. For sizing a scenario.
+    For N >= 3 the boats that close the ring must also reach their meeting point with
+    `CLOSE_SLACK_M` of boom in hand (see the module docstring); the lesser radius wins."""
     if not BOATS_MIN <= n <= BOATS_MAX:
         raise PlanError(f"{n} boats: a ring takes {BOATS_MIN} to {BOATS_MAX}")
     if n >= 3:
-        return fill * boom_length_m / (2 * math.tan(math.pi / n)) - clearance_m
+        # Chord limit, then the closing reach: stations at R' = (r + clearance)/cos(π/N)
+        # with the gap centred between P_{N-1} and P_0, M on that chord at R' cos(π/N),
+        # and P_1 at 3π/N from the gap's centre: |M P_1| = R' k with
+        # k² = 1 + cos²(π/N) − 2 cos(π/N) cos(3π/N).
+        a = math.pi / n
+        by_chord = fill * boom_length_m / (2 * math.tan(a))
+        k = math.sqrt(1 + math.cos(a) ** 2 - 2 * math.cos(a) * math.cos(3 * a))
+        by_reach = (boom_length_m - CLOSE_SLACK_M) * math.cos(a) / k
+        return min(by_chord, by_reach) - clearance_m
     best = -clearance_m
     for k in range(1, 400):  # chord c; r + m = c/2 with m >= clearance; lens half-width h
         c = fill * boom_length_m * k / 400
@@ -290,18 +325,50 @@ def _too_large(region: Region, local: Polygon, boats: Sequence[BoatStart], ring:
                current_toward_rad: float | None, starts_en: np.ndarray) -> str:
     n = len(boats)
     chord = max(ring.chords_m)
-    need_l = chord / fill
+    reach = _meeting_point(ring.points)[1]
+    need_l = max(chord / fill, reach + CLOSE_SLACK_M)
     missing = n * (need_l - boom_length_m)
-    enough = next((m for m in range(n + 1, BOATS_MAX + 1)
-                   if max(_ring(region, local, m, boom_length_m, fill, clearance_m,
-                                current_toward_rad, starts_en.mean(axis=0)).chords_m)
-                   <= fill * boom_length_m), None)
-    boats_hint = (f", or {enough} boats of {boom_length_m:g} m" if enough
-                  else f"; even {BOATS_MAX} boats of {boom_length_m:g} m are too few")
+
+    def fits(m: int) -> bool:
+        r = _ring(region, local, m, boom_length_m, fill, clearance_m, current_toward_rad,
+                  starts_en.mean(axis=0))
+        return (max(r.chords_m) <= fill * boom_length_m
+                and _meeting_point(r.points)[1] <= boom_length_m - CLOSE_SLACK_M)
+
+    enough = next((m for m in range(n + 1, BOATS_MAX + 1) if fits(m)), None)
+    if chord <= fill * boom_length_m:  # the chords fit: it is the last gap that cannot close
+        return (f"region {region.name!r}: the ring of {n} booms of {boom_length_m:g} m cannot "
+                f"be closed: the two boats meeting in the last gap are each held "
+                f"{reach:.1f} m from their other neighbour, and a boom of {boom_length_m:g} m "
+                f"leaves {boom_length_m - CLOSE_SLACK_M:g} m for that (booms of "
+                f"{need_l:.1f} m{_boats_hint(enough, boom_length_m)})")
+    boats_hint = _boats_hint(enough, boom_length_m)
     return (f"region {region.name!r} is too large for {n} booms of {boom_length_m:g} m: its "
             f"ring is {ring.outline.length_m:.1f} m round, so stations are up to "
             f"{chord:.1f} m apart, but a boom at fill {fill:g} spans {fill * boom_length_m:.1f} m;"
             f" {missing:.1f} m of boom is missing (booms of {need_l:.1f} m{boats_hint})")
+
+
+def _boats_hint(enough: int | None, boom_length_m: float) -> str:
+    return (f", or {enough} boats of {boom_length_m:g} m" if enough
+            else f"; even {BOATS_MAX} boats of {boom_length_m:g} m are too few")
+
+
+def _meeting_point(pts: list[tuple[float, float]]) -> tuple[tuple[float, float], float]:
+    """Where s_0 waits for the closing dock: the point of the last gap's chord
+    (P_{N-1} to P_0) whose longer tether — to P_1 (s_0's boom) or to P_{N-2} (the closer's
+    neighbour's boom) — is shortest, and that length (m). N = 2: P_0 and 0 (both tethers
+    are the one boom between the two boats, which the second dock re-latches)."""
+    n = len(pts)
+    if n < 3:
+        return pts[0], 0.0
+    a, b = np.array(pts[n - 1]), np.array(pts[0])
+    p1, pn2 = np.array(pts[1]), np.array(pts[n - 2])
+    t = np.linspace(0.0, 1.0, 201)[:, None]
+    along = a + t * (b - a)
+    reach = np.maximum(np.linalg.norm(along - p1, axis=1), np.linalg.norm(along - pn2, axis=1))
+    i = int(np.argmin(reach))
+    return (float(along[i, 0]), float(along[i, 1])), float(reach[i])
 
 
 def _finite(v: object) -> bool:
@@ -526,13 +593,17 @@ class _Router:
 def _missions(order: list[int], lat_lon: list[tuple[float, float]],
               pts: list[tuple[float, float]], detours: dict[int, list[tuple[float, float]]],
               boom_length_m: float, formation_id: int, transit_speed_m_s: float,
-              approach_speed_m_s: float) -> dict[int, list[MissionItem]]:
+              approach_speed_m_s: float, meet: tuple[float, float] | None = None,
+              meet_en: tuple[float, float] | None = None) -> dict[int, list[MissionItem]]:
     """Each boat's items, as the chain contract lists them (s_k = order[k], P_k its station):
-      boat 0:  speed(transit) · WP P_0 · WAIT(F) · HOLD P_0 (s_1) · HOLD P_0 (s_{N-1}) · LOITER P_0
+      boat 0:  speed(transit) · WP P_0 · WAIT(F) · HOLD P_0 (s_1) · HOLD M (s_{N-1})
+               · SEPARATE P_0 (L) · LOITER P_0
       boat k:  speed(transit) · WP P_k · WAIT(F) · speed(approach) · DOCK(s_{k-1}) at P_{k-1}
                · SEPARATE P_k (L) · HOLD P_k (s_{k+1}) · LOITER P_k
-      boat N-1: ... · DOCK(s_{N-2}) at P_{N-2} · SEPARATE P_{N-1} (L) · CLOSE_RING(s_0) at P_0
+      boat N-1: ... · DOCK(s_{N-2}) at P_{N-2} · SEPARATE P_{N-1} (L) · CLOSE_RING(s_0) at M
                · SEPARATE P_{N-1} (L) · LOITER P_{N-1}
+    where M is the meeting point in the last gap (`_meeting_point`); for N = 2 there is
+    none and boat 0's two holds and the close are at P_0, as the contract lists them.
     with any detour way-points between the first speed and WP P_k. Docks come in over the
     target's stern (its reel, and the marker the sim paints on the transom), and each hold
     turns its stern to the boat docking with it (param4, the bearing docker -> holder).
@@ -551,6 +622,13 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
         (xd, yd), (xk, yk) = pts[docker % n], pts[k % n]
         return math.degrees(math.atan2(xk - xd, yk - yd)) % 360.0
 
+    if meet is None or meet_en is None:
+        meet_at, meet_heading = at(0), stern_to(0, n - 1)
+    else:
+        meet_at = (round(meet[0] * 1e7), round(meet[1] * 1e7))
+        (xd, yd), (xm, ym) = pts[n - 1], meet_en
+        meet_heading = math.degrees(math.atan2(xm - xd, ym - yd)) % 360.0
+
     speed = [(f, M.MAV_CMD_DO_CHANGE_SPEED, 1, transit_speed_m_s, -1, 0, 0, 0)]
     approach = (f, M.MAV_CMD_DO_CHANGE_SPEED, 1, approach_speed_m_s, -1, 0, 0, 0)
     missions: dict[int, list[MissionItem]] = {}
@@ -564,7 +642,9 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
         last = order[n - 1]
         if k == 0:
             rows += [(g, chain.NAV_HOLD_DOCK_TARGET, order[1], 0, 0, stern_to(0, 1), *at(0)),
-                     (g, chain.NAV_HOLD_DOCK_TARGET, last, 0, 0, stern_to(0, n - 1), *at(0))]
+                     (g, chain.NAV_HOLD_DOCK_TARGET, last, 0, 0, meet_heading, *meet_at)]
+            if n >= 3:
+                rows.append((g, chain.NAV_SEPARATE, boom_length_m, 0, 0, 0, *at(0)))
         else:
             rows += [approach,
                      (g, chain.NAV_DOCK, order[k - 1], DOCK_TIMEOUT_S,
@@ -575,7 +655,7 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
                              stern_to(k, k + 1), *at(k)))
             else:
                 rows += [(g, chain.NAV_CLOSE_RING, order[0], DOCK_TIMEOUT_S,
-                          chain.APPROACH_SIDE_STERN, 0, *at(0)),
+                          chain.APPROACH_SIDE_STERN, 0, *meet_at),
                          (g, chain.NAV_SEPARATE, boom_length_m, 0, 0, 0, *at(k))]
         rows.append((g, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, math.nan, *at(k)))
         missions[sysid] = [item(seq, frame, cmd, _f32(p1), _f32(p2), _f32(p3), _f32(p4), x, y)

@@ -20,6 +20,7 @@ from mission import chain
 from mission.items import MissionResult, MissionType, check_item, check_plan
 from mission.planner import (
     CLEARANCE_M,
+    CLOSE_SLACK_M,
     BoatStart,
     FormationPlan,
     PlanError,
@@ -115,13 +116,15 @@ def test_last_gap_is_centred_on_the_upstream_point_of_a_circle(toward_deg: float
 def test_a_region_too_large_says_how_much_boom_is_missing() -> None:
     # R = 100 m, N = 4: R' = 102/cos(45°) = 144.25 m, chords R'√2 = 204.0 m. A boom at
     # fill 0.8 must be 255.0 m, 225 m more than 30 m, four times: 900 m missing.
-    # Enough boats: 204 tan(π/N) <= 24 m, i.e. N >= 26.8, so 27.
+    # Enough boats: the chords 2·102 tan(π/N) <= 24 m need N >= 27, and the closing reach
+    # (102/cos(π/N))·k(N) <= 30 − 2 m, k² = 1 + cos²(π/N) − 2cos(π/N)cos(3π/N), needs
+    # N >= 35 (27.4 m at 35, 28.3 m at 34).
     with pytest.raises(PlanError) as err:
         plan_formation(Region.from_circle(LAT0, LON0, 100.0),
                        boats_at([(-200.0, 5.0 * i) for i in range(4)]), 30.0, 4)
     text = str(err.value)
     assert "900.0 m of boom is missing" in text
-    assert "booms of 255.0 m" in text and "27 boats" in text
+    assert "booms of 255.0 m" in text and "35 boats" in text
 
 
 def test_two_boats_enclose_a_small_spill_in_the_lens_of_their_booms() -> None:
@@ -149,10 +152,11 @@ def test_two_boats_enclose_a_small_spill_in_the_lens_of_their_booms() -> None:
 @pytest.mark.parametrize(("n", "boom_m"), [(2, 30.0), (3, 20.0), (4, 10.0), (6, 10.0),
                                            (16, 20.0)])
 def test_the_largest_circle_plans_and_a_little_larger_does_not(n: int, boom_m: float) -> None:
-    # N = 4, L = 10 m by hand: 8 / (2 tan 45°) − 2 = 2 m.
+    # N = 4, L = 10 m by hand: the chords allow 8 / (2 tan 45°) − 2 = 2 m, the closing
+    # reach (10 − 2) cos 45° / √(1 + ½ + 1) − 2 = 1.578 m, which wins.
     r = largest_circle_radius_m(n, boom_m)
     if (n, boom_m) == (4, 10.0):
-        assert r == pytest.approx(2.0)
+        assert r == pytest.approx(8 * math.cos(math.pi / 4) / math.sqrt(2.5) - 2)
     boats = boats_at([(-60.0, 5.0 * i) for i in range(n)])
     plan_formation(Region.from_circle(LAT0, LON0, r - 0.02), boats, boom_m, n)
     with pytest.raises(PlanError):
@@ -160,12 +164,16 @@ def test_the_largest_circle_plans_and_a_little_larger_does_not(n: int, boom_m: f
 
 
 def test_fifty_boats_round_a_large_circle() -> None:
-    # R = 100 m: R' = 102/cos(π/50) = 102.202 m, chords 2R' sin(π/50) = 12.84 m <= 16 m.
+    # R = 90 m: R' = 92/cos(π/50) = 92.18 m, chords 2R' sin(π/50) = 11.58 m <= 16 m, and the
+    # closing reach R'·k(50) = 17.3 m <= 20 − 2 m (R = 100 m would need 19.2 m: refused).
     boats = boats_at([(-130.0 - 3.0 * (i // 10), 3.0 * (i % 10)) for i in range(50)])
-    plan = plan_formation(Region.from_circle(LAT0, LON0, 100.0), boats, 20.0, 50)
+    plan = plan_formation(Region.from_circle(LAT0, LON0, 90.0), boats, 20.0, 50)
     assert sorted(plan.order) == list(range(1, 51))
-    assert max(plan.chords_m) == pytest.approx(2 * 102 / math.cos(math.pi / 50)
+    assert max(plan.chords_m) == pytest.approx(2 * 92 / math.cos(math.pi / 50)
                                                * math.sin(math.pi / 50), abs=1e-3)
+    assert plan.close_reach_m <= 18.0
+    with pytest.raises(PlanError, match="cannot be closed"):
+        plan_formation(Region.from_circle(LAT0, LON0, 100.0), boats, 20.0, 50)
     assert all(c <= 16.0 for c in plan.chords_m)
 
 
@@ -200,8 +208,9 @@ def test_missions_are_the_contracts_item_sequence() -> None:
                 for i in items]
 
     f32 = lambda v: pytest.approx(v, rel=1e-7)  # noqa: E731
+    meet = (round(plan.meeting_point[0] * 1e7), round(plan.meeting_point[1] * 1e7))
     assert rows(s[0]) == [(spd, 1, None), (wp, 0, deg_e7[0]), (wait, 7, None),
-                          (hold, s[1], deg_e7[0]), (hold, s[3], deg_e7[0]),
+                          (hold, s[1], deg_e7[0]), (hold, s[3], meet), (sep, 30.0, deg_e7[0]),
                           (loiter, 0, deg_e7[0])]
     for k in (1, 2):
         assert rows(s[k]) == [(spd, 1, None), (wp, 0, deg_e7[k]), (wait, 7, None),
@@ -210,7 +219,7 @@ def test_missions_are_the_contracts_item_sequence() -> None:
                               (loiter, 0, deg_e7[k])]
     assert rows(s[3]) == [(spd, 1, None), (wp, 0, deg_e7[3]), (wait, 7, None),
                           (spd, 1, None), (dock, s[2], deg_e7[2]), (sep, 30.0, deg_e7[3]),
-                          (close, s[0], deg_e7[0]), (sep, 30.0, deg_e7[3]),
+                          (close, s[0], meet), (sep, 30.0, deg_e7[3]),
                           (loiter, 0, deg_e7[3])]
     for sysid, items in plan.missions.items():
         assert [i.seq for i in items] == list(range(len(items)))
@@ -234,8 +243,11 @@ def test_a_holder_shows_its_stern_to_the_boat_docking_with_it() -> None:
                 continue
             docker = plan.order.index(int(i.param1))
             (xd, yd), (xk, yk) = pts[docker], pts[k]
+            if (i.x, i.y) != (round(plan.stations[sysid][0] * 1e7),
+                              round(plan.stations[sysid][1] * 1e7)):  # at the meeting point
+                xk, yk = en(i.lat_deg, i.lon_deg)
             bearing = math.degrees(math.atan2(xk - xd, yk - yd)) % 360  # docker -> holder
-            assert i.param4 == pytest.approx(bearing, abs=0.01)
+            assert i.param4 == pytest.approx(bearing, abs=0.2)  # M is rounded to 1e-7°
 
 
 def test_boats_on_the_wrong_side_route_round_the_spill() -> None:
@@ -326,7 +338,7 @@ def test_properties_of_every_plan(shape: tuple[Region, Polygon], n: int, boom_m:
     try:
         plan = plan_formation(region, boats, boom_m, n, current_toward_rad=current, fill=fill)
     except PlanError as exc:
-        assert "too large" in str(exc)
+        assert "too large" in str(exc) or "cannot be closed" in str(exc)
         event("too large")
         return
     event("planned")
@@ -345,6 +357,13 @@ def test_properties_of_every_plan(shape: tuple[Region, Polygon], n: int, boom_m:
         mids = [c.interpolate(0.5, normalized=True) for c in chords_en(plan)]
         reach = [m.x * u[0] + m.y * u[1] for m in mids]
         assert reach[-1] <= min(reach) + max(plan.chords_m) / 2 + 1e-6
+    # The boats that close the ring meet within reach of their other neighbours: the
+    # meeting point lies on the last gap's chord, each tether L − slack at most.
+    pts = stations_en(plan)
+    meet = Point(*en(*plan.meeting_point))
+    assert LineString([pts[-1], pts[0]]).distance(meet) < 0.01
+    for other in (pts[1], pts[-2]):
+        assert meet.distance(Point(other)) <= boom_m - CLOSE_SLACK_M + 0.01
     # Every mission is accepted as uploaded.
     for items in plan.missions.values():
         assert all(check_item(i, MissionType.MISSION) is MissionResult.ACCEPTED for i in items)
