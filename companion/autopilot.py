@@ -27,6 +27,7 @@ from companion.compensator import Compensator, CompensatorGains
 from companion.disturbance import DisturbanceEstimator, Health
 from companion.docking.dock_mode import DockEnd, DockLoop
 from companion.docking.partners import Partners
+from companion.docking.sarsa_servo import DockLearning
 from companion.failsafe import Failsafes
 from companion.geo import LocalFrame
 from companion.heading_speed import HeadingSpeedController, HeadingSpeedGains
@@ -153,6 +154,8 @@ class Autopilot:
         """The hull's contact switch, as last read."""
         self.dock_loop: DockLoop | None = None
         """The dock in progress or last ended (DOCK mode), for the dock command's ACKs."""
+        self.dock_learning = DockLearning()
+        """What SARSA(λ) docks have learned (DOCK_LAW 2); its file is set by the runtime."""
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
         self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,
@@ -382,7 +385,7 @@ class Autopilot:
             partner, timeout_s, now, self.nav, self.params, self.partners,
             lambda: self.cruise_speed_m_s,
             lambda: self.vision.report if self.vision is not None else NOT_YET,
-            lambda: self.contact is not None and self.contact.touching)
+            lambda: self.contact is not None and self.contact.touching, self.dock_learning)
         changed = self.mode is not Mode.DOCK
         self.modes.mode = Mode.DOCK  # so that _enter keeps the new loop
         self._enter(Mode.DOCK)

@@ -32,6 +32,7 @@ from autopilot_bridge.vehicle import MavlinkVehicle
 from companion.autopilot import Autopilot, Severity
 from companion.boards import Boards
 from companion.clock import Clock, WallClock
+from companion.docking.sarsa_servo import Q_FILE
 from companion.loop_timing import LoopTiming
 from companion.modes import Mode
 from companion.worker import LockstepWorker, Stamped, ThreadWorker, Worker
@@ -85,6 +86,8 @@ def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
     missions = MissionStore(state_dir / "missions.json" if state_dir else None)
     ap = Autopilot(params, boards, clock, missions,
                    home_is_item_zero=Identity.from_params(params).is_ardupilot)
+    if state_dir is not None:  # what SARSA(λ) docks learn is kept beside the parameters
+        ap.dock_learning.path = state_dir / Q_FILE
     signing = SigningConfig.for_state_dir(state_dir, signing_key)
     return Boat(ap, MavlinkVehicle(ap, router, link_clock, signing), state_dir)
 

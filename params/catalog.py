@@ -14,13 +14,13 @@ from companion import (
     mixer,
 )
 from companion.can import params as can_params
-from companion.docking import dock_mode, ibvs, loop_switch, pid_servo, sarsa
+from companion.docking import dock_mode, ibvs, loop_switch, pid_servo, sarsa, sarsa_servo
 from params.metadata import parameter_metadata_json
 from params.registry import ParamDef, check_catalog
 
 OWNERS = (identity, autopilot, camera, compensator, disturbance, failsafe, guidance,
           heading_speed, mixer, can_params, signing, ibvs, loop_switch, pid_servo, sarsa,
-          dock_mode)
+          dock_mode, sarsa_servo)
 
 
 def all_params() -> list[ParamDef]:

@@ -3,7 +3,8 @@
 The outer loop of the DOCK mode (paper Fig. 7): `LoopSwitch` chooses between loop B,
 line-of-sight guidance (`guidance.LineOfSight`) towards the partner's last heard
 GLOBAL_POSITION_INT, and loop A, the visual servo on the vision report (IBVS, Eq. 7,
-or the PID baseline; `DOCK_LAW`). The inner loop is the cascade's, unchanged. The dock
+the PID baseline, or SARSA(λ) learning on line, `sarsa_servo`; `DOCK_LAW`). The inner
+loop is the cascade's, unchanged. The dock
 ends in contact (the hull's contact reading, through the boards seam) or aborts on
 `DOCK_TIMEOUT` or on the target unseen for `DOCK_ABORT_S` once it had been acquired;
 the mode then goes to HOLD and the reason is said (`Autopilot._on_dock_end`).
@@ -29,6 +30,7 @@ from companion.docking.ibvs import (
 from companion.docking.loop_switch import Loop, LoopSwitch, SwitchConfig
 from companion.docking.partners import Partners
 from companion.docking.pid_servo import PidGains, PidServo
+from companion.docking.sarsa_servo import DockLearning, SarsaServo
 from companion.guidance import LineOfSight
 from companion.navigation import BodyState, Navigation
 from companion.setpoints import STOP, Setpoint
@@ -40,13 +42,14 @@ PARAMS = (
              "Docking: abort to HOLD when no contact this long after the dock command."),
     ParamDef("DOCK_ABORT_S", ParamType.REAL32, 5.0, 0.5, 60.0, "s",
              "Docking: abort to HOLD when the acquired target is unseen this long."),
-    ParamDef("DOCK_LAW", ParamType.INT32, 0, 0, 1, "",
-             "Docking: the visual servo of loop A.", values=((0, "IBVS"), (1, "PID"))),
+    ParamDef("DOCK_LAW", ParamType.INT32, 0, 0, 2, "",
+             "Docking: the visual servo of loop A.",
+             values=((0, "IBVS"), (1, "PID"), (2, "SARSA"))),
     ParamDef("DOCK_GPS_STALE", ParamType.REAL32, 3.0, 0.2, 30.0, "s",
              "Docking: loop B stops when the partner's position is older than this."),
 )
 
-LAW_IBVS, LAW_PID = 0, 1
+LAW_IBVS, LAW_PID, LAW_SARSA = 0, 1, 2
 RELEG_M = 0.5  # loop B draws a new leg when the partner has moved this far
 
 
@@ -62,7 +65,9 @@ class DockLoop:
 
     def __init__(self, partner: int, timeout_s: float, now_s: float, nav: Navigation,
                  params: ParamStore, partners: Partners, cruise_m_s: Callable[[], float],
-                 vision: Callable[[], TargetReport], touching: Callable[[], bool]) -> None:
+                 vision: Callable[[], TargetReport], touching: Callable[[], bool],
+                 learning: DockLearning | None = None) -> None:
+        """`learning`: the SARSA table kept between docks (DOCK_LAW 2); a fresh H without."""
         self.partner = partner
         self.started_s = now_s
         self.deadline_s = now_s + timeout_s
@@ -76,7 +81,12 @@ class DockLoop:
         self.camera = CameraConfig.from_params(params)
         self.ibvs = IbvsGains.from_params(params)
         self.pid = PidServo(PidGains.from_params(params), self.ibvs)
-        self.end: DockEnd | None = None
+        self.law = int(params.get("DOCK_LAW"))  # fixed for the dock: a learner mid-dock stays
+        self.sarsa = (SarsaServo(params, self.ibvs, learning or DockLearning())
+                      if self.law == LAW_SARSA else None)
+        self.seen_px: list[tuple[float, float]] = []
+        """(capture time, horizontal centroid error) of each fresh report loop A used."""
+        self._end: DockEnd | None = None
         self.progress = 0
         self.acquired = False
         self._leg: LineOfSight | None = None
@@ -85,6 +95,21 @@ class DockLoop:
         self._acq_range_m: float | None = None
         self._last_seen_s: float | None = None
         self._last: Setpoint = STOP
+
+    @property
+    def end(self) -> DockEnd | None:
+        """How the dock ended (None: under way). Setting it ends the dock, whoever ends it
+        (contact here, a cancel or another mode in the autopilot): the learner's episode
+        ends with it and its table is kept."""
+        return self._end
+
+    @end.setter
+    def end(self, value: DockEnd | None) -> None:
+        first = self._end is None and value is not None
+        self._end = value
+        if first and self.sarsa is not None:
+            assert value is not None
+            self.sarsa.finish(value.success)
 
     def update(self, state: BodyState) -> Setpoint:
         now = state.time_s
@@ -107,6 +132,8 @@ class DockLoop:
             return self._finish(False, f"Dock: target {self.partner} lost", now)
         if loop is Loop.VISION:
             return self._servo(report, state)
+        if self.sarsa is not None and self.acquired:
+            self.sarsa.lost()  # loop A handed back to B: a break for the learner
         return self._approach(state)
 
     def _approach(self, state: BodyState) -> Setpoint:
@@ -136,9 +163,14 @@ class DockLoop:
             self._acq_range_m = max(report.range_m - self.ibvs.standoff_m, 1e-3)
         closed = 1 - (report.range_m - self.ibvs.standoff_m) / self._acq_range_m
         self.progress = max(self.progress, 25 if closed <= 0 else 50 + min(49, int(49 * closed)))
-        if int(self.params.get("DOCK_LAW")) == LAW_PID:
+        error_px = u_px - self.camera.width_px / 2
+        if not self.seen_px or report.capture_s > self.seen_px[-1][0]:
+            self.seen_px.append((report.capture_s, error_px))
+        if self.law in (LAW_PID, LAW_SARSA):
             x, y = normalised(u_px, v_px, self.camera)
-            cmd = self.pid.update(x, depth_m(report.range_m, x, y), report.capture_s)
+            z_m = depth_m(report.range_m, x, y)
+            cmd = (self.pid.update(x, z_m, report.capture_s) if self.sarsa is None
+                   else self.sarsa.update(error_px, z_m, report.capture_s))
             self._last = heading_speed_setpoint(cmd, state.heading_rad, self.ibvs)
         else:
             self._last = servo_from_pixels(u_px, v_px, report.range_m, state.heading_rad,
