@@ -34,6 +34,7 @@ import numpy as np
 
 from autopilot_bridge.link import free_loopback_port, open_link
 from companion.camera import CameraConfig
+from companion.clock import thread_cpu_s
 from companion.docking.dock_mode import LAW_SARSA
 from sim.camera import CameraFrame
 from sim.scenarios import SCENARIOS
@@ -87,6 +88,9 @@ class TrialResult:
     """(time, Q(s, a) of the action taken), SARSA only (the paper's Fig. 12)."""
     q_table: tuple[tuple[float, ...], ...] | None = None
     """The SARSA table after the trial (what the next trial of a chain starts from)."""
+    cpu_s: float = 0.0
+    """CPU time the trial took (its thread's): the grid's cost, whatever else loads the
+    machine."""
 
     @property
     def rms_error_px(self) -> float:
@@ -196,6 +200,7 @@ def run_trial(spec: TrialSpec, state_dir: Path | None = None) -> TrialResult:
     """One seeded dock; deterministic for a given spec. `state_dir`: the boats' state
     (boat 1's SARSA table is `boat-1/dock_q.txt` there); None keeps it in memory."""
     sink = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")  # the streams need a link
+    cpu0 = thread_cpu_s()
     sitl = Sitl(2, [sink], seed=spec.seed, speedup=0.0, vision=True, state_dir=state_dir,
                 scenario=SCENARIOS[spec.scenario], gps_outages_per_h=0.0)
     for boat in sitl.boats:  # telemetry on simulated time, served every tick: see `tick`
@@ -205,9 +210,11 @@ def run_trial(spec: TrialSpec, state_dir: Path | None = None) -> TrialResult:
     sitl.boats[1].autopilot.vision = None
     del sitl.cameras[1:], sitl.frame_sources[1:]
     try:
-        return _run(sitl, spec)
+        result = _run(sitl, spec)
     finally:
         sitl.close()
+    result.cpu_s = thread_cpu_s() - cpu0
+    return result
 
 
 def _run(sitl: Sitl, spec: TrialSpec) -> TrialResult:

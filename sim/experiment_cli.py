@@ -76,13 +76,15 @@ def main(argv: list[str]) -> int:
         executor.shutdown()
     wall_s = perf_s() - start
     rows = [dx.figures(c, by_cell[c]) for c in cells]
+    cpu_s = sum(r.cpu_s for rs in by_cell.values() for r in rs)
     meta = {"trials_per_cell": trials, "chain": chain_len, "seed": args.seed,
-            "params": dict(params), "wall_s": round(wall_s, 1),
+            "params": dict(params), "wall_s": round(wall_s, 1), "cpu_s": round(cpu_s, 1),
             "executor": f"dask {args.dask}" if args.dask else f"{args.jobs} processes"}
     dx.write_tables(args.out, rows, meta, by_cell)
     if not args.no_plots:
         dx.plot(args.out, by_cell, chain_len)
     print(dx.markdown(rows))
-    print(f"{len(cells) * trials} trials in {wall_s:.0f} s ({meta['executor']}); "
+    print(f"{len(cells) * trials} trials in {wall_s:.0f} s ({meta['executor']}), "
+          f"{cpu_s:.0f} CPU-s ({cpu_s / (len(cells) * trials):.2f} a trial); "
           f"tables and figures in {args.out}/")
     return 0
