@@ -20,7 +20,7 @@ Figures per cell: success rate; docking time (command to first hull contact) med
 and p90 over the successes; RMS true centroid error and oscillation amplitude
 (`docking_trial.oscillation_amplitude`), means over trials; Q-value variance, the
 variance over a trial of Q(s, a) of the actions taken (the paper's Fig. 12 measure),
-mean over trials (SARSA only).
+mean over trials (SARSA only); the hulls' closing speed at contact, median.
 """
 
 from __future__ import annotations
@@ -121,6 +121,7 @@ class CellFigures:
     rms_error_px: float
     oscillation_px: float
     q_variance: float
+    contact_speed_m_s: float
 
     @property
     def success_rate(self) -> float:
@@ -132,7 +133,8 @@ class CellFigures:
                 "scenario": self.cell.scenario, "trials": self.trials,
                 "success_rate": self.success_rate, "median_s": self.median_s,
                 "p90_s": self.p90_s, "rms_error_px": self.rms_error_px,
-                "oscillation_px": self.oscillation_px, "q_variance": self.q_variance}
+                "oscillation_px": self.oscillation_px, "q_variance": self.q_variance,
+                "contact_speed_m_s": self.contact_speed_m_s}
 
 
 def _mean(values: Iterable[float]) -> float:
@@ -147,7 +149,9 @@ def figures(cell: Cell, results: Sequence[TrialResult]) -> CellFigures:
         float(np.median(times)) if times else math.nan,
         float(np.percentile(times, 90)) if times else math.nan,
         _mean(r.rms_error_px for r in results), _mean(r.oscillation_px for r in results),
-        _mean(r.q_variance for r in results) if cell.law == LAW_SARSA else math.nan)
+        _mean(r.q_variance for r in results) if cell.law == LAW_SARSA else math.nan,
+        float(np.median(speeds)) if (speeds := [r.contact_speed_m_s for r in results
+                                                if r.contact_speed_m_s is not None]) else math.nan)
 
 
 def _fmt(v: object, digits: int = 1) -> str:
@@ -158,13 +162,13 @@ def _fmt(v: object, digits: int = 1) -> str:
 
 def markdown(rows: Sequence[CellFigures]) -> str:
     lines = ["| law | rejection | scenario | trials | success | median s | p90 s | "
-             "RMS error px | oscillation px | Q variance |", "|---" * 10 + "|"]
+             "RMS error px | oscillation px | Q variance | contact m/s |", "|---" * 11 + "|"]
     for f in rows:
         r = f.row()
         lines.append(f"| {r['law']} | {r['rejection']} | {r['scenario']} | {f.trials} | "
                      f"{f.successes}/{f.trials} | {_fmt(f.median_s, 2)} | {_fmt(f.p90_s, 2)} | "
                      f"{_fmt(f.rms_error_px)} | {_fmt(f.oscillation_px)} | "
-                     f"{_fmt(f.q_variance, 3)} |")
+                     f"{_fmt(f.q_variance, 3)} | {_fmt(f.contact_speed_m_s, 2)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -179,7 +183,8 @@ def write_tables(out: Path, rows: Sequence[CellFigures], meta: dict[str, object]
     trials = [{"law": LAW_NAMES[c.law], "rejection": c.dist_enable, "scenario": c.scenario,
                "seed": r.spec.seed, "success": r.success, "reason": r.reason,
                "time_s": r.time_s, "rms_error_px": _json_value(r.rms_error_px),
-               "oscillation_px": r.oscillation_px, "q_variance": _json_value(r.q_variance)}
+               "oscillation_px": r.oscillation_px, "q_variance": _json_value(r.q_variance),
+               "contact_speed_m_s": r.contact_speed_m_s, "cpu_s": round(r.cpu_s, 3)}
               for c, rs in by_trial.items() for r in rs]
     (out / "docking.json").write_text(json.dumps(
         {"meta": meta, "cells": [{k: _json_value(v) for k, v in f.row().items()} for f in rows],
@@ -195,8 +200,8 @@ def write_tables(out: Path, rows: Sequence[CellFigures], meta: dict[str, object]
 
 def plot(out: Path, by_trial: dict[Cell, list[TrialResult]], chain_len: int) -> list[Path]:
     """Fig. 12 (Q of the executed policy against time, rejection off | on), Fig. 13 and 15
-    (centroid error against time, PID | SARSA, noisy and river), and docking time over the
-    trials of a chain (the paper's 7 s → 5 s)."""
+    (centroid error against time, PID | SARSA, noisy and river), and SARSA's docking time
+    against PID's over the trials of a chain (the paper's 7 s → 5 s as its trials went on)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -234,16 +239,24 @@ def plot(out: Path, by_trial: dict[Cell, list[TrialResult]], chain_len: int) -> 
         axes[0].set_ylabel("centroid error px (as seen)")
         written.append(_save(fig, out / f"{name}.png"))
 
+    # Over the trials of a chain, SARSA's time less PID's on the same seed (the same start,
+    # drift and sea): what the start pose adds cancels, what the learner learned remains.
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    for c, rs in by_trial.items():
-        if c.scenario != "river":
-            continue
-        per_k = [[r.time_s for r in rs[k::chain_len] if r.success and r.time_s is not None]
-                 for k in range(chain_len)]
-        ax.plot(range(1, chain_len + 1), [np.median(v) if v else np.nan for v in per_k],
-                "o-" if c.law == LAW_SARSA else "s--", label=c.name)
-    ax.set_xlabel("trial within a chain")
-    ax.set_ylabel("median docking time s")
+    for scenario in SCENARIOS:
+        for dist in (False, True):
+            rl, pid = cell(LAW_SARSA, dist, scenario), cell(LAW_PID, dist, scenario)
+            if not rl or not pid:
+                continue
+            diffs = [[a.time_s - b.time_s for a, b in zip(rl[k::chain_len], pid[k::chain_len],
+                                                          strict=True)
+                      if a.time_s is not None and b.time_s is not None]
+                     for k in range(chain_len)]
+            ax.plot(range(1, chain_len + 1), [np.median(d) if d else np.nan for d in diffs],
+                    "o-" if dist else "o:",
+                    label=f"{scenario}, rejection {'on' if dist else 'off'}")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("trial within a chain (the learner carries its table along)")
+    ax.set_ylabel("SARSA − PID docking time s\n(same seed, median over chains)")
     _legend(ax)
     written.append(_save(fig, out / "docking_time_over_trials.png"))
     return written

@@ -37,6 +37,7 @@ from companion.camera import CameraConfig
 from companion.clock import thread_cpu_s
 from companion.docking.dock_mode import LAW_SARSA
 from sim.camera import CameraFrame
+from sim.fleet import Contact
 from sim.scenarios import SCENARIOS
 from sim.sitl import Sitl
 
@@ -88,6 +89,8 @@ class TrialResult:
     """(time, Q(s, a) of the action taken), SARSA only (the paper's Fig. 12)."""
     q_table: tuple[tuple[float, ...], ...] | None = None
     """The SARSA table after the trial (what the next trial of a chain starts from)."""
+    contact_speed_m_s: float | None = None
+    """The hulls' closing speed at first contact (the contact sensor's)."""
     cpu_s: float = 0.0
     """CPU time the trial took (its thread's): the grid's cost, whatever else loads the
     machine."""
@@ -241,21 +244,23 @@ def _run(sitl: Sitl, spec: TrialSpec) -> TrialResult:
     t0 = sitl.world.time_s
     dock = ap.dock_loop
     result = TrialResult(spec, False, "", None)
-    contact_s: float | None = None
+    contact: Contact | None = None
     in_a: list[tuple[float, float]] = []  # spans of time loop A steered
     while dock.end is None and sitl.world.time_s - t0 < DOCK_TIMEOUT_S + 1.0:
         tick(sitl)
         now = sitl.world.time_s
-        if contact_s is None and any(c.boats == (0, 1) for c in sitl.contacts.events):
-            contact_s = next(c.time_s for c in sitl.contacts.events if c.boats == (0, 1))
+        if contact is None:
+            contact = next((c for c in sitl.contacts.events if c.boats == (0, 1)), None)
         if dock.switch.loop.value == "A":
             if in_a and in_a[-1][1] >= now - 2 * sitl.world.spec.dt_s:
                 in_a[-1] = (in_a[-1][0], now)
             else:
                 in_a.append((now, now))
     result.reason = dock.end.reason if dock.end else "trial ran out"
-    result.success = bool(dock.end and dock.end.success and contact_s is not None)
-    result.time_s = contact_s - t0 if contact_s is not None else None
+    result.success = bool(dock.end and dock.end.success and contact is not None)
+    if contact is not None:
+        result.time_s = contact.time_s - t0
+        result.contact_speed_m_s = contact.closing_speed_m_s
     result.seen_px = [(t - t0, e) for t, e in dock.seen_px]
     result.error_px = [(t - t0, e) for t, e, r in truth.samples
                        if r >= NEAR_M and any(a <= t <= b for a, b in in_a)]

@@ -9,6 +9,21 @@ ends in contact (the hull's contact reading, through the boards seam) or aborts 
 `DOCK_TIMEOUT` or on the target unseen for `DOCK_ABORT_S` once it had been acquired;
 the mode then goes to HOLD and the reason is said (`Autopilot._on_dock_end`).
 
+Speed in loop A is the servo's depth law, u = λ (Z − Z_d) (DOCK_IBVS_GAIN), but never
+below DOCK_SPD_TOUCH while the target is ahead, and at most DOCK_SPD_TOUCH once the target,
+last ranged within `TOUCH_RANGE_M`, is no longer ranged: inside 1–1.6 m the partner fills
+or leaves the frame, or the tracker lets it go, and the last metre is flown blind on the
+last command. Measured (river, 12 seeds, PID; `corral experiment docking` trials):
+
+| λ 1/s | touch m/s | median s | p90 s | contact m/s (median / max) |
+|---|---|---|---|---|
+| 0.5 | — | 5.34 | 5.99 | 0.34 / 0.61 (the old defaults) |
+| 0.6 | — | 4.68 | 5.22 | 0.45 / 0.82 |
+| 1.0 | — | 3.84 | 4.34 | 0.93 / 1.05 (the blind last metre at full speed) |
+| 1.0 | 0.3 | 4.72 | 5.13 | 0.36 / 0.64 |
+| 1.0 | 0.4 | 4.50 | 4.93 | 0.43 / 0.65 (the defaults) |
+| 1.0 | 0.5 | 4.31 | 4.64 | 0.56 / 0.73 |
+
 Progress as the command protocol reports it: 0–24 approach (by distance closed),
 25 acquired (loop A), 50–99 servo (by range closed), 100 contact.
 """
@@ -33,7 +48,7 @@ from companion.docking.pid_servo import PidGains, PidServo
 from companion.docking.sarsa_servo import DockLearning, SarsaServo
 from companion.guidance import LineOfSight
 from companion.navigation import BodyState, Navigation
-from companion.setpoints import STOP, Setpoint
+from companion.setpoints import STOP, HeadingSpeed, Setpoint
 from companion.vision.pipeline import TargetReport
 from params import ParamDef, ParamStore, ParamType
 
@@ -45,12 +60,16 @@ PARAMS = (
     ParamDef("DOCK_LAW", ParamType.INT32, 0, 0, 2, "",
              "Docking: the visual servo of loop A.",
              values=((0, "IBVS"), (1, "PID"), (2, "SARSA"))),
+    ParamDef("DOCK_SPD_TOUCH", ParamType.REAL32, 0.4, 0.0, 1.0, "m/s",
+             "Docking: loop A's surge is never below this, and the last metre (too near to "
+             "range) at no more than this (0: the servo's own surge throughout)."),
     ParamDef("DOCK_GPS_STALE", ParamType.REAL32, 3.0, 0.2, 30.0, "s",
              "Docking: loop B stops when the partner's position is older than this."),
 )
 
 LAW_IBVS, LAW_PID, LAW_SARSA = 0, 1, 2
 RELEG_M = 0.5  # loop B draws a new leg when the partner has moved this far
+TOUCH_RANGE_M = 2.0  # DOCK_SPD_TOUCH caps the blind approach after a sighting this near
 
 
 @dataclass(frozen=True)
@@ -81,6 +100,7 @@ class DockLoop:
         self.camera = CameraConfig.from_params(params)
         self.ibvs = IbvsGains.from_params(params)
         self.pid = PidServo(PidGains.from_params(params), self.ibvs)
+        self.touch_m_s = params.get("DOCK_SPD_TOUCH")
         self.law = int(params.get("DOCK_LAW"))  # fixed for the dock: a learner mid-dock stays
         self.sarsa = (SarsaServo(params, self.ibvs, learning or DockLearning())
                       if self.law == LAW_SARSA else None)
@@ -93,6 +113,7 @@ class DockLoop:
         self._leg_end: tuple[float, float] | None = None
         self._start_m: float | None = None
         self._acq_range_m: float | None = None
+        self._range_m: float | None = None  # the last range loop A used
         self._last_seen_s: float | None = None
         self._last: Setpoint = STOP
 
@@ -157,8 +178,15 @@ class DockLoop:
     def _servo(self, report: TargetReport, state: BodyState) -> Setpoint:
         fresh = report.found and report.age_s(state.time_s) <= self.switch.cfg.stale_s
         if not fresh or report.centroid_px is None or report.range_m is None:
+            if (self.touch_m_s > 0 and self._range_m is not None
+                    and self._range_m <= TOUCH_RANGE_M and isinstance(self._last, HeadingSpeed)):
+                # last ranged within TOUCH_RANGE_M and now unranged (the hull fills or leaves
+                # the frame, or the tracker let go): the last metre, blind, at the touch speed
+                self._last = HeadingSpeed(self._last.heading_rad,
+                                          min(self._last.surge_m_s, self.touch_m_s))
             return self._last  # between sightings: hold the last servo command
         u_px, v_px = report.centroid_px
+        self._range_m = report.range_m
         if self._acq_range_m is None:
             self._acq_range_m = max(report.range_m - self.ibvs.standoff_m, 1e-3)
         closed = 1 - (report.range_m - self.ibvs.standoff_m) / self._acq_range_m
@@ -175,6 +203,10 @@ class DockLoop:
         else:
             self._last = servo_from_pixels(u_px, v_px, report.range_m, state.heading_rad,
                                            self.ibvs, self.camera)
+        if self.touch_m_s > 0 and isinstance(self._last, HeadingSpeed):
+            # never slower than the touch speed ahead: the dock ends in contact
+            self._last = HeadingSpeed(self._last.heading_rad,
+                                      max(self._last.surge_m_s, self.touch_m_s))
         return self._last
 
     def _finish(self, success: bool, reason: str, now_s: float) -> Setpoint:

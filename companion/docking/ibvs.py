@@ -59,8 +59,9 @@ from companion.vision.bearing import focal_px
 from params import ParamDef, ParamStore, ParamType
 
 PARAMS = (
-    ParamDef("DOCK_IBVS_GAIN", ParamType.REAL32, 0.5, 0.01, 5.0, "1/s",
-             "IBVS gain λ of v = −λ L⁺ e (paper Eq. 7): the rate the image error decays."),
+    ParamDef("DOCK_IBVS_GAIN", ParamType.REAL32, 1.0, 0.01, 5.0, "1/s",
+             "IBVS gain λ of v = −λ L⁺ e (paper Eq. 7): the rate the image error decays; "
+             "also the depth law's u = λ (Z − Z_d) of the PID and SARSA servos."),
     ParamDef("DOCK_STANDOFF", ParamType.REAL32, 0.6, 0.0, 5.0, "m",
              "Depth of the target from the lens at contact (the depth setpoint Z_d)."),
     ParamDef("DOCK_HDG_HOR", ParamType.REAL32, 1.0, 0.05, 10.0, "s",
