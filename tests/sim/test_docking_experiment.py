@@ -45,7 +45,7 @@ def test_a_sarsa_dock_learns_into_the_boats_state_dir_and_a_frozen_one_does_not(
     assert np.array_equal(np.array(frozen.q_table), table)
 
 
-def test_the_grid_on_a_dask_cluster_gives_the_local_pools_trials() -> None:
+def test_the_grid_on_a_dask_cluster_gives_the_same_trials_as_this_process() -> None:
     distributed = pytest.importorskip("distributed")
     cell = dx.Cell(LAW_SARSA, True, "river")
     with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,

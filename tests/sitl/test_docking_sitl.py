@@ -116,6 +116,28 @@ def test_a_boat_commanded_to_dock_makes_contact_and_reports_it(scenario: str, ca
         scene.close()
 
 
+def test_a_sarsa_dock_commanded_over_mavlink_makes_contact_and_keeps_what_it_learned(
+        caplog) -> None:
+    """DOCK_LAW 2: SARSA(λ) steers loop A, learning on line; the table the next dock
+    starts from is the one this dock left (no state dir: kept in memory)."""
+    import numpy as np
+
+    from companion.docking.sarsa import SarsaConfig, initial_table
+
+    caplog.set_level(logging.INFO, logger="corral.docking.switch")
+    scene = Scene(seed=1, scenario="river")
+    try:
+        scene.ap.params.set("DOCK_LAW", 2)
+        _dock_and_check(scene, caplog)
+        servo = scene.ap.dock_loop.sarsa
+        assert servo is not None and servo.steps > 5
+        kept = scene.ap.dock_learning.table
+        assert kept is not None and not np.array_equal(kept, initial_table(SarsaConfig()))
+        assert np.array_equal(kept, servo.learner.q)
+    finally:
+        scene.close()
+
+
 def _dock_and_check(scene: Scene, caplog) -> None:
     scene.ready()
     t0 = scene.sitl.world.time_s
