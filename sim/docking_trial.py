@@ -1,7 +1,7 @@
 """One docking trial on the whole stack: two SITL boats, rendered cameras, the vision
 pipeline, the autopilot's DOCK mode, the simulator's contact sensor.
 
-The trial of `corral experiment docking` (and of the dock bench figures in
+The trial of `corral experiment docking` (and of the speed sweep in
 docs/docking.md): boat 1 is told to dock with boat 2 through `Autopilot.dock`, the
 method the MAVLink dock command calls (the command protocol itself is tested in
 tests/sitl/test_docking_sitl.py; here no GCS link is opened, which keeps a trial
@@ -20,8 +20,7 @@ boats are put back in the drawn pose (`place`), and the dock is commanded.
 Truth for the figures is the simulator's, never the controller's: the centroid error
 is where the renderer drew the partner in each frame (its box's centre, less the
 injected image noise), while loop A steers and the partner is `NEAR_M` or more from the
-lens; contact is
-the contact sensor's first touch of the two hulls.
+lens; contact is the contact sensor's first touch of the two hulls.
 """
 
 from __future__ import annotations
