@@ -41,7 +41,14 @@ from pathlib import Path
 import numpy as np
 
 from companion.docking.ibvs import IbvsGains, ServoCommand
-from companion.docking.sarsa import SarsaConfig, SarsaLambda, load_table, reward, save_table
+from companion.docking.sarsa import (
+    SarsaConfig,
+    SarsaLambda,
+    initial_table,
+    load_table,
+    reward,
+    save_table,
+)
 from params import ParamDef, ParamStore, ParamType
 from params.atomic import StateWriteError
 
@@ -72,7 +79,7 @@ class DockLearning:
         if self.table is not None and self.table.shape == (cfg.n_states, cfg.n_actions):
             return self.table
         if self.path is None:
-            self.table = SarsaLambda(cfg, self.rng).q
+            self.table = initial_table(cfg)
             return self.table
         self.table, _notices = load_table(self.path, cfg)  # each notice is logged as made
         return self.table
