@@ -107,6 +107,7 @@ class Recorder:
             line["contained_fraction"] = round(containment.fraction_inside(ring, oil), 4)
         assert self._formation is not None
         self._formation.write(json.dumps(line) + "\n")
+        self._formation.flush()  # read live, by the station's page and `corral demo`
 
     def frame(self, frame: CameraFrame) -> None:
         boat_id = frame.boat_index + 1
