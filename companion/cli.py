@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("mission.demo", "fly a simulated boat through a mission over MAVLink"),
     "vision": ("sim.vision_cli", "build the vision scale table from simulated frames"),
     "dock": ("sim.docking_cli", "train the docking learner; reset its Q table"),
+    "station": ("mission.station.cli", "the monitoring station: plan, deploy, watch a fleet"),
 }
 
 
