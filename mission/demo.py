@@ -1,98 +1,441 @@
-"""`corral demo`: one simulated boat flies a mission over MAVLink, and we say what happened.
+"""`corral demo`: N simulated boats in a river form a boom ring round a drifting spill,
+deployed by the monitoring station over MAVLink, and a report of what happened.
 
-Starts `corral sim` as its own process (as a boat's companion would run), talks to
-it with a pymavlink ground station on a loopback port, uploads a way-point circle
-round a pretend spill, arms, starts the mission, and prints each event as the
-vehicle reports it. Until chain formation exists this is the whole scenario.
+One command, headless. It starts `corral sim` as its own process (N boats, `river`, the
+companion's vision on, the formation's world file when the simulator takes one), talks to
+it only through the station (`mission.station`: MAVLink on a loopback port), plans the
+ring with the planner, deploys it (upload, download-back check, arm, AUTO, chain start),
+follows it to the closed ring, keeps it closed a while, and prints a summary: time to
+enclose, dockings tried and succeeded, oil contained by the simulator's ground truth.
+
+The report folder has the map snapshots (maps/*.png), the boats' tracks
+(trajectories.png), each docking's range over time (docking.png), the timeline
+(events.log), the summary (summary.txt, summary.json), the plan, and the tlog.
+
+Parts of the chain arrive on separate branches (the planner, the executor of the chain
+steps, the simulator's booms and oil); without one the demo still runs as far as it can
+and the summary says what did not happen and why.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import math
 import subprocess
 import sys
-import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.link import free_loopback_port
+from companion.arguments import finite_float, int_in
 from companion.clock import WallClock
-from companion.geo import LocalFrame, distance_bearing
-from mission import patterns
-from mission.gcs_client import Gcs
+from companion.geo import LocalFrame
+from mission.station import planning
+from mission.station.deploy import deploy
+from mission.station.fleet import chain_status_decoded
+from mission.station.link import FleetLink
+from mission.station.map import MapScene, draw_map
+from mission.station.station import Station
+from mission.station.view import event_line
+
+BOOM_LENGTH_M = 10.0
+SPILL_NORTH_M = 30.0  # the spill's centre, north of the boats' start line
+OIL_PARTICLES = 400
+START_RING_MARGIN_M = 12.0  # the boats start this far outside the spill's edge
+
+
+@dataclass
+class Features:
+    planner: bool
+    world_file: bool
+    chain_status: bool
+
+    def missing(self) -> list[str]:
+        out = []
+        if not self.planner:
+            out.append("no planner (mission.planner): the formation cannot be planned")
+        if not self.world_file:
+            out.append("`corral sim` takes no --world: no booms or oil in the water")
+        if not self.chain_status:
+            out.append("no CORRAL_CHAIN_STATUS in the dialect: the chain steps are not run "
+                       "by the boats' executor")
+        return out
+
+
+def features(python: str) -> Features:
+    help_text = subprocess.run([python, "-m", "companion.cli", "sim", "--help"],
+                               capture_output=True, text=True, timeout=60).stdout
+    return Features(importlib.util.find_spec("mission.planner") is not None,
+                    "--world" in help_text, chain_status_decoded())
+
+
+@dataclass
+class Scenario:
+    """The demo's water, in metres about the simulator's origin (north, east)."""
+
+    boats: int
+    spill_centre_ne_m: tuple[float, float]
+    spill_radius_m: float
+    boom_length_m: float
+    starts_ne_m: list[tuple[float, float]] = field(default_factory=list)
+
+
+def scenario(boats: int, boom_length_m: float, world_file: bool) -> Scenario:
+    # A spill the booms can ring with room to spare: N chords of BOOM_FILL x L make the
+    # perimeter, so r = 0.8 N L / (2 pi), less 15 % for the polygon's corners and slack.
+    r = 0.85 * 0.8 * boats * boom_length_m / (2 * math.pi)
+    sc = Scenario(boats, (SPILL_NORTH_M + r, 0.5 * (boats - 1) * 6.0), r, boom_length_m)
+    if world_file:  # start round the spill, outside it, as boats arriving from everywhere
+        n0, e0 = sc.spill_centre_ne_m
+        R = r + START_RING_MARGIN_M
+        sc.starts_ne_m = [(n0 + R * math.cos(2 * math.pi * k / boats + 0.3),
+                           e0 + R * math.sin(2 * math.pi * k / boats + 0.3))
+                          for k in range(boats)]
+    else:  # `corral sim` lines them up abreast, 6 m apart, heading north
+        sc.starts_ne_m = [(0.0, 6.0 * k) for k in range(boats)]
+    return sc
+
+
+def world_json(sc: Scenario, frame: LocalFrame) -> dict:
+    """The formation's world file (simboom's `corral sim --world FILE`, CHAIN_CONTRACT.md):
+    the boats' starts, the spill as a circle with its particles, the boom per boat."""
+    lat, lon = frame.to_lat_lon(*sc.spill_centre_ne_m)
+    return {"boats": [dict(zip(("lat_deg", "lon_deg"), frame.to_lat_lon(n, e), strict=True))
+                      | {"heading_deg": 0.0} for n, e in sc.starts_ne_m],
+            "spill": {"circle": {"lat_deg": lat, "lon_deg": lon, "radius_m": sc.spill_radius_m},
+                      "particles": OIL_PARTICLES},
+            "boom_length_m": [sc.boom_length_m] * sc.boats}
+
+
+@dataclass
+class DemoResult:
+    features: Features
+    boats_found: int = 0
+    planned: bool = False
+    identical: bool = False
+    started: bool = False
+    ring_closed: bool = False
+    time_to_enclose_s: float | None = None
+    """Simulated seconds from the chain's start to the ring's close (the boats' clock)."""
+    dockings: dict[str, int] = field(default_factory=lambda: {"tried": 0, "succeeded": 0})
+    oil_contained: float | None = None
+    failure: str | None = None
+    notes: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    def to_json(self) -> dict:
+        return {"boats_found": self.boats_found, "planned": self.planned,
+                "missions_identical": self.identical, "started": self.started,
+                "ring_closed": self.ring_closed, "time_to_enclose_s": self.time_to_enclose_s,
+                "dockings": self.dockings, "oil_contained": self.oil_contained,
+                "failure": self.failure, "not_available": self.features.missing(),
+                "notes": self.notes, "wall_s": round(self.wall_s, 1)}
+
+    def summary(self) -> str:
+        lines = [f"boats found: {self.boats_found}",
+                 f"missions planned: {'yes' if self.planned else 'NO'}; "
+                 f"downloaded back identical: {'yes' if self.identical else 'NO'}",
+                 f"chain formation started: {'yes' if self.started else 'NO'}",
+                 "ring: " + (f"CLOSED, {self.time_to_enclose_s:.0f} s after the start"
+                             if self.ring_closed and self.time_to_enclose_s is not None
+                             else "CLOSED" if self.ring_closed else "not closed"),
+                 f"dockings: {self.dockings['succeeded']} succeeded of "
+                 f"{self.dockings['tried']} tried",
+                 "oil contained: " + ("not measured" if self.oil_contained is None
+                                      else f"{100 * self.oil_contained:.1f} %")]
+        if self.failure:
+            lines.append(f"stopped: {self.failure}")
+        for m in self.features.missing():
+            lines.append(f"not in this build: {m}")
+        lines += self.notes
+        lines.append(f"wall time: {self.wall_s:.0f} s")
+        return "\n".join(lines)
+
+
+class Tracks:
+    """The boats' reported positions over time, for the report's plots."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, int, float, float, float | None]] = []
+        self._next_s = 0.0
+
+    def sample(self, station: Station, every_s: float = 1.0) -> None:
+        now = station.now_s()
+        if now < self._next_s:
+            return
+        self._next_s = now + every_s
+        for b in station.fleet.boats.values():
+            if b.lat_deg is not None:
+                self.rows.append((b.boot_s if b.boot_s is not None else now, b.system_id,
+                                  b.lat_deg, b.lon_deg, b.heading_deg))
+
+
+def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
+        scenario_name: str = "river", vision: bool = True, boom_length_m: float = BOOM_LENGTH_M,
+        current_toward_deg: float | None = 90.0, form_timeout_s: float = 420.0,
+        after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
+        quiet: bool = False) -> DemoResult:
+    """The whole demo into the folder `out`; times in wall seconds except where named."""
+    clock = WallClock()
+    python = sys.executable
+    feats = features(python)
+    result = DemoResult(feats)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "maps").mkdir(exist_ok=True)
+    (out / "tlogs").mkdir(exist_ok=True)
+    sc = scenario(boats, boom_length_m, feats.world_file)
+    origin = _sim_origin()
+    frame = LocalFrame(*origin)
+    port = free_loopback_port()
+    cmd = [python, "-m", "companion.cli", "sim", "--boats", str(boats), "--scenario",
+           scenario_name, "--gcs", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
+           "--seed", str(seed), "--state-dir", str(out / "state"),
+           "--tlog", str(out / "tlogs" / "sim.tlog"), "--gps-outages-per-h", "0"]
+    if vision:
+        cmd.append("--vision")
+    record = out / "truth"
+    if feats.world_file:
+        (out / "world.json").write_text(json.dumps(world_json(sc, frame), indent=1) + "\n")
+        cmd += ["--world", str(out / "world.json"), "--record", str(record)]
+    log_file = open(out / "sim.log", "wb")
+    sim = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT)
+    events_log = open(out / "events.log", "w")
+
+    def on_event(ev) -> None:  # type: ignore[no-untyped-def]
+        line = event_line(ev)
+        events_log.write(line + "\n")
+        if not quiet and (ev.kind in ("station", "chain", "lost", "discovered")
+                          or ev.severity <= M.MAV_SEVERITY_WARNING):
+            print(line, flush=True)
+
+    station = Station(FleetLink(f"udpin:127.0.0.1:{port}"), on_event=on_event)
+    tracks = Tracks()
+    station.listeners.append(lambda _ev: tracks.sample(station))
+    plan = None
+    try:
+        found = station.discover(boats, 90.0)
+        result.boats_found = len(found)
+        if len(found) < boats:
+            result.failure = f"only {len(found)} of {boats} boats came up"
+            return result
+        region = planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+                                         sc.spill_radius_m)
+        snap = _Snapshots(out / "maps", station, frame, region, snapshot_every_s)
+        snap.take("start")
+        if not feats.planner:
+            result.notes.append("nothing was deployed: no planner to make the missions")
+            return result
+        starts = [(s, station.fleet.boats[s].lat_deg, station.fleet.boats[s].lon_deg)
+                  for s in found]
+        toward = None if current_toward_deg is None else math.radians(current_toward_deg)
+        try:
+            plan, fp = planning.plan_formation(region, "spill", starts, boom_length_m,
+                                               boats, 1, toward)
+        except Exception as e:  # the planner's PlanError says why
+            result.failure = f"plan: {e}"
+            return result
+        result.planned = True
+        planning.write_plan_dir(out / "plan", plan, fp)
+        snap.plan = plan
+        d = deploy(station, plan, on_station_timeout_s=form_timeout_s)
+        result.identical = d.identical
+        result.started = d.started
+        if d.failure:
+            result.failure = d.failure
+            return result
+        f = station.formation
+        assert f is not None
+        start_boot = _boot_s(station)
+        end = clock.now_s() + form_timeout_s
+        while f.ring_closed_s is None and f.failure is None and clock.now_s() < end:
+            station.pump(0.1)
+            snap.maybe()
+        result.dockings = station.dockings()
+        if f.ring_closed_s is not None:
+            result.ring_closed = True
+            closed_boot = _boot_s(station)
+            if start_boot is not None and closed_boot is not None:
+                result.time_to_enclose_s = closed_boot - start_boot
+            snap.take("ring-closed")
+            target = (closed_boot or 0.0) + after_close_s
+            station.run_until(lambda: (_boot_s(station) or 0.0) >= target,
+                              after_close_s * 3 + 30.0)
+        elif f.failure:
+            result.failure = f.failure
+        else:
+            result.failure = f"ring not closed within {form_timeout_s:.0f} s"
+            station.stop_safely(result.failure)
+        result.dockings = station.dockings()
+        snap.take("end")
+    finally:
+        station.close()
+        sim.terminate()
+        try:
+            sim.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+            sim.wait()
+        log_file.close()
+        events_log.close()
+        result.wall_s = clock.now_s()
+        _report(out, result, tracks, plan, frame, sc, record if feats.world_file else None)
+    return result
+
+
+def _boot_s(station: Station) -> float | None:
+    times = [b.boot_s for b in station.fleet.boats.values() if b.boot_s is not None]
+    return max(times) if times else None
+
+
+def _sim_origin() -> tuple[float, float]:
+    """Where `corral sim` puts its boats: read off its own ground-truth convention, the
+    world's default origin (the same numbers `--record` writes into meta.json)."""
+    from sim.formation_truth import default_origin
+
+    return default_origin()
+
+
+class _Snapshots:
+    def __init__(self, directory: Path, station: Station, frame: LocalFrame,
+                 region: list[tuple[float, float]], every_s: float) -> None:
+        self.dir, self.station, self.frame, self.region = directory, station, frame, region
+        self.every_s = every_s
+        self.plan: planning.StationPlan | None = None
+        self._next_s = station.now_s() + every_s
+        self.count = 0
+
+    def maybe(self) -> None:
+        if self.station.now_s() >= self._next_s:
+            self._next_s = self.station.now_s() + self.every_s
+            self.take("t")
+
+    def take(self, label: str) -> Path:
+        from mission.station.snapshots import station_scene
+
+        scene = station_scene(self.station, self.plan,
+                              f"{label}: t = {self.station.now_s():.0f} s (as reported)")
+        scene.region = self.region
+        self.count += 1
+        return draw_map(self.dir / f"{self.count:03d}-{label}.png", scene, self.frame)
+
+
+def _report(out: Path, result: DemoResult, tracks: Tracks, plan, frame: LocalFrame,  # type: ignore[no-untyped-def]
+            sc: Scenario, record: Path | None) -> None:
+    """The figures that need ground truth, then the summary files."""
+    truth = None
+    if record is not None and (record / "meta.json").exists():
+        from sim import formation_truth
+
+        truth = formation_truth.read(record)
+        last = truth.last_with_oil()
+        if last is not None:
+            result.oil_contained = formation_truth.contained_fraction(last)
+            region = planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+                                             sc.spill_radius_m)
+            tf = LocalFrame(*truth.origin_lat_lon_deg)
+            scene = MapScene(
+                boats=[{"system_id": s, "lat_deg": tf.to_lat_lon(n, e)[0],
+                        "lon_deg": tf.to_lat_lon(n, e)[1], "heading_deg": math.degrees(h)}
+                       for s, (n, e, h) in last.boats.items()],
+                region=region, booms=[[tf.to_lat_lon(*p) for p in b] for b in last.booms or []],
+                oil=[tf.to_lat_lon(*p) for p in last.oil or []],
+                title=f"ground truth at t = {last.t_s:.0f} s")
+            if plan is not None:
+                scene.stations, scene.order = plan.stations, plan.order
+            draw_map(out / "maps" / "truth-final.png", scene, frame)
+        elif not truth.has_formation:
+            result.notes.append("the recording has no booms or oil: containment not measured")
+    try:
+        _plots(out, tracks, plan, frame, truth)
+    except Exception as e:  # a plot is not worth losing the summary for
+        result.notes.append(f"plots failed: {type(e).__name__}: {e}")
+    (out / "summary.json").write_text(json.dumps(result.to_json(), indent=1) + "\n")
+    (out / "summary.txt").write_text(result.summary() + "\n")
+
+
+def _plots(out: Path, tracks: Tracks, plan, frame: LocalFrame, truth) -> None:  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from mission.station.map import boat_colour
+
+    by_boat: dict[int, list[tuple[float, float, float]]] = {}
+    for t, sid, lat, lon, _h in tracks.rows:
+        n, e = frame.to_ne_m(lat, lon)
+        by_boat.setdefault(sid, []).append((t, n, e))
+    fig = Figure(figsize=(7, 7), dpi=100)
+    ax = fig.add_subplot()
+    for sid, rows in sorted(by_boat.items()):
+        ax.plot([r[2] for r in rows], [r[1] for r in rows], color=boat_colour(sid), lw=1.2,
+                label=f"boat {sid} (reported)")
+    if truth is not None and truth.samples:
+        tf = LocalFrame(*truth.origin_lat_lon_deg)
+        for sid in truth.samples[0].boats:
+            pts = [frame.to_ne_m(*tf.to_lat_lon(*s.boats[sid][:2])) for s in truth.samples
+                   if sid in s.boats]
+            ax.plot([p[1] for p in pts], [p[0] for p in pts], color=boat_colour(sid), lw=0.6,
+                    ls="--")
+    if plan is not None:
+        for sid, (lat, lon) in plan.stations.items():
+            n, e = frame.to_ne_m(lat, lon)
+            ax.plot([e], [n], "x", color=boat_colour(sid))
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_title("tracks: solid as reported over MAVLink, dashed ground truth")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
+    fig.savefig(out / "trajectories.png")
+
+    fig = Figure(figsize=(8, 4.5), dpi=100)
+    ax = fig.add_subplot()
+    if plan is not None:
+        order = plan.order
+        pairs = [(order[k], order[k - 1]) for k in range(1, len(order))] + [(order[-1], order[0])]
+        for docker, target in pairs:
+            a, b = by_boat.get(docker, []), {round(r[0]): r for r in by_boat.get(target, [])}
+            ts, ds = [], []
+            for t, n, e in a:
+                r = b.get(round(t))
+                if r is not None:
+                    ts.append(t)
+                    ds.append(math.hypot(n - r[1], e - r[2]))
+            ax.plot(ts, ds, color=boat_colour(docker), label=f"{docker} → {target}")
+    ax.set_xlabel("boat time (s)")
+    ax.set_ylabel("range to docking target (m)")
+    ax.set_title("docking: each docker's range to its target, from reported positions")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    fig.savefig(out / "docking.png")
 
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral demo", description=__doc__.splitlines()[0])
-    p.add_argument("--speedup", type=float, default=10.0, help="simulation speed-up")
-    p.add_argument("--seed", type=int, default=7)
-    p.add_argument("--waypoints", type=int, default=8)
+    p.add_argument("--boats", type=int_in(2, 50), default=6)
+    p.add_argument("--seed", type=int_in(0, 2**31), default=7)
+    p.add_argument("--speedup", type=finite_float(0.0), default=0.0,
+                   help="simulation speed-up (default 0: as fast as the machine goes)")
+    p.add_argument("--scenario", default="river")
+    p.add_argument("--no-vision", action="store_true", help="no cameras or vision on the boats")
+    p.add_argument("--boom-length", type=finite_float(1.0, 100.0), default=BOOM_LENGTH_M)
+    p.add_argument("--timeout", type=finite_float(10.0), default=420.0,
+                   help="wall seconds for the boats to reach station, and again to close")
+    p.add_argument("--after-close", type=finite_float(0.0), default=60.0,
+                   help="simulated seconds to keep the ring closed before measuring the oil")
+    p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
-
-    clock = WallClock()
-    port = free_loopback_port()
-    with tempfile.TemporaryDirectory(prefix="corral-demo-") as tmp:
-        cmd = [sys.executable, "-m", "companion.cli", "sim", "--gcs",
-               f"udpout:127.0.0.1:{port}", "--speedup", str(args.speedup), "--seed",
-               str(args.seed), "--state-dir", str(Path(tmp) / "state"),
-               "--tlog", str(Path(tmp) / "demo.tlog")]
-        log_path = Path(tmp) / "sim.log"
-        with open(log_path, "wb") as log:
-            sim = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-            gcs = Gcs(port)
-            try:
-                code = _fly(gcs, args, clock)
-            finally:
-                gcs.close()
-                sim.terminate()
-                sim.wait(timeout=10)
-        if code != 0:
-            print("--- corral sim said:\n" + log_path.read_text(errors="replace"))
-        return code
-
-
-def _fly(gcs: Gcs, args: argparse.Namespace, clock: WallClock) -> int:
-    def say(text: str) -> None:
-        print(f"[{clock.now_s():6.1f} s] {text}", flush=True)
-
-    hb = gcs.heartbeat(20.0)
-    if hb is None:
-        say("no heartbeat from the simulated boat")
-        return 1
-    say(f"boat {hb.get_srcSystem()} is up: MAV_TYPE {hb.type} (surface boat), "
-        f"mode {hb.custom_mode}")
-    if not gcs.wait_ready(20.0):
-        say("boat never became ready to arm")
-        return 1
-    pos = gcs.recv("GLOBAL_POSITION_INT", 5.0)
-    say(f"ready to arm at {pos.lat / 1e7:.6f}, {pos.lon / 1e7:.6f}")
-
-    frame = LocalFrame(pos.lat / 1e7, pos.lon / 1e7)  # as a GCS sees it: where the boat is
-    items = patterns.perimeter(frame, (25.0, 0.0), 12.0, args.waypoints)
-    result = gcs.upload(items)
-    say(f"uploaded {len(items)} way-points round a 12 m spill 25 m north of her: "
-        f"MISSION_ACK {result} ({'accepted' if result == 0 else 'refused'})")
-    if result != M.MAV_MISSION_ACCEPTED:
-        return 1
-    say(f"arm: MAV_RESULT {gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)}")
-    mark = gcs.mark()
-    say(f"mission start: MAV_RESULT {gcs.command(M.MAV_CMD_MISSION_START, 0, 0)}")
-    reached: set[int] = set()
-    shown = mark
-    end = clock.now_s() + 600.0 / max(args.speedup, 1.0) + 30.0
-    while len(reached) < len(items) and clock.now_s() < end:
-        gcs.recv("MISSION_ITEM_REACHED", 1.0, since=shown)
-        for msg in gcs.history[shown:]:
-            if msg.get_type() == "MISSION_ITEM_REACHED":
-                reached.add(msg.seq)
-                say(f"reached way-point {msg.seq}")
-            elif msg.get_type() == "STATUSTEXT":
-                say(f"boat says: {msg.text}")
-        shown = len(gcs.history)
-    last = items[-1]
-    pos = gcs.recv("GLOBAL_POSITION_INT", 5.0)
-    dist, _ = distance_bearing(pos.lat / 1e7, pos.lon / 1e7, last.x / 1e7, last.y / 1e7)
-    say(f"mission {'complete' if len(reached) == len(items) else 'INCOMPLETE'}: "
-        f"{len(reached)}/{len(items)} way-points; {dist:.1f} m from the last")
-    say(f"disarm: MAV_RESULT {gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)}")
-    return 0 if len(reached) == len(items) else 1
+    print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
+    r = run(args.out, args.boats, args.seed, args.speedup, args.scenario, not args.no_vision,
+            args.boom_length, form_timeout_s=args.timeout, after_close_s=args.after_close)
+    print("\n--- summary\n" + r.summary())
+    print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
+    if r.ring_closed:
+        return 0
+    # Degraded, not broken: a part of the chain is not in this build, and it said so.
+    return 0 if r.features.missing() and r.boats_found == args.boats and r.failure is None \
+        else 1

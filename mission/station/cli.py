@@ -33,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="discover N boats on --link for their positions")
     plan.add_argument("--boom-length", type=finite_float(0.0, low_inclusive=False),
                       required=True, metavar="M", help="boom per boat (m)")
-    plan.add_argument("--current-toward-deg", type=finite_float(), metavar="DEG",
+    plan.add_argument("--current-toward-deg", type=finite_float(-360.0, 360.0), metavar="DEG",
                       help="where the current flows to (deg true): the ring closes upstream")
     plan.add_argument("--formation-id", type=int_in(1, 255), default=1)
     plan.add_argument("--out", type=Path, required=True, help="the plan directory to write")

@@ -98,6 +98,8 @@ class BoatState:
     lon_deg: float | None = None
     heading_deg: float | None = None
     ground_speed_m_s: float | None = None
+    boot_s: float | None = None
+    """The boat's own clock (GLOBAL_POSITION_INT.time_boot_ms): simulated time in SITL."""
     battery_pct: int | None = None
     battery_v: float | None = None
     ready_to_arm: bool = False
@@ -145,7 +147,7 @@ class BoatState:
                      "progress": c.progress}
         return {"system_id": self.system_id, "mode": self.mode, "armed": self.armed,
                 "lat_deg": self.lat_deg, "lon_deg": self.lon_deg,
-                "heading_deg": self.heading_deg, "ground_speed_m_s": self.ground_speed_m_s,
+                "heading_deg": self.heading_deg, "ground_speed_m_s": self.ground_speed_m_s, "boot_s": self.boot_s,
                 "battery_pct": self.battery_pct, "battery_v": self.battery_v,
                 "ready_to_arm": self.ready_to_arm, "link_quality": round(self.link_quality, 3),
                 "lost": self.lost, "mission_seq": self.mission_seq,
@@ -216,6 +218,7 @@ class Fleet:
     def _global_position_int(self, boat: BoatState, msg, now_s: float,  # type: ignore[no-untyped-def]
                              events: list[Event]) -> None:
         boat.lat_deg, boat.lon_deg = msg.lat / 1e7, msg.lon / 1e7
+        boat.boot_s = msg.time_boot_ms / 1000.0
         boat.heading_deg = None if msg.hdg == 65535 else msg.hdg / 100.0  # UINT16_MAX: unknown
         boat.ground_speed_m_s = math.hypot(msg.vx, msg.vy) / 100.0
 

@@ -39,7 +39,8 @@ def hand_mission(sid: int, north_m: float, east_m: float) -> list[MissionItem]:
 
 
 class Rig:
-    def __init__(self, tmp: Path, boats: int, loss: float = 0.0, seed: int = 3) -> None:
+    def __init__(self, tmp: Path, boats: int, loss: float = 0.0, seed: int = 3,
+                 speedup: float = 4.0) -> None:
         self.gcs_port = free_udp_port()
         self.emulator = None
         port = self.gcs_port
@@ -47,7 +48,7 @@ class Rig:
             spec = ImpairmentSpec(loss=loss, duplicate=0.02, reorder=0.02, jitter_s=0.01)
             self.emulator = LinkEmulator(self.gcs_port, spec, spec, seed, WallClock()).start()
             port = self.emulator.vehicle_port
-        self.sim = SimProcess(tmp / "state", port, boats=boats, speedup=1.0).start()
+        self.sim = SimProcess(tmp / "state", port, boats=boats, speedup=speedup).start()
         self.station = Station(FleetLink(f"udpin:127.0.0.1:{self.gcs_port}"))
 
     def close(self) -> None:
