@@ -9,8 +9,9 @@ Rows:
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
 
-`--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
-(`sim.bench_lossy`), and the long soak (`sim.soak`).
+`--lossy`, `--soak` and `--formation` print their own tables instead: the transfers
+through a bad radio (`sim.bench_lossy`), the long soak (`sim.soak`), and the chain
+formation's time to enclose and success rate for 4, 8 and 16 boats (`sim.bench_formation`).
 """
 
 from __future__ import annotations
@@ -170,7 +171,17 @@ def main(argv: list[str]) -> int:
                    help="lossy rows at these loss rates only, e.g. 0,0.25")
     p.add_argument("--jobs", type=int_in(1, 64), default=1,
                    help="lossy-link cells run at once, each in its own process")
+    p.add_argument("--formation", action="store_true",
+                   help="only the chain-formation rows (sim.bench_formation): time to "
+                   "enclose and success rate for 4, 8 and 16 boats")
+    p.add_argument("--formation-runs", type=int_in(1, 100), default=1,
+                   help="seeded runs per fleet size for --formation")
     args = p.parse_args(argv)
+    if args.formation:
+        from sim import bench_formation
+
+        bench_formation.run(args.formation_runs)
+        return 0
     if args.can:
         from sim import bench_can
 
