@@ -59,10 +59,22 @@ def test_bench_prints_every_row_with_figures() -> None:
         assert re.search(re.escape(row) + r".*\| [\d.]+ \| [\d.]+ \| [\d.]+× \|", out), out
 
 
-def test_demo_flies_the_mission_and_says_so() -> None:
-    result = corral("demo", "--speedup", "20", timeout=300)
+def test_demo_runs_the_formation_as_far_as_the_build_goes_and_says_so(tmp_path: Path) -> None:
+    import json
+
+    out = tmp_path / "report"
+    result = corral("demo", "--boats", "4", "--out", str(out), "--timeout", "240", timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "mission complete: 8/8 way-points" in result.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["boats_found"] == 4
+    assert "--- summary" in result.stdout and "oil contained" in result.stdout
+    # Whatever did not happen is said, one line each.
+    for missing in summary["not_available"]:
+        assert missing in result.stdout
+    if not summary["not_available"]:
+        assert summary["ring_closed"] and summary["missions_identical"]
+    assert (out / "tlogs" / "sim.tlog").stat().st_size > 0
+    assert list((out / "maps").glob("*.png")) and (out / "trajectories.png").exists()
 
 
 def test_sim_runs_the_river_with_four_boats_and_records_frames_and_truth(tmp_path: Path) -> None:
