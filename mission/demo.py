@@ -120,6 +120,8 @@ class DemoResult:
     ring_closed: bool = False
     time_to_enclose_s: float | None = None
     """Simulated seconds from the chain's start to the ring's close (the boats' clock)."""
+    ring_closed_boot_s: float | None = None
+    """When the ring closed, on the boats' clock (simulated time in SITL)."""
     dockings: dict[str, int] = field(default_factory=lambda: {"tried": 0, "succeeded": 0})
     oil_contained: float | None = None
     failure: str | None = None
@@ -129,7 +131,8 @@ class DemoResult:
     def to_json(self) -> dict:
         return {"boats_found": self.boats_found, "planned": self.planned,
                 "missions_identical": self.identical, "started": self.started,
-                "ring_closed": self.ring_closed, "time_to_enclose_s": self.time_to_enclose_s,
+                "ring_closed": self.ring_closed, "ring_closed_boot_s": self.ring_closed_boot_s,
+                "time_to_enclose_s": self.time_to_enclose_s,
                 "dockings": self.dockings, "oil_contained": self.oil_contained,
                 "failure": self.failure, "not_available": self.features.missing(),
                 "notes": self.notes, "wall_s": round(self.wall_s, 1)}
@@ -257,6 +260,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         if f.ring_closed_s is not None:
             result.ring_closed = True
             closed_boot = _boot_s(station)
+            result.ring_closed_boot_s = closed_boot
             if start_boot is not None and closed_boot is not None:
                 result.time_to_enclose_s = closed_boot - start_boot
             snap.take("ring-closed")

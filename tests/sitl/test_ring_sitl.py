@@ -1,0 +1,66 @@
+"""Issue 11's "Done when", SITL ring: 4 boats in `river` form a closed ring round a spill
+through the monitoring station over MAVLink; every boat's mission downloads back
+identical; >= 95 % of the oil particles are inside the ring, by the simulator's ground
+truth, 10 minutes after it closes.
+
+It needs all four branches of the chain (CHAIN_CONTRACT.md): the planner
+(`mission.planner`), the boats' executor of the chain steps (CORRAL_CHAIN_STATUS in the
+dialect), and the simulator's booms and oil (`corral sim --world`, `sim.containment`). It
+is skipped, saying which is missing, until they are all in the build, and runs as soon
+as they are.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from mission.station.fleet import chain_status_decoded
+
+
+def _missing() -> list[str]:
+    out = []
+    if importlib.util.find_spec("mission.planner") is None:
+        out.append("mission.planner")
+    if importlib.util.find_spec("mission.regions") is None:
+        out.append("mission.regions")
+    if not chain_status_decoded():
+        out.append("CORRAL_CHAIN_STATUS in the dialect")
+    if importlib.util.find_spec("sim.containment") is None:
+        out.append("sim.containment")
+    from sim.cli import build_parser
+
+    if "--world" not in build_parser().format_help():
+        out.append("corral sim --world")
+    return out
+
+
+MISSING = _missing()
+AFTER_CLOSE_S = 600.0
+"""The issue's 10 minutes, in the boats' simulated time."""
+
+
+@pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
+@pytest.mark.timeout(1500)
+def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
+    from mission.demo import run
+    from sim import formation_truth
+
+    r = run(tmp_path / "ring", boats=4, seed=11, scenario_name="river", vision=True,
+            form_timeout_s=600.0, after_close_s=AFTER_CLOSE_S, snapshot_every_s=60.0,
+            quiet=True)
+    summary = (tmp_path / "ring" / "summary.txt").read_text()
+    assert r.boats_found == 4 and r.planned, summary
+    assert r.identical, summary  # every mission downloaded back as uploaded
+    assert r.started and r.ring_closed, summary
+    # Judged by the simulator's ground truth, not by what the boats or the station say.
+    truth = formation_truth.read(tmp_path / "ring" / "truth")
+    last = truth.last_with_oil()
+    assert last is not None and last.booms, "the recording has no booms or oil"
+    assert formation_truth.ring_polygon(last.booms) is not None, "the booms enclose nothing"
+    assert r.ring_closed_boot_s is not None
+    assert last.t_s >= r.ring_closed_boot_s + AFTER_CLOSE_S - 5.0  # 10 min after the close
+    inside = formation_truth.contained_fraction(last)
+    assert inside is not None and inside >= 0.95, f"{100 * (inside or 0):.1f} % inside"
