@@ -1,0 +1,71 @@
+"""The fleet picture from messages as boats send them."""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import all as mavlink_module
+
+from autopilot_bridge.dialect import mavlink as M
+from mission.station.fleet import LINK_LOST_S, Fleet
+
+
+def boat(sid: int):  # type: ignore[no-untyped-def]
+    """A boat's packer: each frame with the next sequence number, as `MAVLink.send` does."""
+    mav = mavlink_module.MAVLink(None, srcSystem=sid, srcComponent=1)
+
+    def send(msg):  # type: ignore[no-untyped-def]
+        frame = msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return mav.parse_char(frame)
+    return mav, send
+
+
+def heartbeat(mode: int = M.ROVER_MODE_HOLD, armed: bool = False):  # type: ignore[no-untyped-def]
+    base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return M.MAVLink_heartbeat_message(M.MAV_TYPE_SURFACE_BOAT, M.MAV_AUTOPILOT_GENERIC, base,
+                                       mode, M.MAV_STATE_ACTIVE, 3)
+
+
+def test_a_boat_is_found_by_its_heartbeat_not_by_other_messages_or_a_gcs() -> None:
+    fleet = Fleet()
+    _, send = boat(3)
+    assert fleet.handle(send(M.MAVLink_global_position_int_message(0, 1, 2, 0, 0, 0, 0, 0, 0)),
+                        0.0) == []
+    gcs = M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    _, send_other = boat(200)
+    assert fleet.handle(send_other(gcs), 0.0) == [] and 200 not in fleet.boats
+    kinds = [e.kind for e in fleet.handle(send(heartbeat(M.ROVER_MODE_AUTO, True)), 0.1)]
+    assert kinds == ["discovered", "mode", "armed"]
+    assert fleet.boats[3].mode == "AUTO" and fleet.boats[3].armed
+
+
+def test_position_heading_and_the_boats_clock_as_reported() -> None:
+    fleet = Fleet()
+    _, send = boat(2)
+    fleet.handle(send(heartbeat()), 0.0)
+    fleet.handle(send(M.MAVLink_global_position_int_message(
+        12_500, 306190000, -963390000, 0, 0, 30, -40, 0, 27000)), 0.1)
+    b = fleet.boats[2]
+    assert (b.lat_deg, b.lon_deg) == (30.619, -96.339)
+    assert b.heading_deg == 270.0 and b.ground_speed_m_s == 0.5 and b.boot_s == 12.5
+
+
+def test_link_quality_is_the_share_of_frames_that_arrived() -> None:
+    fleet = Fleet()
+    _, send = boat(4)
+    fleet.handle(send(heartbeat()), 0.0)
+    for i in range(2000):  # every other frame lost on the way
+        msg = send(heartbeat())
+        if i % 2 == 0:
+            fleet.handle(msg, 0.001 * i)
+    assert abs(fleet.boats[4].link_quality - 0.5) < 0.02
+
+
+def test_a_silent_boat_is_lost_and_comes_back() -> None:
+    fleet = Fleet()
+    _, send = boat(5)
+    fleet.handle(send(heartbeat()), 0.0)
+    assert fleet.update(LINK_LOST_S - 0.1) == []
+    (lost,) = fleet.update(LINK_LOST_S + 0.1)
+    assert lost.kind == "lost" and fleet.boats[5].lost
+    kinds = [e.kind for e in fleet.handle(send(heartbeat()), LINK_LOST_S + 1.0)]
+    assert kinds == ["back"] and not fleet.boats[5].lost
