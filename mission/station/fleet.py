@@ -147,7 +147,8 @@ class BoatState:
                      "progress": c.progress}
         return {"system_id": self.system_id, "mode": self.mode, "armed": self.armed,
                 "lat_deg": self.lat_deg, "lon_deg": self.lon_deg,
-                "heading_deg": self.heading_deg, "ground_speed_m_s": self.ground_speed_m_s, "boot_s": self.boot_s,
+                "heading_deg": self.heading_deg, "ground_speed_m_s": self.ground_speed_m_s,
+                "boot_s": self.boot_s,
                 "battery_pct": self.battery_pct, "battery_v": self.battery_v,
                 "ready_to_arm": self.ready_to_arm, "link_quality": round(self.link_quality, 3),
                 "lost": self.lost, "mission_seq": self.mission_seq,

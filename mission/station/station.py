@@ -162,7 +162,8 @@ class Station:
             for out in t.handle(msg, now_s):  # type: ignore[attr-defined]
                 self.link.send(out)
         if msg.get_type() == "COMMAND_ACK":  # type: ignore[attr-defined]
-            if msg.target_system not in (0, self.link.source_system):  # type: ignore[attr-defined]
+            # target_system is a MAVLink 2 extension: a MAVLink 1 ACK has none (0).
+            if getattr(msg, "target_system", 0) not in (0, self.link.source_system):
                 return  # another GCS's answer
             ex = self.commands.get((sid, msg.command))  # type: ignore[attr-defined]
             if ex is None or ex.done:
