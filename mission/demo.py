@@ -83,10 +83,21 @@ class Scenario:
     starts_ne_m: list[tuple[float, float]] = field(default_factory=list)
 
 
+def spill_radius_m(boats: int, boom_length_m: float) -> float:
+    """A spill the planner can ring with these booms, with room to spare: N chords of at
+    most fill x L round a circle kept `clearance` off the spill, so the chord's distance
+    from the centre, (r + clearance), is at most (fill L / 2) cot(pi / N); 80 % of that r."""
+    fill, clearance = 0.8, 3.0  # CHAIN_CONTRACT.md's BOOM_FILL; the planner's CLEARANCE_M
+    if importlib.util.find_spec("mission.planner") is not None:
+        from mission import planner
+
+        fill, clearance = planner.BOOM_FILL, planner.CLEARANCE_M
+    r = 0.5 * fill * boom_length_m / math.tan(math.pi / boats) - clearance
+    return max(0.5, 0.8 * r)
+
+
 def scenario(boats: int, boom_length_m: float, world_file: bool) -> Scenario:
-    # A spill the booms can ring with room to spare: N chords of BOOM_FILL x L make the
-    # perimeter, so r = 0.8 N L / (2 pi), less 15 % for the polygon's corners and slack.
-    r = 0.85 * 0.8 * boats * boom_length_m / (2 * math.pi)
+    r = spill_radius_m(boats, boom_length_m)
     sc = Scenario(boats, (SPILL_NORTH_M + r, 0.5 * (boats - 1) * 6.0), r, boom_length_m)
     if world_file:  # start round the spill, outside it, as boats arriving from everywhere
         n0, e0 = sc.spill_centre_ne_m
@@ -100,14 +111,20 @@ def scenario(boats: int, boom_length_m: float, world_file: bool) -> Scenario:
 
 
 def world_json(sc: Scenario, frame: LocalFrame) -> dict:
-    """The formation's world file (simboom's `corral sim --world FILE`, CHAIN_CONTRACT.md):
-    the boats' starts, the spill as a circle with its particles, the boom per boat."""
+    """The formation's world file (`corral sim --world FILE`, docs/world-file.md): the
+    boats' starts, each facing the spill, the spill as a circle of particles, one boom
+    length for every reel."""
     lat, lon = frame.to_lat_lon(*sc.spill_centre_ne_m)
-    return {"boats": [dict(zip(("lat_deg", "lon_deg"), frame.to_lat_lon(n, e), strict=True))
-                      | {"heading_deg": 0.0} for n, e in sc.starts_ne_m],
+    n0, e0 = sc.spill_centre_ne_m
+    boats = []
+    for n, e in sc.starts_ne_m:
+        b_lat, b_lon = frame.to_lat_lon(n, e)
+        boats.append({"lat_deg": b_lat, "lon_deg": b_lon,
+                      "heading_deg": math.degrees(math.atan2(e0 - e, n0 - n)) % 360.0})
+    return {"origin": {"lat_deg": frame.origin_lat_deg, "lon_deg": frame.origin_lon_deg},
+            "boom_length_m": sc.boom_length_m, "boats": boats,
             "spill": {"circle": {"lat_deg": lat, "lon_deg": lon, "radius_m": sc.spill_radius_m},
-                      "particles": OIL_PARTICLES},
-            "boom_length_m": [sc.boom_length_m] * sc.boats}
+                      "particles": OIL_PARTICLES}}
 
 
 @dataclass
@@ -216,16 +233,18 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
 
     station = Station(FleetLink(f"udpin:127.0.0.1:{port}"), on_event=on_event)
     tracks = Tracks()
-    station.listeners.append(lambda _ev: tracks.sample(station))
+    station.tickers.append(lambda: tracks.sample(station))
     plan = None
+    snap = None
     try:
         found = station.discover(boats, 90.0)
         result.boats_found = len(found)
         if len(found) < boats:
             result.failure = f"only {len(found)} of {boats} boats came up"
             return result
-        region = planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
-                                         sc.spill_radius_m)
+        spill = planning.RegionSpec("spill", circle=(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+                                                     sc.spill_radius_m))
+        region = spill.outline_lat_lon()
         snap = _Snapshots(out / "maps", station, frame, region, snapshot_every_s)
         snap.take("start")
         if not feats.planner:
@@ -235,8 +254,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
                   for s in found]
         toward = None if current_toward_deg is None else math.radians(current_toward_deg)
         try:
-            plan, fp = planning.plan_formation(region, "spill", starts, boom_length_m,
-                                               boats, 1, toward)
+            plan, fp = planning.plan_formation(spill, starts, boom_length_m, boats, 1, toward)
         except Exception as e:  # the planner's PlanError says why
             result.failure = f"plan: {e}"
             return result
@@ -273,8 +291,10 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
             result.failure = f"ring not closed within {form_timeout_s:.0f} s"
             station.stop_safely(result.failure)
         result.dockings = station.dockings()
-        snap.take("end")
     finally:
+        if snap is not None:
+            station.run_until(lambda: False, 1.0)  # the boats' last word, for the picture
+            snap.take("end")
         station.close()
         sim.terminate()
         try:
@@ -336,22 +356,31 @@ def _report(out: Path, result: DemoResult, tracks: Tracks, plan, frame: LocalFra
         truth = formation_truth.read(record)
         last = truth.last_with_oil()
         if last is not None:
-            result.oil_contained = formation_truth.contained_fraction(last)
-            region = planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
-                                             sc.spill_radius_m)
+            result.oil_contained = last.contained_fraction
             tf = LocalFrame(*truth.origin_lat_lon_deg)
+
+            def ll(en: tuple[float, float]) -> tuple[float, float]:
+                return tf.to_lat_lon(en[1], en[0])
+
             scene = MapScene(
                 boats=[{"system_id": s, "lat_deg": tf.to_lat_lon(n, e)[0],
                         "lon_deg": tf.to_lat_lon(n, e)[1], "heading_deg": math.degrees(h)}
-                       for s, (n, e, h) in last.boats.items()],
-                region=region, booms=[[tf.to_lat_lon(*p) for p in b] for b in last.booms or []],
-                oil=[tf.to_lat_lon(*p) for p in last.oil or []],
-                title=f"ground truth at t = {last.t_s:.0f} s")
+                       for s, (n, e, h) in truth.boats_at(last.t_s).items()],
+                region=planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+                                               sc.spill_radius_m),
+                booms=[[ll(p) for p in b["points_en_m"]] for b in last.booms],
+                oil=[ll(p) for p in last.oil_en_m or []],
+                title=f"ground truth at t = {last.t_s:.0f} s: ring "
+                      f"{'closed' if last.ring_closed else 'open'}, "
+                      f"{100 * (last.contained_fraction or 0):.1f} % of the oil inside")
             if plan is not None:
                 scene.stations, scene.order = plan.stations, plan.order
             draw_map(out / "maps" / "truth-final.png", scene, frame)
-        elif not truth.has_formation:
-            result.notes.append("the recording has no booms or oil: containment not measured")
+        else:
+            result.notes.append("the recording has no oil: containment not measured")
+        latched = [la for la in truth.latches if not la.get("refused")]
+        result.notes.append(f"ground truth: {len(latched)} latches made, "
+                            f"{len(truth.latches) - len(latched)} refused")
     try:
         _plots(out, tracks, plan, frame, truth)
     except Exception as e:  # a plot is not worth losing the summary for
@@ -377,11 +406,10 @@ def _plots(out: Path, tracks: Tracks, plan, frame: LocalFrame, truth) -> None:  
     for sid, rows in sorted(by_boat.items()):
         ax.plot([r[2] for r in rows], [r[1] for r in rows], color=boat_colour(sid), lw=1.2,
                 label=f"boat {sid} (reported)")
-    if truth is not None and truth.samples:
+    if truth is not None and truth.tracks:
         tf = LocalFrame(*truth.origin_lat_lon_deg)
-        for sid in truth.samples[0].boats:
-            pts = [frame.to_ne_m(*tf.to_lat_lon(*s.boats[sid][:2])) for s in truth.samples
-                   if sid in s.boats]
+        for sid, rows in truth.tracks.items():
+            pts = [frame.to_ne_m(*tf.to_lat_lon(n, e)) for _t, n, e, _h in rows]
             ax.plot([p[1] for p in pts], [p[0] for p in pts], color=boat_colour(sid), lw=0.6,
                     ls="--")
     if plan is not None:
@@ -441,5 +469,4 @@ def main(argv: list[str]) -> int:
     if r.ring_closed:
         return 0
     # Degraded, not broken: a part of the chain is not in this build, and it said so.
-    return 0 if r.features.missing() and r.boats_found == args.boats and r.failure is None \
-        else 1
+    return 0 if r.features.missing() and r.boats_found == args.boats else 1

@@ -1,15 +1,10 @@
-"""The simulator's ground truth of a formation, read back from `corral sim --record DIR`:
-boat tracks, boom polylines, oil particles, and how much oil the booms enclose.
+"""The simulator's ground truth of a formation, read back from `corral sim --record DIR`
+(with `--world`): the boats' true tracks (truth.jsonl) and the booms, the oil, the ring and
+the share of oil inside it as the simulator measured them (formation.jsonl, written by
+`sim.recorder` with `sim.containment`; docs/world-file.md).
 
-For `corral demo` and the formation bench, which judge the chain by what really happened
-in the simulated water, not by what the boats or the station believe.
-
-The recording's formation fields are simboom's (CHAIN_CONTRACT.md, "The sim world of a
-formation"); read here as each truth line's `booms` (a list of polylines, points as
-[north_m, east_m] or {"north_m", "east_m"}) and `oil` (particles in the same forms). A
-recording without them has no booms or oil to measure: `Truth.has_formation` says so.
-The ring is the largest polygon the boom lines enclose (shapely's polygonize), or None
-while the chain is open.
+For `corral demo` and its bench, which judge the chain by what really happened in the
+simulated water, not by what the boats or the station believe.
 """
 
 from __future__ import annotations
@@ -18,86 +13,92 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
-def _ne(p: object) -> tuple[float, float]:
-    if isinstance(p, dict):
-        return float(p["north_m"]), float(p["east_m"])
-    return float(p[0]), float(p[1])  # type: ignore[index]
+EN = tuple[float, float]
 
 
 @dataclass
-class TruthSample:
+class FormationSample:
+    """One formation.jsonl line with booms; oil and containment every few of them."""
+
     t_s: float
-    boats: dict[int, tuple[float, float, float]]
-    """id -> (north_m, east_m, heading_rad)."""
-    booms: list[list[tuple[float, float]]] | None = None
-    oil: list[tuple[float, float]] | None = None
+    booms: list[dict]
+    """Each: giver, receiver (system ids), deployed_m, length_m, points_en_m."""
+    oil_en_m: list[EN] | None = None
+    ring_closed: bool | None = None
+    contained_fraction: float | None = None
 
 
 @dataclass
 class Truth:
     origin_lat_lon_deg: tuple[float, float]
-    samples: list[TruthSample] = field(default_factory=list)
+    tracks: dict[int, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    """id -> [(t_s, north_m, east_m, heading_rad)], one a second."""
+    formation: list[FormationSample] = field(default_factory=list)
+    latches: list[dict] = field(default_factory=list)
 
     @property
     def has_formation(self) -> bool:
-        return any(s.booms is not None or s.oil is not None for s in self.samples)
+        return bool(self.formation)
 
-    def last_with_oil(self) -> TruthSample | None:
-        for s in reversed(self.samples):
-            if s.oil is not None:
+    def last_with_oil(self) -> FormationSample | None:
+        for s in reversed(self.formation):
+            if s.oil_en_m is not None:
                 return s
         return None
 
+    def first_closed_s(self) -> float | None:
+        """When the simulator first saw the ring closed (at its 5 s oil cadence)."""
+        for s in self.formation:
+            if s.ring_closed:
+                return s.t_s
+        return None
 
-def read(directory: Path, every_s: float = 1.0) -> Truth:
-    """The recording, one sample per `every_s` of simulated time (the file has 10 Hz)."""
-    meta = json.loads((directory / "meta.json").read_text())
-    truth = Truth(tuple(meta["origin_lat_lon_deg"]))  # type: ignore[arg-type]
-    next_t = -1.0
-    path = directory / "truth.jsonl"
+    def boats_at(self, t_s: float) -> dict[int, tuple[float, float, float]]:
+        """Each boat's last pose at or before t_s: (north_m, east_m, heading_rad)."""
+        out = {}
+        for sid, rows in self.tracks.items():
+            best = None
+            for t, n, e, h in rows:
+                if t > t_s:
+                    break
+                best = (n, e, h)
+            if best is not None:
+                out[sid] = best
+        return out
+
+
+def _lines(path: Path):  # type: ignore[no-untyped-def]
     if not path.exists():
-        return truth
+        return
     with open(path) as f:
         for line in f:
             try:
-                d = json.loads(line)
+                yield json.loads(line)
             except json.JSONDecodeError:
-                break  # the last line of a recording cut short
-            if d["t"] < next_t:
-                continue
-            next_t = d["t"] + every_s
-            boats = {b["id"]: (b["north_m"], b["east_m"], b["heading_rad"]) for b in d["boats"]}
-            booms = [[_ne(p) for p in line] for line in d["booms"]] if "booms" in d else None
-            oil = [_ne(p) for p in d["oil"]] if "oil" in d else None
-            truth.samples.append(TruthSample(d["t"], boats, booms, oil))
+                return  # the last line of a recording cut short
+
+
+def read(directory: Path, every_s: float = 1.0) -> Truth:
+    """The recording; boat tracks thinned to one sample per `every_s` of simulated time."""
+    meta = json.loads((directory / "meta.json").read_text())
+    truth = Truth(tuple(meta["origin_lat_lon_deg"]))  # type: ignore[arg-type]
+    next_t = -1.0
+    for d in _lines(directory / "truth.jsonl"):
+        if d["t"] < next_t:
+            continue
+        next_t = d["t"] + every_s
+        for b in d["boats"]:
+            truth.tracks.setdefault(b["id"], []).append(
+                (d["t"], b["north_m"], b["east_m"], b["heading_rad"]))
+    for d in _lines(directory / "formation.jsonl"):
+        truth.latches += d.get("latches", [])
+        if "booms" not in d:
+            continue
+        oil = d.get("oil_en_m")
+        truth.formation.append(FormationSample(
+            d["t"], d["booms"], None if oil is None else [tuple(p) for p in oil],
+            d.get("ring_closed"), d.get("contained_fraction")))
     return truth
-
-
-def ring_polygon(booms: list[list[tuple[float, float]]]):  # type: ignore[no-untyped-def]
-    """The largest area the booms enclose (shapely Polygon in (east, north)), or None."""
-    from shapely.geometry import LineString
-    from shapely.ops import polygonize, unary_union
-
-    lines = [LineString([(e, n) for n, e in b]) for b in booms if len(b) >= 2]
-    if not lines:
-        return None
-    polys = list(polygonize(unary_union(lines)))
-    return max(polys, key=lambda p: p.area) if polys else None
-
-
-def contained_fraction(sample: TruthSample) -> float | None:
-    """Share of the oil particles inside the ring (None: no oil, or no closed ring)."""
-    if not sample.oil or not sample.booms:
-        return None if not sample.oil else 0.0
-    ring = ring_polygon(sample.booms)
-    if ring is None:
-        return 0.0
-    import numpy as np
-    from shapely import contains_xy
-
-    pts = np.array([(e, n) for n, e in sample.oil])
-    return float(np.mean(contains_xy(ring, pts[:, 0], pts[:, 1])))
 
 
 def default_origin() -> tuple[float, float]:

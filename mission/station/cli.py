@@ -88,10 +88,11 @@ def _boats_arg(text: str) -> list[tuple[int, float, float]]:
 def _plan(args: argparse.Namespace) -> int:
     from mission.station import planning
     from mission.station.map import MapScene, draw_map
+    from mission.station.snapshots import reference_frame
 
     if args.region is not None:
-        outline = planning.read_geojson_outline(args.region)
-        name = args.region.stem
+        spec = planning.RegionSpec(args.region.stem,
+                                   geojson=planning.read_geojson(args.region))
     else:
         try:
             lat, lon, r = (float(v) for v in args.circle.split(","))
@@ -99,8 +100,7 @@ def _plan(args: argparse.Namespace) -> int:
             raise ValueError(f"--circle {args.circle!r}: want LAT,LON,RADIUS_M") from e
         if not r > 0:
             raise ValueError(f"--circle: radius {r} m must be > 0")
-        outline = planning.circle_outline(lat, lon, r)
-        name = "circle"
+        spec = planning.RegionSpec("circle", circle=(lat, lon, r))
     if args.boats:
         boats = _boats_arg(args.boats)
     elif args.discover:
@@ -116,25 +116,17 @@ def _plan(args: argparse.Namespace) -> int:
         raise ValueError("give --boats or --discover N")
     toward = None if args.current_toward_deg is None else math.radians(args.current_toward_deg)
     try:
-        plan, fp = planning.plan_formation(outline, name, boats, args.boom_length,
-                                           len(boats), args.formation_id, toward)
+        plan, fp = planning.plan_formation(spec, boats, args.boom_length, len(boats),
+                                           args.formation_id, toward)
     except planning.PlanningUnavailable as e:
         print(f"corral station plan: {e}", file=sys.stderr)
         return 2
-    except Exception as e:  # the planner's PlanError: its message says what is wrong
-        if type(e).__name__ != "PlanError":
-            raise
-        print(f"corral station plan: {e}", file=sys.stderr)
-        return 2
     planning.write_plan_dir(args.out, plan, fp)
-    from companion.geo import LocalFrame
-
-    frame = LocalFrame(*outline[0])
     scene = MapScene(boats=[{"system_id": s, "lat_deg": la, "lon_deg": lo, "heading_deg": None}
                             for s, la, lo in boats],
-                     stations=plan.stations, order=plan.order, region=outline,
+                     stations=plan.stations, order=plan.order, region=plan.region,
                      title=f"plan: {len(boats)} boats, boom {plan.boom_length_m:g} m")
-    draw_map(args.out / "plan.png", scene, frame)
+    draw_map(args.out / "plan.png", scene, reference_frame(scene))
     print(f"corral station plan: {len(boats)} boats, chain order "
           f"{' -> '.join(map(str, plan.order))} -> {plan.order[0]}; wrote {args.out}/")
     return 0

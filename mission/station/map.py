@@ -98,6 +98,8 @@ def draw_map(path: Path, scene: MapScene, frame: LocalFrame,
     if scene.order and all(s in scene.stations for s in scene.order):
         ring = ne([scene.stations[s] for s in scene.order])
         ax.plot([p[0] for p in ring], [p[1] for p in ring], color="0.55", lw=0.8, ls=":")
+        gap = [ring[-1], ring[0]]  # the last to close (upstream when the current is known)
+        ax.plot([p[0] for p in gap], [p[1] for p in gap], color="0.75", lw=0.8, ls=(0, (1, 4)))
     for k, sid in enumerate(scene.order or sorted(scene.stations)):
         if sid not in scene.stations:
             continue

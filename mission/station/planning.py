@@ -7,7 +7,8 @@ A plan directory holds:
                       stations, the region's outline and every boat's mission item by item
                       (the exact values uploaded, NaN included)
   formation.geojson   the planner's `FormationPlan.to_geojson()`
-  boat-<sysid>.plan   each boat's mission as a QGroundControl plan file
+  boat-<sysid>.plan   each boat's mission as a QGroundControl plan file (the planner's
+                      `FormationPlan.plan_files()`, written by `mission.plan_file`)
   plan.png            the map picture of the plan
 """
 
@@ -18,7 +19,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot_bridge.dialect import mavlink as M
 from mission.items import MissionItem
 
 
@@ -59,18 +59,49 @@ class StationPlan:
             raise ValueError(f"{where}: not a station plan ({type(e).__name__}: {e})") from e
 
 
-def plan_formation(region_outline: list[tuple[float, float]], region_name: str,
-                   boats: list[tuple[int, float, float]], boom_length_m: float,
-                   boom_count: int, formation_id: int = 1,
+@dataclass(frozen=True)
+class RegionSpec:
+    """The spill region as the operator gave it: a circle, a GeoJSON document or an
+    outline of (lat, lon) vertices; the planner's `mission.regions.Region` is made from it
+    only when a plan is made."""
+
+    name: str
+    circle: tuple[float, float, float] | None = None  # lat, lon, radius_m
+    geojson: dict | None = None
+    outline: tuple[tuple[float, float], ...] = ()
+
+    def region(self) -> object:
+        try:
+            from mission.regions import Region
+        except ImportError as e:
+            raise PlanningUnavailable(f"no planner in this build ({e})") from e
+        if self.circle is not None:
+            return Region.from_circle(*self.circle, name=self.name)
+        if self.geojson is not None:
+            return Region.from_geojson(self.geojson, name=self.name)
+        return Region.from_polygon(list(self.outline), name=self.name)
+
+    def outline_lat_lon(self) -> list[tuple[float, float]]:
+        """The outline to draw, without the planner."""
+        if self.circle is not None:
+            return circle_outline(*self.circle)
+        if self.geojson is not None:
+            return geojson_outline(self.geojson, self.name)
+        return list(self.outline)
+
+
+def plan_formation(spec: RegionSpec, boats: list[tuple[int, float, float]],
+                   boom_length_m: float, boom_count: int, formation_id: int = 1,
                    current_toward_rad: float | None = None) -> tuple[StationPlan, object]:
     """The planner's plan for these boats (system id, lat, lon) round the region; the
     station's record of it and the planner's own FormationPlan. Raises PlanningUnavailable
-    without the planner, and the planner's PlanError on a plan that cannot be made."""
+    without the planner, and the planner's PlanError / RegionError (ValueErrors, with
+    messages that say what is wrong) on a plan that cannot be made."""
     try:
-        from mission import planner, regions
+        from mission import planner
     except ImportError as e:
         raise PlanningUnavailable(f"no planner in this build ({e})") from e
-    region = _region(regions, region_outline, region_name)
+    region = spec.region()
     starts = [planner.BoatStart(s, lat, lon) for s, lat, lon in boats]
     fp = planner.plan_formation(region, starts, boom_length_m, boom_count,
                                 formation_id=formation_id,
@@ -78,22 +109,8 @@ def plan_formation(region_outline: list[tuple[float, float]], region_name: str,
     plan = StationPlan(fp.formation_id, fp.boom_length_m, list(fp.order),
                        {int(s): (float(p[0]), float(p[1])) for s, p in fp.stations.items()},
                        {int(s): list(items) for s, items in fp.missions.items()},
-                       list(region_outline))
+                       [(lat, lon) for lon, lat, *_ in region.polygon.exterior.coords])
     return plan, fp
-
-
-def _region(regions: object, outline: list[tuple[float, float]], name: str) -> object:
-    """A `mission.regions.Region` from an outline in (lat, lon). The contract names the
-    class, not its constructors: a `from_polygon`/`from_latlon` factory if it has one,
-    else Region(shapely polygon in GeoJSON's (lon, lat) order, name)."""
-    cls = regions.Region  # type: ignore[attr-defined]
-    for factory in ("from_polygon", "from_latlon"):
-        f = getattr(cls, factory, None)
-        if f is not None:
-            return f(outline, name=name)
-    from shapely.geometry import Polygon
-
-    return cls(Polygon([(lon, lat) for lat, lon in outline]), name)
 
 
 def circle_outline(lat_deg: float, lon_deg: float, radius_m: float, points: int = 72
@@ -106,40 +123,50 @@ def circle_outline(lat_deg: float, lon_deg: float, radius_m: float, points: int 
                          radius_m * math.cos(2 * math.pi * k / points)) for k in range(points)]
 
 
-def read_geojson_outline(path: Path) -> list[tuple[float, float]]:
-    """The first Polygon's outer ring of a GeoJSON file (Feature, FeatureCollection or a
-    bare geometry), as (lat, lon). Errors name the file and the field."""
+def read_geojson(path: Path) -> dict:
     try:
         doc = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise ValueError(f"{path}: {e}") from e
-    geom = doc
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: not a GeoJSON object")
+    return doc
+
+
+def geojson_outline(doc: dict, where: str) -> list[tuple[float, float]]:
+    """The first Polygon's outer ring (or a Point with `radius_m`, as a circle) of a
+    GeoJSON document, as (lat, lon), for drawing. Errors name the field."""
+    geom, props = doc, {}
     if doc.get("type") == "FeatureCollection":
         feats = doc.get("features") or []
         if not feats:
-            raise ValueError(f"{path}: features: empty")
-        geom = feats[0].get("geometry", {})
-    elif doc.get("type") == "Feature":
-        geom = doc.get("geometry", {})
-    if geom.get("type") != "Polygon":
-        raise ValueError(f"{path}: geometry.type: {geom.get('type')!r}, want 'Polygon'")
+            raise ValueError(f"{where}: features: empty")
+        doc = feats[0]
+    if doc.get("type") == "Feature":
+        geom, props = doc.get("geometry") or {}, doc.get("properties") or {}
     try:
-        ring = geom["coordinates"][0]
-        return [(float(p[1]), float(p[0])) for p in ring]
-    except (KeyError, IndexError, TypeError, ValueError) as e:
-        raise ValueError(f"{path}: geometry.coordinates: {e}") from e
+        if geom.get("type") == "Point" and "radius_m" in props:
+            lon, lat = geom["coordinates"][:2]
+            return circle_outline(float(lat), float(lon), float(props["radius_m"]))
+        if geom.get("type") != "Polygon":
+            raise ValueError(f"{where}: geometry.type: {geom.get('type')!r}, want 'Polygon'")
+        return [(float(p[1]), float(p[0])) for p in geom["coordinates"][0]]
+    except (KeyError, IndexError, TypeError) as e:
+        raise ValueError(f"{where}: geometry.coordinates: {e}") from e
 
 
 def write_plan_dir(directory: Path, plan: StationPlan, formation: object | None = None) -> None:
+    """plan.json always; the GeoJSON and the .plan files when the planner made the plan."""
     directory.mkdir(parents=True, exist_ok=True)
     (directory / "plan.json").write_text(json.dumps(plan.to_json(), indent=1) + "\n")
-    if formation is not None and hasattr(formation, "to_geojson"):
-        gj = formation.to_geojson()
-        (directory / "formation.geojson").write_text(
-            gj if isinstance(gj, str) else json.dumps(gj, indent=1) + "\n")
-    for sid, items in plan.missions.items():
-        (directory / f"boat-{sid}.plan").write_text(
-            json.dumps(qgc_plan(items, plan.stations.get(sid)), indent=1) + "\n")
+    if formation is None:
+        return
+    (directory / "formation.geojson").write_text(
+        json.dumps(formation.to_geojson(), indent=1) + "\n")  # type: ignore[attr-defined]
+    from mission.plan_file import write_plan
+
+    for sid, plan_file in formation.plan_files().items():  # type: ignore[attr-defined]
+        write_plan(directory / f"boat-{sid}.plan", plan_file)
 
 
 def read_plan_dir(directory: Path) -> StationPlan:
@@ -150,25 +177,3 @@ def read_plan_dir(directory: Path) -> StationPlan:
         raise ValueError(f"{path}: {e}") from e
     return StationPlan.from_json(doc, str(path))
 
-
-def qgc_plan(items: list[MissionItem], home: tuple[float, float] | None) -> dict:
-    """A QGroundControl .plan document (mission only; empty fence and rally)."""
-    def num(v: float) -> float | None:
-        return None if math.isnan(v) else v
-
-    out = []
-    for i, it in enumerate(items):
-        out.append({"type": "SimpleItem", "autoContinue": bool(it.autocontinue),
-                    "command": it.command, "doJumpId": i + 1, "frame": it.frame,
-                    "params": [num(it.param1), num(it.param2), num(it.param3),
-                               num(it.param4), it.x / 1e7, it.y / 1e7, num(it.z)],
-                    "Altitude": num(it.z), "AltitudeMode": 1, "AMSLAltAboveTerrain": None})
-    lat, lon = home if home is not None else (items[0].x / 1e7 if items else 0.0,
-                                              items[0].y / 1e7 if items else 0.0)
-    return {"fileType": "Plan", "groundStation": "Corral", "version": 1,
-            "mission": {"version": 2, "firmwareType": M.MAV_AUTOPILOT_GENERIC,
-                        "vehicleType": M.MAV_TYPE_SURFACE_BOAT, "cruiseSpeed": 1.0,
-                        "hoverSpeed": 1.0, "plannedHomePosition": [lat, lon, 0],
-                        "items": out},
-            "geoFence": {"version": 2, "circles": [], "polygons": []},
-            "rallyPoints": {"version": 2, "points": []}}

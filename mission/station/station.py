@@ -12,7 +12,8 @@ Decisions the issue left open (CHAIN_CONTRACT.md "Starting the formation"):
   `COMMAND_TIMEOUT_S` gets it addressed to it, up to `COMMAND_RETRIES` times. The first
   answer of each boat counts; a DENIED after the boat has left its wait item (its
   MISSION_CURRENT moved on, or its chain state says so) is a copy of a start it already
-  took, and counts as started.
+  took, and counts as started. TEMPORARILY_REJECTED ("not now": still in transit) is asked
+  again on the retry timer, as any command's is.
 - A failed step is not re-planned around: the station stops the formation safely, every
   boat to LOITER (keep station where it is, so booms already out stay stretched; HOLD would
   let them drift), and says which boat failed and why. Re-planning a ring round a missing
@@ -48,8 +49,9 @@ TRANSFER_TIMEOUT_S = 60.0
 retry limit well inside it)."""
 FORMATION_MODES = frozenset({M.ROVER_MODE_AUTO, M.ROVER_MODE_DOCK})
 """The modes a boat may be in while it runs its chain steps; any other is a failure."""
-FAILURE_SEVERITY = M.MAV_SEVERITY_ERROR
-"""A "Chain: ..." STATUSTEXT at this severity or worse is a failed step."""
+FAILURE_SEVERITY = M.MAV_SEVERITY_WARNING
+"""A "Chain: ..." STATUSTEXT at this severity or worse is a failed step (the boats'
+executor says its failures at WARNING, and its CORRAL_CHAIN_STATUS says FAILED)."""
 
 
 @dataclass
@@ -108,6 +110,8 @@ class Station:
         self.fleet = Fleet(link.source_system)
         self.events: list[Event] = []
         self.listeners: list[Callable[[Event], None]] = [on_event] if on_event else []
+        self.tickers: list[Callable[[], None]] = []
+        """Called at the end of every `pump` (a display's refresh, a track recorder)."""
         self.transfers: dict[int, Transfer] = {}
         self.commands: dict[tuple[int, int], CommandExchange] = {}
         self.uploaded: dict[int, list[MissionItem]] = {}
@@ -137,13 +141,15 @@ class Station:
         for ex in self.commands.values():
             if not ex.done and now >= ex.deadline_s:
                 if ex.sends > COMMAND_RETRIES:
-                    ex.done = True
+                    ex.done = True  # with the last answer, if any (TEMPORARILY_REJECTED)
                 else:
                     ex.sends += 1
                     ex.deadline_s = now + COMMAND_TIMEOUT_S
                     self.link.send(ex.message())
         if self.formation is not None:
             self._follow(now)
+        for tick in self.tickers:
+            tick()
 
     def run_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
         end = self.now_s() + timeout_s
@@ -171,7 +177,10 @@ class Station:
             if msg.result == M.MAV_RESULT_IN_PROGRESS:  # type: ignore[attr-defined]
                 ex.deadline_s = now_s + COMMAND_TIMEOUT_S * 5
                 return
-            ex.result, ex.done = msg.result, True  # type: ignore[attr-defined]
+            ex.result = msg.result  # type: ignore[attr-defined]
+            if ex.result == M.MAV_RESULT_TEMPORARILY_REJECTED and ex.sends <= COMMAND_RETRIES:
+                return  # "not now": the retry timer asks again (the last answer stands)
+            ex.done = True
 
     def _emit(self, ev: Event) -> None:
         self.events.append(ev)
@@ -381,7 +390,7 @@ class Station:
         reason = None
         for ev in new:  # what a boat said
             if ev.system_id in f.missions and ev.kind == "text" \
-                    and ev.severity <= FAILURE_SEVERITY and "Chain" in ev.text:
+                    and ev.severity <= FAILURE_SEVERITY and "Chain:" in ev.text:
                 reason = ev.text
                 break
         for sid in f.order:  # and what its state says now

@@ -57,10 +57,10 @@ def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path)
     assert r.started and r.ring_closed, summary
     # Judged by the simulator's ground truth, not by what the boats or the station say.
     truth = formation_truth.read(tmp_path / "ring" / "truth")
+    closed_s = truth.first_closed_s()
+    assert closed_s is not None, "the booms never closed a ring"
     last = truth.last_with_oil()
-    assert last is not None and last.booms, "the recording has no booms or oil"
-    assert formation_truth.ring_polygon(last.booms) is not None, "the booms enclose nothing"
-    assert r.ring_closed_boot_s is not None
-    assert last.t_s >= r.ring_closed_boot_s + AFTER_CLOSE_S - 5.0  # 10 min after the close
-    inside = formation_truth.contained_fraction(last)
-    assert inside is not None and inside >= 0.95, f"{100 * (inside or 0):.1f} % inside"
+    assert last is not None and last.ring_closed, "the ring did not stay closed"
+    assert last.t_s >= closed_s + AFTER_CLOSE_S - 5.0  # 10 minutes after the close
+    assert last.contained_fraction is not None and last.contained_fraction >= 0.95, \
+        f"{100 * (last.contained_fraction or 0):.1f} % of the oil inside"

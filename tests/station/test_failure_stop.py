@@ -45,7 +45,7 @@ def test_a_chain_failure_text_stops_every_boat_in_loiter(tmp_path: Path) -> None
                 peer_heartbeat()
                 st.pump(0.2)
             assert st.formation.failure is None
-            peer.mav.statustext_send(M.MAV_SEVERITY_ERROR, b"Chain: dock with 1 timed out")
+            peer.mav.statustext_send(M.MAV_SEVERITY_WARNING, b"Chain: dock with 1 timed out")
             assert st.run_until(lambda: st.formation.failure is not None, 5.0)
             assert st.formation.failure == "boat 9: Chain: dock with 1 timed out"
             # The real boats take LOITER, by their own heartbeats; the peer got the order too.

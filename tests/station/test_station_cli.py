@@ -13,7 +13,7 @@ from tests.sitl.sim_process import SimProcess, free_udp_port
 from tests.test_cli import corral
 
 HAS_PLANNER = importlib.util.find_spec("mission.planner") is not None
-CIRCLE = "30.6193,-96.3389,8"
+CIRCLE = "30.6193,-96.3389,0.8"  # 4 booms of 10 m ring at most 1 m, 3 m clear of it
 BOATS = "1:30.6190,-96.3390;2:30.6190,-96.33894;3:30.6190,-96.33888;4:30.6190,-96.33882"
 
 
