@@ -9,9 +9,9 @@ Rows:
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
 
-`--lossy`, `--soak` and `--formation` print their own tables instead: the transfers
-through a bad radio (`sim.bench_lossy`), the long soak (`sim.soak`), and the chain
-formation's time to enclose and success rate for 4, 8 and 16 boats (`sim.bench_formation`).
+`--lossy`, `--soak` and `--chain` print their own tables instead: the transfers through a
+bad radio (`sim.bench_lossy`), the long soak (`sim.soak`), and the chain formation's time
+to enclose and success rate for 4, 8 and 16 boats over MAVLink (`sim.bench_chain`).
 """
 
 from __future__ import annotations
@@ -171,16 +171,16 @@ def main(argv: list[str]) -> int:
                    help="lossy rows at these loss rates only, e.g. 0,0.25")
     p.add_argument("--jobs", type=int_in(1, 64), default=1,
                    help="lossy-link cells run at once, each in its own process")
-    p.add_argument("--formation", action="store_true",
-                   help="only the chain-formation rows (sim.bench_formation): time to "
-                   "enclose and success rate for 4, 8 and 16 boats")
-    p.add_argument("--formation-runs", type=int_in(1, 100), default=1,
-                   help="seeded runs per fleet size for --formation")
+    p.add_argument("--chain", action="store_true",
+                   help="only the chain-formation rows (sim.bench_chain): time to enclose "
+                   "and success rate for 4, 8 and 16 boats, station and sim over MAVLink")
+    p.add_argument("--chain-runs", type=int_in(1, 100), default=1,
+                   help="seeded runs per fleet size for --chain")
     args = p.parse_args(argv)
-    if args.formation:
-        from sim import bench_formation
+    if args.chain:
+        from sim import bench_chain
 
-        bench_formation.run(args.formation_runs)
+        bench_chain.run(args.chain_runs)
         return 0
     if args.can:
         from sim import bench_can

@@ -1,10 +1,13 @@
-"""`corral bench --formation`: time to enclose and success rate of the chain formation for
+"""`corral bench --chain`: time to enclose and success rate of the chain formation for
 N = 4, 8 and 16 boats, each a short seeded run of `corral demo`'s whole path (the sim as a
 process, the station over MAVLink, the ring judged by the boats' reports).
 
 A run succeeds when the ring closes; its time to enclose is the boats' simulated time from
 the chain start to the close. Runs are short and seeded; until every part of the chain is in
 the build, a cell reports "not formed" and what is missing.
+
+(`--chain`, not `--formation`: simboom's `corral bench --formation` is the simulator's
+real-time factor with booms and oil, `sim.bench_formation`.)
 """
 
 from __future__ import annotations
