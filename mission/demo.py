@@ -74,12 +74,19 @@ def features(python: str) -> Features:
 
 @dataclass
 class Scenario:
-    """The demo's water, in metres about the simulator's origin (north, east)."""
+    """The demo's water, in metres about the simulator's origin (north, east).
+
+    The river carries the oil: the operator rings the water the spill will have drifted
+    into by the time the chain closes (`region_centre_ne_m`, `lead_s` of the current she
+    estimates downstream of the oil), so the ring's upstream gap, the last to close, opens
+    towards the arriving oil and the booms already out downstream stop it."""
 
     boats: int
-    spill_centre_ne_m: tuple[float, float]
+    region_centre_ne_m: tuple[float, float]
     spill_radius_m: float
     boom_length_m: float
+    spill_centre_ne_m: tuple[float, float] = (0.0, 0.0)
+    """Where the oil is at the start."""
     starts_ne_m: list[tuple[float, float]] = field(default_factory=list)
 
 
@@ -96,11 +103,17 @@ def spill_radius_m(boats: int, boom_length_m: float) -> float:
     return max(0.5, 0.8 * r)
 
 
-def scenario(boats: int, boom_length_m: float, world_file: bool) -> Scenario:
+def scenario(boats: int, boom_length_m: float, world_file: bool, current_m_s: float = 0.0,
+             current_toward_deg: float | None = None, lead_s: float = 0.0) -> Scenario:
     r = spill_radius_m(boats, boom_length_m)
-    sc = Scenario(boats, (SPILL_NORTH_M + r, 0.5 * (boats - 1) * 6.0), r, boom_length_m)
-    if world_file:  # start round the spill, outside it, as boats arriving from everywhere
-        n0, e0 = sc.spill_centre_ne_m
+    centre = (SPILL_NORTH_M + r, 0.5 * (boats - 1) * 6.0)
+    sc = Scenario(boats, centre, r, boom_length_m, centre)
+    if current_toward_deg is not None and current_m_s > 0:
+        d = current_m_s * lead_s
+        t = math.radians(current_toward_deg)
+        sc.spill_centre_ne_m = (centre[0] - d * math.cos(t), centre[1] - d * math.sin(t))
+    if world_file:  # start round the ring, outside it, as boats arriving from everywhere
+        n0, e0 = sc.region_centre_ne_m
         R = r + START_RING_MARGIN_M
         sc.starts_ne_m = [(n0 + R * math.cos(2 * math.pi * k / boats + 0.3),
                            e0 + R * math.sin(2 * math.pi * k / boats + 0.3))
@@ -112,10 +125,10 @@ def scenario(boats: int, boom_length_m: float, world_file: bool) -> Scenario:
 
 def world_json(sc: Scenario, frame: LocalFrame) -> dict:
     """The formation's world file (`corral sim --world FILE`, docs/world-file.md): the
-    boats' starts, each facing the spill, the spill as a circle of particles, one boom
+    boats' starts, each facing the ring's centre, the spill as a circle of particles, one boom
     length for every reel."""
     lat, lon = frame.to_lat_lon(*sc.spill_centre_ne_m)
-    n0, e0 = sc.spill_centre_ne_m
+    n0, e0 = sc.region_centre_ne_m
     boats = []
     for n, e in sc.starts_ne_m:
         b_lat, b_lon = frame.to_lat_lon(n, e)
@@ -195,7 +208,8 @@ class Tracks:
 
 def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         scenario_name: str = "river", vision: bool = True, boom_length_m: float = BOOM_LENGTH_M,
-        current_toward_deg: float | None = 90.0, form_timeout_s: float = 420.0,
+        current_toward_deg: float | None = 90.0, current_m_s: float = 0.3,
+        lead_s: float = 120.0, form_timeout_s: float = 420.0,
         after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
         quiet: bool = False) -> DemoResult:
     """The whole demo into the folder `out`; times in wall seconds except where named."""
@@ -206,7 +220,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
     out.mkdir(parents=True, exist_ok=True)
     (out / "maps").mkdir(exist_ok=True)
     (out / "tlogs").mkdir(exist_ok=True)
-    sc = scenario(boats, boom_length_m, feats.world_file)
+    sc = scenario(boats, boom_length_m, feats.world_file, current_m_s, current_toward_deg,
+                  lead_s)
     origin = _sim_origin()
     frame = LocalFrame(*origin)
     port = free_loopback_port()
@@ -242,7 +257,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         if len(found) < boats:
             result.failure = f"only {len(found)} of {boats} boats came up"
             return result
-        spill = planning.RegionSpec("spill", circle=(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+        spill = planning.RegionSpec("spill", circle=(*frame.to_lat_lon(*sc.region_centre_ne_m),
                                                      sc.spill_radius_m))
         region = spill.outline_lat_lon()
         snap = _Snapshots(out / "maps", station, frame, region, snapshot_every_s)
@@ -366,7 +381,7 @@ def _report(out: Path, result: DemoResult, tracks: Tracks, plan, frame: LocalFra
                 boats=[{"system_id": s, "lat_deg": tf.to_lat_lon(n, e)[0],
                         "lon_deg": tf.to_lat_lon(n, e)[1], "heading_deg": math.degrees(h)}
                        for s, (n, e, h) in truth.boats_at(last.t_s).items()],
-                region=planning.circle_outline(*frame.to_lat_lon(*sc.spill_centre_ne_m),
+                region=planning.circle_outline(*frame.to_lat_lon(*sc.region_centre_ne_m),
                                                sc.spill_radius_m),
                 booms=[[ll(p) for p in b["points_en_m"]] for b in last.booms],
                 oil=[ll(p) for p in last.oil_en_m or []],
@@ -459,11 +474,16 @@ def main(argv: list[str]) -> int:
                    help="wall seconds for the boats to reach station, and again to close")
     p.add_argument("--after-close", type=finite_float(0.0), default=60.0,
                    help="simulated seconds to keep the ring closed before measuring the oil")
+    p.add_argument("--current", type=finite_float(0.0, 5.0), default=0.3, metavar="M_S",
+                   help="the operator's estimate of the current (river: 0.3 m/s toward east)")
+    p.add_argument("--lead", type=finite_float(0.0, 3600.0), default=120.0, metavar="S",
+                   help="ring the water the oil will reach this many seconds on (default 120)")
     p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
     print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
     r = run(args.out, args.boats, args.seed, args.speedup, args.scenario, not args.no_vision,
-            args.boom_length, form_timeout_s=args.timeout, after_close_s=args.after_close)
+            args.boom_length, current_m_s=args.current, lead_s=args.lead,
+            form_timeout_s=args.timeout, after_close_s=args.after_close)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
     if r.ring_closed:

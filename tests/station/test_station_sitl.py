@@ -61,6 +61,9 @@ def test_arms_starts_and_every_boat_answers_the_formation_start(rig3: Rig) -> No
     # The boats' own heartbeats say armed and AUTO.
     assert st.run_until(lambda: all(b.armed and b.mode == "AUTO"
                                     for b in st.fleet.boats.values()), 10.0)
+    # On their way-points, waiting for the start (item 2), as an operator would see them.
+    assert st.run_until(lambda: all(b.mission_seq == 2 for b in st.fleet.boats.values()),
+                        30.0)
     st.watch_formation(sids, missions)
     took = st.start_formation(sids, formation_id=1)
     answers = [e for e in st.events if e.kind == "station" and "formation start" in e.text]
