@@ -67,3 +67,26 @@ def test_watch_lists_the_boats_it_hears_and_draws_them(tmp_path: Path) -> None:
     assert "boat 1 discovered" in r.stdout and "boat 2 discovered" in r.stdout
     assert "2 boat(s) heard" in r.stdout
     assert cv2.imread(str(tmp_path / "m.png")) is not None
+
+
+def test_deploy_uploads_checks_arms_and_starts_a_plan_directory(tmp_path: Path) -> None:
+    from mission.station.planning import write_plan_dir
+    from tests.station.test_deploy_sitl import hand_plan
+
+    plan = hand_plan()
+    for sid in (3,):  # two boats are enough here
+        del plan.missions[sid], plan.stations[sid]
+    plan.order = [1, 2]
+    write_plan_dir(tmp_path / "plan", plan)
+    port = free_udp_port()
+    with SimProcess(tmp_path / "state", port, boats=2, speedup=4.0) as sim:
+        r = corral("station", "deploy", "--plan", str(tmp_path / "plan"), "--plain",
+                   "--follow-s", "5", "--link", f"udpin:127.0.0.1:{port}", timeout=240)
+    out = r.stdout
+    assert "boat 1: mission downloads back identical" in out, out + sim.log()[-2000:]
+    assert "boat 2: mission downloads back identical" in out
+    assert "boat 1: arm ACCEPTED" in out and "boat 2: AUTO (mission start) ACCEPTED" in out
+    assert "CHAIN FORMATION START" in out
+    # This plan has no ring to close: the deploy ends without one, and says why.
+    assert r.returncode == 1
+    assert "ring NOT closed" in r.stderr or "did not take the formation start" in r.stderr
