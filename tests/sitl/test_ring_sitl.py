@@ -43,7 +43,7 @@ AFTER_CLOSE_S = 600.0
 
 
 @pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
-@pytest.mark.timeout(1500)
+@pytest.mark.timeout(2400)  # about 15 simulated minutes with vision: 15-25 wall here
 def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
     from mission.demo import run
     from sim import formation_truth
