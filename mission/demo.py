@@ -45,6 +45,12 @@ BOOM_LENGTH_M = 10.0
 SPILL_NORTH_M = 30.0  # the spill's centre, north of the boats' start line
 OIL_PARTICLES = 400
 START_RING_MARGIN_M = 12.0  # the boats start this far outside the spill's edge
+# The operator's estimate of the oil's drift in `river` (its 0.3 m/s current toward east
+# and 4 m/s of wind from 20 degrees on the slick), as measured in the simulator's ground
+# truth: 0.23 m/s toward 97 degrees. The ring goes where the oil will be in LEAD_S.
+DRIFT_TOWARD_DEG = 97.0
+DRIFT_M_S = 0.23
+LEAD_S = 120.0
 
 
 @dataclass
@@ -103,14 +109,16 @@ def spill_radius_m(boats: int, boom_length_m: float) -> float:
     return max(0.5, 0.8 * r)
 
 
-def scenario(boats: int, boom_length_m: float, world_file: bool, current_m_s: float = 0.0,
-             current_toward_deg: float | None = None, lead_s: float = 0.0) -> Scenario:
+def scenario(boats: int, boom_length_m: float, world_file: bool, drift_m_s: float = 0.0,
+             drift_toward_deg: float | None = None, lead_s: float = 0.0) -> Scenario:
+    """`drift_*`: how the oil drifts (the current and the wind on it), as the operator
+    estimates it; the ring goes `lead_s` of that drift downstream of the oil."""
     r = spill_radius_m(boats, boom_length_m)
     centre = (SPILL_NORTH_M + r, 0.5 * (boats - 1) * 6.0)
     sc = Scenario(boats, centre, r, boom_length_m, centre)
-    if current_toward_deg is not None and current_m_s > 0:
-        d = current_m_s * lead_s
-        t = math.radians(current_toward_deg)
+    if drift_toward_deg is not None and drift_m_s > 0:
+        d = drift_m_s * lead_s
+        t = math.radians(drift_toward_deg)
         sc.spill_centre_ne_m = (centre[0] - d * math.cos(t), centre[1] - d * math.sin(t))
     if world_file:  # start round the ring, outside it, as boats arriving from everywhere
         n0, e0 = sc.region_centre_ne_m
@@ -208,8 +216,8 @@ class Tracks:
 
 def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         scenario_name: str = "river", vision: bool = True, boom_length_m: float = BOOM_LENGTH_M,
-        current_toward_deg: float | None = 90.0, current_m_s: float = 0.3,
-        lead_s: float = 120.0, form_timeout_s: float = 420.0,
+        current_toward_deg: float | None = 90.0, drift_toward_deg: float = DRIFT_TOWARD_DEG,
+        drift_m_s: float = DRIFT_M_S, lead_s: float = LEAD_S, form_timeout_s: float = 600.0,
         after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
         quiet: bool = False) -> DemoResult:
     """The whole demo into the folder `out`; times in wall seconds except where named."""
@@ -220,8 +228,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
     out.mkdir(parents=True, exist_ok=True)
     (out / "maps").mkdir(exist_ok=True)
     (out / "tlogs").mkdir(exist_ok=True)
-    sc = scenario(boats, boom_length_m, feats.world_file, current_m_s, current_toward_deg,
-                  lead_s)
+    sc = scenario(boats, boom_length_m, feats.world_file, drift_m_s, drift_toward_deg, lead_s)
     origin = _sim_origin()
     frame = LocalFrame(*origin)
     port = free_loopback_port()
@@ -470,19 +477,21 @@ def main(argv: list[str]) -> int:
     p.add_argument("--scenario", default="river")
     p.add_argument("--no-vision", action="store_true", help="no cameras or vision on the boats")
     p.add_argument("--boom-length", type=finite_float(1.0, 100.0), default=BOOM_LENGTH_M)
-    p.add_argument("--timeout", type=finite_float(10.0), default=420.0,
+    p.add_argument("--timeout", type=finite_float(10.0), default=600.0,
                    help="wall seconds for the boats to reach station, and again to close")
     p.add_argument("--after-close", type=finite_float(0.0), default=60.0,
                    help="simulated seconds to keep the ring closed before measuring the oil")
-    p.add_argument("--current", type=finite_float(0.0, 5.0), default=0.3, metavar="M_S",
-                   help="the operator's estimate of the current (river: 0.3 m/s toward east)")
-    p.add_argument("--lead", type=finite_float(0.0, 3600.0), default=120.0, metavar="S",
-                   help="ring the water the oil will reach this many seconds on (default 120)")
+    p.add_argument("--drift", type=finite_float(0.0, 5.0), default=DRIFT_M_S, metavar="M_S",
+                   help=f"the operator's estimate of the oil's drift (default {DRIFT_M_S}, "
+                   f"toward {DRIFT_TOWARD_DEG:g} deg: the river's)")
+    p.add_argument("--lead", type=finite_float(0.0, 3600.0), default=LEAD_S, metavar="S",
+                   help=f"ring the water the oil will reach this many seconds on "
+                   f"(default {LEAD_S:g})")
     p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
     print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
     r = run(args.out, args.boats, args.seed, args.speedup, args.scenario, not args.no_vision,
-            args.boom_length, current_m_s=args.current, lead_s=args.lead,
+            args.boom_length, drift_m_s=args.drift, lead_s=args.lead,
             form_timeout_s=args.timeout, after_close_s=args.after_close)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")

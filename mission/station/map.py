@@ -89,8 +89,8 @@ def draw_map(path: Path, scene: MapScene, frame: LocalFrame,
                              ec="0.3", ls="--", lw=1.0))
     if scene.oil:
         pts = ne(scene.oil)
-        ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=2, c="#5a3d1e", alpha=0.6,
-                   lw=0)
+        ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=3, c="#5a3d1e", alpha=0.6,
+                   lw=0, zorder=7)  # above the hulls: oil caught against one stays seen
     for boom in scene.booms:
         pts = ne(boom)
         ax.plot([p[0] for p in pts], [p[1] for p in pts], color="#f0a000", lw=3.0,
