@@ -244,7 +244,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         cmd += ["--world", str(out / "world.json"), "--record", str(record)]
     log_file = open(out / "sim.log", "wb")
     sim = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT)
-    events_log = open(out / "events.log", "w")
+    events_log = open(out / "events.log", "w", buffering=1)  # line by line: tail -f it
 
     def on_event(ev) -> None:  # type: ignore[no-untyped-def]
         line = event_line(ev)
