@@ -60,19 +60,23 @@ def test_bench_prints_every_row_with_figures() -> None:
 
 
 def test_demo_runs_the_formation_as_far_as_the_build_goes_and_says_so(tmp_path: Path) -> None:
+    """A CI-sized demo: two boats, no cameras, a minute to form. The full-sized ring is
+    tests/sitl/test_ring_sitl.py."""
     import json
 
     out = tmp_path / "report"
-    result = corral("demo", "--boats", "4", "--out", str(out), "--timeout", "240", timeout=600)
-    assert result.returncode == 0, result.stdout + result.stderr
+    result = corral("demo", "--boats", "2", "--no-vision", "--timeout", "60", "--after-close",
+                    "10", "--out", str(out), timeout=600)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["boats_found"] == 4
+    assert summary["boats_found"] == 2, result.stdout + result.stderr
     assert "--- summary" in result.stdout and "oil contained" in result.stdout
-    # Whatever did not happen is said, one line each.
-    for missing in summary["not_available"]:
-        assert missing in result.stdout
-    if not summary["not_available"]:
-        assert summary["ring_closed"] and summary["missions_identical"]
+    if summary["not_available"]:  # degraded: each missing part said, one line each
+        assert result.returncode == 0, result.stdout + result.stderr
+        for missing in summary["not_available"]:
+            assert missing in result.stdout
+    else:  # everything is there: the station deployed it, and the exit says if it closed
+        assert summary["missions_identical"] and summary["started"], summary
+        assert result.returncode == (0 if summary["ring_closed"] else 1)
     assert (out / "tlogs" / "sim.tlog").stat().st_size > 0
     assert list((out / "maps").glob("*.png")) and (out / "trajectories.png").exists()
 
