@@ -44,6 +44,7 @@ from mission.station.view import event_line
 BOOM_LENGTH_M = 10.0
 SPILL_NORTH_M = 30.0  # the spill's centre, north of the boats' start line
 OIL_PARTICLES = 400
+MIN_SPILL_RADIUS_M = 0.6  # above the planner's least region (1 m²); two boats ring no more
 START_RING_MARGIN_M = 12.0  # the boats start this far outside the spill's edge
 # The operator's estimate of the oil's drift in `river` (its 0.3 m/s current toward east
 # and 4 m/s of wind from 20 degrees on the slick), as measured in the simulator's ground
@@ -106,7 +107,7 @@ def spill_radius_m(boats: int, boom_length_m: float) -> float:
 
         fill, clearance = planner.BOOM_FILL, planner.CLEARANCE_M
     r = 0.5 * fill * boom_length_m / math.tan(math.pi / boats) - clearance
-    return max(0.5, 0.8 * r)
+    return max(MIN_SPILL_RADIUS_M, 0.8 * r)
 
 
 def scenario(boats: int, boom_length_m: float, world_file: bool, drift_m_s: float = 0.0,
