@@ -98,15 +98,20 @@ class Scenario:
 
 
 def spill_radius_m(boats: int, boom_length_m: float) -> float:
-    """A spill the planner can ring with these booms, with room to spare: N chords of at
-    most fill x L round a circle kept `clearance` off the spill, so the chord's distance
-    from the centre, (r + clearance), is at most (fill L / 2) cot(pi / N); 80 % of that r."""
-    fill, clearance = 0.8, 3.0  # CHAIN_CONTRACT.md's BOOM_FILL; the planner's CLEARANCE_M
+    """A spill the planner can ring with these booms, with room to spare: 80 % of the
+    largest circle it can (`planner.largest_circle_radius_m`); without the planner, the
+    chord bound: N chords of at most fill x L round a circle kept `clearance` off the
+    spill, so (r + clearance) <= (fill L / 2) cot(pi / N)."""
     if importlib.util.find_spec("mission.planner") is not None:
         from mission import planner
 
-        fill, clearance = planner.BOOM_FILL, planner.CLEARANCE_M
-    r = 0.5 * fill * boom_length_m / math.tan(math.pi / boats) - clearance
+        if hasattr(planner, "largest_circle_radius_m"):
+            r = planner.largest_circle_radius_m(boats, boom_length_m)
+        else:
+            r = 0.5 * planner.BOOM_FILL * boom_length_m / math.tan(math.pi / boats) \
+                - planner.CLEARANCE_M
+    else:  # CHAIN_CONTRACT.md's BOOM_FILL, a 3 m clearance
+        r = 0.4 * boom_length_m / math.tan(math.pi / boats) - 3.0
     return max(MIN_SPILL_RADIUS_M, 0.8 * r)
 
 
