@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "vision": ("sim.vision_cli", "build the vision scale table from simulated frames"),
     "dock": ("sim.docking_cli", "train the docking learner; reset its Q table"),
     "experiment": ("sim.experiment_cli", "the paper's experiments: the docking grid"),
+    "station": ("mission.station.cli", "the monitoring station: plan, deploy, watch a fleet"),
 }
 
 

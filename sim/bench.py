@@ -11,8 +11,9 @@ Rows:
 
 `--formation`: the real-time factor with booms and oil (`sim.bench_formation`).
 
-`--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
-(`sim.bench_lossy`), and the long soak (`sim.soak`).
+`--lossy`, `--soak` and `--chain` print their own tables instead: the transfers through a
+bad radio (`sim.bench_lossy`), the long soak (`sim.soak`), and the chain formation's time
+to enclose and success rate for 4, 8 and 16 boats over MAVLink (`sim.bench_chain`).
 """
 
 from __future__ import annotations
@@ -175,11 +176,21 @@ def main(argv: list[str]) -> int:
     p.add_argument("--formation", action="store_true",
                    help="only the formation rows (sim.bench_formation): 4 boats with booms "
                         "out and 0/200/500 oil particles, real-time factor")
+    p.add_argument("--chain", action="store_true",
+                   help="only the chain-formation rows (sim.bench_chain): time to enclose "
+                   "and success rate for 4, 8 and 16 boats, station and sim over MAVLink")
+    p.add_argument("--chain-runs", type=int_in(1, 100), default=1,
+                   help="seeded runs per fleet size for --chain")
     args = p.parse_args(argv)
     if args.formation:
         from sim import bench_formation
 
         bench_formation.run(min(args.sim_seconds, 60.0))
+        return 0
+    if args.chain:
+        from sim import bench_chain
+
+        bench_chain.run(args.chain_runs)
         return 0
     if args.can:
         from sim import bench_can
