@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from autopilot_bridge.chain_status import chain_status_message
 from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import Identity
 from autopilot_bridge.landing_target import landing_target_message
@@ -41,6 +42,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
     M.MAVLINK_MSG_ID_CURRENT_MODE: 1.0,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,  # the disturbance values, one name in turn
+    M.MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS: 0.5,  # and at once on a change (`chain_status`)
 }
 
 SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -113,6 +115,7 @@ class TelemetryBuilder:
             M.MAVLINK_MSG_ID_CURRENT_MODE: self.current_mode,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self.identity.autopilot_version,
             M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self.named_value_float,
+            M.MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS: lambda: chain_status_message(self.ap),
             # Not streamed by default: a GCS asks for it with SET_MESSAGE_INTERVAL.
             M.MAVLINK_MSG_ID_LANDING_TARGET: lambda: landing_target_message(self.ap.vision),
         }
@@ -250,6 +253,8 @@ class TelemetryBuilder:
             state = M.MISSION_STATE_NO_MISSION
         elif ex.finished:
             state = M.MISSION_STATE_COMPLETE
+        elif ex.failed is not None:  # a chain step failed: stopped on it, keeping station
+            state = M.MISSION_STATE_PAUSED
         elif ap.mode is Mode.AUTO and ap.armed:
             state = M.MISSION_STATE_ACTIVE
         elif ap.mode is Mode.AUTO or ex.current > ex.first_seq:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from autopilot_bridge.chain_status import ChainService
 from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
 from autopilot_bridge.component_metadata import ComponentMetadata
 from autopilot_bridge.dialect import mavlink
@@ -66,6 +67,9 @@ class MavlinkVehicle:
                                        self.statustext, self._set_interval,
                                        self._request_message)
         self.dock = DockCommand(autopilot, sysid, COMPONENT_ID, self.reply, self.statustext)
+        self.chain = ChainService(autopilot, sysid, COMPONENT_ID, self.reply, self.statustext,
+                                  lambda: self.streams.send_now(
+                                      M.MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS))
         self.gcs_link = GcsHeartbeatLost(autopilot.params, link_clock)
         autopilot.failsafes.register(self.gcs_link)
         self.metadata = ComponentMetadata.in_temporary_directory(autopilot.params.defs)
@@ -118,7 +122,8 @@ class MavlinkVehicle:
                 and (getattr(msg, "_signed", False) or not self.signing.required)):
             self.gcs_link.heard()  # the GCS failsafe's clock: a spoofed heartbeat is no GCS
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
-                or self.dock.handle(msg, now) or self.commands.handle(msg, now)):
+                or self.dock.handle(msg, now) or self.chain.handle(msg, now)
+                or self.commands.handle(msg, now)):
             return
         kind = msg.get_type()  # type: ignore[attr-defined]
         if kind == "SET_MODE":
@@ -139,7 +144,9 @@ class MavlinkVehicle:
         self._note_partner(msg)
 
     def _note_partner(self, msg: object) -> None:
-        """Another system's own position report, for the dock's loop B (`Partners`)."""
+        """Another system's own position report, for the dock's loop B (`Partners`), and
+        its chain step (CORRAL_CHAIN_STATUS, `chain_status`)."""
+        self.chain.heard(msg)
         if msg.get_type() != "GLOBAL_POSITION_INT":  # type: ignore[attr-defined]
             return
         src = msg.get_srcSystem()  # type: ignore[attr-defined]
@@ -160,6 +167,7 @@ class MavlinkVehicle:
             elif isinstance(ev, HomeChanged):  # GCSs redraw home at once, not at 0.2 Hz
                 self.streams.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
         self.dock.update(now)
+        self.chain.update(now)
         self.streams.update(now)
         self.signing.update(now)
         self.params.update(now)

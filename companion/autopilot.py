@@ -22,10 +22,20 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from companion import mixer
 from companion.boards import Boards, ContactReading, SupervisedBoards
+from companion.chain_steps import (
+    ChainConfig,
+    ChainContext,
+    ChainSteps,
+    DockOrder,
+    DockReport,
+    PeerChain,
+    StartAnswer,
+)
 from companion.clock import Clock
 from companion.compensator import Compensator, CompensatorGains
 from companion.disturbance import DisturbanceEstimator, Health
 from companion.docking.dock_mode import DockEnd, DockLoop
+from companion.docking.loop_switch import Loop
 from companion.docking.partners import Partners
 from companion.failsafe import Failsafes
 from companion.geo import LocalFrame
@@ -46,12 +56,13 @@ from companion.mission_executor import (
     HomeRequested,
     ItemReached,
     MissionExecutor,
+    MissionFailed,
     MissionFinished,
     SpeedChanged,
 )
 from companion.mode_manager import ModeManager
 from companion.modes import Mode
-from companion.navigation import Navigation
+from companion.navigation import BodyState, Navigation
 from companion.setpoints import STOP, HeadingSpeed, Setpoint
 from companion.target_loops import Arrived, OuterLoopEvent
 from companion.vision.pipeline import NOT_YET
@@ -153,10 +164,15 @@ class Autopilot:
         """The hull's contact switch, as last read."""
         self.dock_loop: DockLoop | None = None
         """The dock in progress or last ended (DOCK mode), for the dock command's ACKs."""
+        self.chain_peers = PeerChain()
+        """Other boats' CORRAL_CHAIN_STATUS as heard over MAVLink (the bridge fills it)."""
+        self.chain_dock: DockLoop | None = None
+        """The dock a chain step ordered (AUTO), and the order it runs for."""
+        self._chain_order = 0
         self.cruise_speed_m_s: float = params.get("WP_SPEED")
         self.executor = self._new_executor()
         self.modes = ModeManager(self.nav, params, lambda: self.cruise_speed_m_s,
-                                 lambda: self.home, self._on_loop_event)
+                                 lambda: self.home, self._on_loop_event, self._fly_chain_dock)
         self._inner = HeadingSpeedController()
         self.disturbance = DisturbanceEstimator(params)
         self.compensator = Compensator()
@@ -214,8 +230,11 @@ class Autopilot:
             self.set_mode(Mode.HOLD)
 
     def servo_loop(self) -> None:
-        """DOCK's outer loop again at the visual servo's rate (the GPS loop runs at 2 Hz)."""
-        if self.mode is Mode.DOCK:
+        """A dock's outer loop again at the visual servo's rate (the GPS loop runs at 2 Hz):
+        DOCK's, or the one a chain step runs in AUTO."""
+        chain = self.executor.chain
+        if self.mode is Mode.DOCK or (self.mode is Mode.AUTO and chain is not None
+                                      and chain.docking):
             self.outer_loop()
 
     def inner_loop(self) -> None:
@@ -338,6 +357,9 @@ class Autopilot:
     def start_mission(self, first: int | None = None) -> Outcome:
         if not self.executor.has_items:
             return failed("no mission")
+        if first is None and self.executor.failed is not None:  # try the failed step again
+            self.executor.set_current(self.executor.current)
+            self.events.append(CurrentChanged(self.executor.current))
         if first is not None:
             if not self.executor.first_seq <= first < len(self.executor.items):
                 return denied(f"no mission item {first}")
@@ -378,17 +400,49 @@ class Autopilot:
             return denied(f"dock: system {partner} not heard")
         if self.dock_loop is not None and self.dock_loop.end is None:
             self.dock_loop.end = DockEnd(False, "Dock: replaced by a new dock", now)
-        self.dock_loop = DockLoop(
-            partner, timeout_s, now, self.nav, self.params, self.partners,
-            lambda: self.cruise_speed_m_s,
-            lambda: self.vision.report if self.vision is not None else NOT_YET,
-            lambda: self.contact is not None and self.contact.touching)
+        self.dock_loop = self._new_dock_loop(partner, timeout_s, now)
         changed = self.mode is not Mode.DOCK
         self.modes.mode = Mode.DOCK  # so that _enter keeps the new loop
         self._enter(Mode.DOCK)
         if changed:
             self.say(Severity.INFO, f"Mode DOCK with system {partner}")
         return ACCEPTED
+
+    def _new_dock_loop(self, partner: int, timeout_s: float, now_s: float) -> DockLoop:
+        """A dock with `partner`, the camera turned to its marker (`VisionPipeline.aim`)."""
+        if self.vision is not None:
+            self.vision.aim(partner)
+        return DockLoop(
+            partner, timeout_s, now_s, self.nav, self.params, self.partners,
+            lambda: self.cruise_speed_m_s,
+            lambda: self.vision.report if self.vision is not None else NOT_YET,
+            lambda: self.contact is not None and self.contact.touching)
+
+    def _fly_chain_dock(self, order: DockOrder, state: BodyState) -> Setpoint:
+        """AUTO's dock for a chain step: one `DockLoop` per order (a resumed step orders
+        afresh), reported back to the step through `_chain_dock_report`."""
+        if self.chain_dock is None or order.order != self._chain_order:
+            self.chain_dock = self._new_dock_loop(order.partner, order.timeout_s,
+                                                  state.time_s)
+            self._chain_order = order.order
+        return self.chain_dock.update(state)
+
+    def _chain_dock_report(self) -> DockReport | None:
+        dock = self.chain_dock
+        if dock is None:
+            return None
+        return DockReport(self._chain_order, dock.progress, dock.switch.loop is Loop.VISION,
+                          dock.end)
+
+    def start_formation(self, formation_id: int) -> StartAnswer:
+        """The station's chain-formation start (COMMAND_LONG 31100), for this boat."""
+        ex = self.executor
+        if ex.chain is None or not ex.has_items:
+            return StartAnswer.NOT_OURS
+        item = ex.items[ex.current] if ex.current < len(ex.items) and not ex.finished \
+            and ex.failed is None else None
+        return ex.chain.start_formation(formation_id, item,
+                                        self.mode is Mode.AUTO and self.armed, ex.items)
 
     def cancel_dock(self) -> bool:
         """Stop the dock in progress (COMMAND_CANCEL): HOLD. False when there is none."""
@@ -451,7 +505,12 @@ class Autopilot:
 
     def _new_executor(self) -> MissionExecutor:
         items: list[MissionItem] = self.missions.get(MissionType.MISSION)
-        return MissionExecutor(items, first_seq=1 if self.home_is_item_zero else 0)
+        chain = ChainSteps(ChainContext(
+            lambda: int(self.params.get("SYSID_THISMAV")), lambda: self.nav.yaw_rad,
+            self.chain_peers, self.partners, self._chain_dock_report,
+            lambda: ChainConfig.from_params(self.params)))
+        return MissionExecutor(items, first_seq=1 if self.home_is_item_zero else 0,
+                               chain=chain)
 
     def _on_loop_event(self, ev: OuterLoopEvent) -> None:
         if isinstance(ev, Arrived):
@@ -464,6 +523,8 @@ class Autopilot:
             self.set_home(ev.lat_deg, ev.lon_deg)
         elif isinstance(ev, MissionFinished):
             self.say(Severity.INFO, "Mission complete: keeping station")
+        elif isinstance(ev, MissionFailed):
+            self.say(Severity.WARNING, f"Chain: {ev.reason}")
 
     def _on_param_change(self, name: str, value: float) -> None:
         if name == "WP_SPEED":

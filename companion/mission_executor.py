@@ -2,6 +2,8 @@
 
 Pure logic: it is told the boat's position and the time, and answers with a
 `NavTarget` and the events (item reached, current item changed) for the bridge.
+The chain-formation items are run by `chain_steps.ChainSteps` (given as `chain`),
+which may answer a `DockOrder` instead, and may fail the item (`MissionFailed`).
 """
 
 from __future__ import annotations
@@ -9,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
+from typing import TYPE_CHECKING
 
 from companion.geo import distance_bearing
 from mission.chain import CHAIN_COMMANDS
@@ -23,6 +26,9 @@ from mission.items import (
     MissionItem,
 )
 
+if TYPE_CHECKING:
+    from companion.chain_steps import ChainSteps, DockOrder
+
 
 @dataclass(frozen=True)
 class NavTarget:
@@ -31,12 +37,18 @@ class NavTarget:
     radius_m: float
     loiter: bool
     """True once the boat should keep station here rather than drive through."""
+    heading_rad: float | None = None
+    """Keeping station: hold this heading (a docking target shows its docker one side)."""
+    speed_m_s: float | None = None
+    """Driving: this speed rather than the cruise speed (a boom paying out)."""
 
 
-class _Status(Enum):
+class ItemStatus(Enum):
     RUNNING = "running"
     DONE = "done"
     JUMPED = "jumped"
+    FAILED = "failed"
+
 
 
 @dataclass(frozen=True)
@@ -66,13 +78,27 @@ class MissionFinished:
     pass
 
 
-MissionEvent = ItemReached | CurrentChanged | SpeedChanged | HomeRequested | MissionFinished
+@dataclass(frozen=True)
+class MissionFailed:
+    """A chain step failed: the mission stops on item `seq`, keeping station."""
+
+    seq: int
+    reason: str
+
+
+MissionEvent = (ItemReached | CurrentChanged | SpeedChanged | HomeRequested | MissionFinished
+                | MissionFailed)
 
 
 class MissionExecutor:
-    def __init__(self, items: list[MissionItem], first_seq: int = 0) -> None:
-        """`first_seq` is 1 under ArduPilot's convention that item 0 is home."""
+    def __init__(self, items: list[MissionItem], first_seq: int = 0,
+                 chain: ChainSteps | None = None) -> None:
+        """`first_seq` is 1 under ArduPilot's convention that item 0 is home. Without
+        `chain` a chain-formation item keeps station where it found her, never done."""
         self.items = items
+        self.chain = chain
+        self.failed: str | None = None
+        """Why the mission stopped on the current item (a chain step failed), or None."""
         self.first_seq = first_seq
         self.current = first_seq if len(items) > first_seq else 0
         self.finished = False
@@ -88,6 +114,9 @@ class MissionExecutor:
     def set_current(self, seq: int) -> None:
         self.current = seq
         self.finished = False
+        self.failed = None
+        if self.chain is not None:
+            self.chain.reset()
         self._final_target = None
         self._arrived_at_s = None
         self._held_at = None
@@ -96,8 +125,10 @@ class MissionExecutor:
     def step(
         self, now_s: float, lat_deg: float, lon_deg: float, home: tuple[float, float],
         default_radius_m: float,
-    ) -> tuple[NavTarget | None, list[MissionEvent]]:
+    ) -> tuple[NavTarget | DockOrder | None, list[MissionEvent]]:
         events: list[MissionEvent] = []
+        if self.failed is not None:
+            return self._held_at, events
         for _ in range(len(self.items) + 1):  # bounded: DO items chain without time passing
             if self.finished or self.current >= len(self.items):
                 if not self.finished:
@@ -109,10 +140,16 @@ class MissionExecutor:
             item = self.items[self.current]
             target, status = self._run(item, now_s, lat_deg, lon_deg, home, default_radius_m,
                                        events)
-            if status is _Status.JUMPED:
+            if status is ItemStatus.JUMPED:
                 continue
-            if status is _Status.RUNNING:
+            if status is ItemStatus.RUNNING:
                 return target, events
+            if status is ItemStatus.FAILED:
+                assert self.chain is not None and self.chain.reason is not None
+                self.failed = self.chain.reason
+                self._held_at = target if isinstance(target, NavTarget) else None
+                events.append(MissionFailed(item.seq, self.failed))
+                return self._held_at, events
             events.append(ItemReached(item.seq))
             if target is not None and item.command in (NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM):
                 self.finished = True
@@ -120,7 +157,7 @@ class MissionExecutor:
                                                True)
                 events.append(MissionFinished())
                 return self._final_target, events
-            if target is not None:
+            if isinstance(target, NavTarget):
                 self._final_target = NavTarget(target.lat_deg, target.lon_deg, target.radius_m,
                                                True)
             self._advance(events)
@@ -136,24 +173,26 @@ class MissionExecutor:
     def _run(
         self, item: MissionItem, now_s: float, lat: float, lon: float,
         home: tuple[float, float], default_radius_m: float, events: list[MissionEvent],
-    ) -> tuple[NavTarget | None, _Status]:
+    ) -> tuple[NavTarget | DockOrder | None, ItemStatus]:
         cmd = item.command
+        if cmd in CHAIN_COMMANDS and self.chain is not None:
+            return self.chain.run(item, now_s, lat, lon, default_radius_m)
         if cmd in CHAIN_COMMANDS:
-            # Not run yet (issue 11's executor): keep station where the item found her and
-            # never complete it, rather than sail onto a docking target's planned position.
+            # No chain steps here: keep station where the item found her and never
+            # complete it, rather than sail onto a docking target's planned position.
             if self._held_at is None:
                 self._held_at = NavTarget(lat, lon, default_radius_m, loiter=True)
-            return self._held_at, _Status.RUNNING
+            return self._held_at, ItemStatus.RUNNING
         if cmd == DO_CHANGE_SPEED:
             if item.param2 > 0:
                 events.append(SpeedChanged(item.param2))
-            return None, _Status.DONE
+            return None, ItemStatus.DONE
         if cmd == DO_SET_HOME:
             if item.param1 == 1:
                 events.append(HomeRequested(None, None))
             else:
                 events.append(HomeRequested(item.lat_deg, item.lon_deg))
-            return None, _Status.DONE
+            return None, ItemStatus.DONE
         if cmd == DO_JUMP:
             target_seq, repeats = int(item.param1), int(item.param2)
             done = self._jumps_done.get(item.seq, 0)
@@ -161,8 +200,8 @@ class MissionExecutor:
                 self._jumps_done[item.seq] = done + 1
                 events.append(ItemReached(item.seq))
                 self._advance(events, to=target_seq)
-                return None, _Status.JUMPED
-            return None, _Status.DONE
+                return None, ItemStatus.JUMPED
+            return None, ItemStatus.DONE
         if cmd == NAV_RETURN_TO_LAUNCH:
             t_lat, t_lon = home
         elif item.x == 0 and item.y == 0:
@@ -175,9 +214,9 @@ class MissionExecutor:
         if self._arrived_at_s is None and dist <= radius:
             self._arrived_at_s = now_s
         if self._arrived_at_s is None:
-            return target, _Status.RUNNING
+            return target, ItemStatus.RUNNING
         hold_s = {NAV_WAYPOINT: item.param1, NAV_LOITER_TIME: item.param1}.get(cmd, 0.0)
         hold_s = 0.0 if math.isnan(hold_s) else max(0.0, hold_s)
         if now_s - self._arrived_at_s < hold_s:
-            return NavTarget(t_lat, t_lon, radius, loiter=True), _Status.RUNNING
-        return target, _Status.DONE
+            return NavTarget(t_lat, t_lon, radius, loiter=True), ItemStatus.RUNNING
+        return target, ItemStatus.DONE

@@ -24,6 +24,7 @@ from companion.modes import Mode
 from companion.navigation import BodyState, Navigation
 from companion.setpoints import STOP, OuterLoop, Setpoint
 from companion.target_loops import (
+    Docker,
     GoTo,
     KeepStation,
     MissionLoop,
@@ -36,7 +37,10 @@ from params import ParamStore
 class ModeManager:
     def __init__(self, nav: Navigation, params: ParamStore, cruise_m_s: Callable[[], float],
                  home: Callable[[], tuple[float, float] | None],
-                 on_event: Callable[[OuterLoopEvent], None]) -> None:
+                 on_event: Callable[[OuterLoopEvent], None],
+                 docker: Docker | None = None) -> None:
+        """`docker` flies the docks of AUTO's chain steps (`MissionLoop`)."""
+        self.docker = docker
         self.nav = nav
         self.home = home
         self.params = params
@@ -58,7 +62,7 @@ class ModeManager:
         lat, lon = self.nav.position()
         home = self.home()
         if mode is Mode.AUTO and not executor.finished:
-            self.loop = MissionLoop(executor, follower, self.home, self.on_event)
+            self.loop = MissionLoop(executor, follower, self.home, self.on_event, self.docker)
         elif mode is Mode.RTL and home is not None:
             self.loop = GoTo(*home, follower, self.on_event)
         else:  # LOITER, GUIDED, and AUTO with its mission done

@@ -77,6 +77,7 @@ CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
     "camera": {"device": (str, "V4L2 index, device or file path, or GStreamer pipeline"),
                "api": (str, "VideoCapture backend: any, v4l2, gstreamer, ffmpeg"),
                "reference": (str, "photo of the target's artwork"),
+               "references": (str, "folder of <sysid>.png: each dock partner's artwork"),
                "detector": (str, "fast+sift (the paper's) or orb"),
                "scale_table": (str, "scale table file (corral vision calibrate)")},
 }

@@ -7,14 +7,17 @@ line-of-sight guidance; a loiter target is held with station keeping.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from companion.chain_steps import DockOrder
 from companion.guidance import LineOfSight
+from companion.heading_hold import SteadyHeadingKeeping
 from companion.mission_executor import MissionEvent, MissionExecutor, NavTarget
 from companion.navigation import BodyState, Navigation
-from companion.setpoints import HeadingSpeed
+from companion.setpoints import HeadingSpeed, Setpoint
 from companion.station_keeping import StationKeeping
 from params import ParamStore
 
@@ -28,6 +31,8 @@ class Arrived:
 
 
 OuterLoopEvent = MissionEvent | Arrived
+Docker = Callable[[DockOrder, BodyState], Setpoint]
+"""Runs the dock a chain step orders (the autopilot's `DockLoop` for that order)."""
 
 
 class TargetFollower:
@@ -39,7 +44,7 @@ class TargetFollower:
         self.params = params
         self.cruise_m_s = cruise_m_s
         self.target: NavTarget | None = None
-        self._loop: LineOfSight | StationKeeping | None = None
+        self._loop: LineOfSight | StationKeeping | SteadyHeadingKeeping | None = None
 
     def update(self, target: NavTarget, state: BodyState) -> HeadingSpeed:
         if target != self.target or self._loop is None:
@@ -47,10 +52,16 @@ class TargetFollower:
             self.target = target
         return self._loop.update(state)
 
-    def _loop_for(self, target: NavTarget, state: BodyState) -> LineOfSight | StationKeeping:
+    def _loop_for(self, target: NavTarget,
+                  state: BodyState) -> LineOfSight | StationKeeping | SteadyHeadingKeeping:
         point = self.nav.to_ne_m(target.lat_deg, target.lon_deg)
+        cruise = self.cruise_m_s
+        if target.speed_m_s is not None:  # a chain step's own speed (a boom paying out)
+            cruise = functools.partial(float, target.speed_m_s)
+        if target.loiter and target.heading_rad is not None:
+            return SteadyHeadingKeeping(point, target.heading_rad, self.params, cruise)
         if target.loiter:
-            return StationKeeping(point, self.params, self.cruise_m_s)
+            return StationKeeping(point, self.params, cruise)
         here = (state.north_m, state.east_m)
         start = here
         prev = self.target
@@ -59,7 +70,7 @@ class TargetFollower:
             prev_ne = self.nav.to_ne_m(prev.lat_deg, prev.lon_deg)
             if math.dist(prev_ne, here) <= prev.radius_m + self.params.get("LOIT_RADIUS"):
                 start = prev_ne
-        return LineOfSight(start, point, self.params, self.cruise_m_s)
+        return LineOfSight(start, point, self.params, cruise)
 
 
 class GoTo:
@@ -100,19 +111,26 @@ class MissionLoop:
 
     def __init__(self, executor: MissionExecutor, follower: TargetFollower,
                  home: Callable[[], tuple[float, float] | None],
-                 on_event: Callable[[OuterLoopEvent], None]) -> None:
+                 on_event: Callable[[OuterLoopEvent], None],
+                 docker: Docker | None = None) -> None:
+        """`docker` flies the docks chain steps order (None: keep station instead)."""
         self.executor = executor
         self.follower = follower
         self.home = home
         self.on_event = on_event
+        self.docker = docker
         self.target: NavTarget | None = None
 
-    def update(self, nav: BodyState) -> HeadingSpeed:
+    def update(self, nav: BodyState) -> Setpoint:
         lat, lon = self.follower.nav.to_lat_lon(nav.north_m, nav.east_m)
         target, events = self.executor.step(nav.time_s, lat, lon, self.home() or (lat, lon),
                                             self.follower.params.get("WP_RADIUS"))
         for ev in events:
             self.on_event(ev)
+        if isinstance(target, DockOrder):
+            if self.docker is not None:
+                return self.docker(target, nav)
+            target = None
         if target is not None:
             self.target = target
         if self.target is None:  # nothing to fly to yet: keep station here

@@ -6,6 +6,7 @@ from autopilot_bridge import identity, signing
 from companion import (
     autopilot,
     camera,
+    chain_steps,
     compensator,
     disturbance,
     failsafe,
@@ -20,7 +21,7 @@ from params.registry import ParamDef, check_catalog
 
 OWNERS = (identity, autopilot, camera, compensator, disturbance, failsafe, guidance,
           heading_speed, mixer, can_params, signing, ibvs, loop_switch, pid_servo, sarsa,
-          dock_mode)
+          dock_mode, chain_steps)
 
 
 def all_params() -> list[ParamDef]:

@@ -8,7 +8,9 @@ clock by its fixed dt each tick.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from autopilot_bridge.link import Link, open_link
 from autopilot_bridge.router import Router
@@ -25,6 +27,9 @@ from sim.recorder import Recorder
 from sim.scenarios import SCENARIOS, Scenario
 from sim.sensors import SensorSpec
 from sim.world import SimBoards, World, WorldSpec
+
+if TYPE_CHECKING:
+    from companion.vision.reference import ReferenceImage
 
 BOAT_SPACING_M = 6.0
 
@@ -45,7 +50,8 @@ class Sitl:
 
         `vision` (implies cameras) runs the companion's vision on each boat's frames,
         looking for the next boat (boat i for boat i + 1's marker, the last for the
-        first's). The detector's results come `detector_latency_s` of simulated time after
+        first's) until a dock names its partner (system id = index + 1), whose marker
+        it then looks for. The detector's results come `detector_latency_s` of simulated time after
         its frame (the paper's 1 s, or a current board's 0.3 s), or at None after its real
         run time on a worker thread; tracker reports `track_latency_s` after theirs.
         `gps_outages_per_h` overrides the receivers' random outage rate (0: none)."""
@@ -121,6 +127,7 @@ class Sitl:
         from companion.vision.pipeline import VisionPipeline
         from companion.vision.reference import ReferenceImage
         from companion.vision.scale_table import DEFAULT_TABLE, ScaleTable
+        from companion.vision.targets import TargetMarkers
 
         table = ScaleTable.load(DEFAULT_TABLE)
         n = len(self.boats)
@@ -133,7 +140,8 @@ class Sitl:
             boat.autopilot.vision = VisionPipeline(
                 source, FastSiftDetector(reference), CameraConfig.from_params(
                     boat.autopilot.params), table, self.runner.submit, self.world.clock,
-                snapshots, track_latency_s=track_latency_s)
+                snapshots, track_latency_s=track_latency_s,
+                targets=TargetMarkers(functools.partial(_marker_of, n), FastSiftDetector))
 
     def _sense_and_record(self) -> None:
         for i, camera in enumerate(self.cameras):
@@ -181,6 +189,16 @@ class ContactSwitch:
         touching = self.contacts.touching_any(self.boat_index, since_s=self._last_read_s)
         self._last_read_s = now
         return ContactReading(now, touching)
+
+
+def _marker_of(boats: int, system_id: int) -> ReferenceImage | None:
+    """The reference of system `system_id`'s marker (boat index = system id - 1)."""
+    from companion.vision.reference import ReferenceImage
+
+    if not 1 <= system_id <= boats:
+        return None
+    return ReferenceImage.from_array(marker_image(system_id - 1),
+                                     f"boat {system_id - 1} marker")
 
 
 def camera_spec(config: CameraConfig) -> CameraSpec:

@@ -36,6 +36,7 @@ from companion.vision.detector import Detection, Detector
 from companion.vision.hull import Box
 from companion.vision.scale_table import ScaleTable
 from companion.vision.switch import State, SwitchA
+from companion.vision.targets import TargetMarkers
 from companion.vision.tracker import TrackResult
 from companion.worker import Stamped
 
@@ -107,7 +108,8 @@ class VisionPipeline:
                  table: ScaleTable, submit: Submit, clock: Clock,
                  snapshot_dir: Path | None = None, switch: SwitchA | None = None,
                  track_latency_s: float = 0.0,
-                 verify_interval_s: float = VERIFY_INTERVAL_S) -> None:
+                 verify_interval_s: float = VERIFY_INTERVAL_S,
+                 targets: TargetMarkers | None = None) -> None:
         """`track_latency_s` > 0 holds each tracker report until that long after its
         frame's capture (control clock): SITL's stand-in for a slower tracker, such as the
         paper's 100 ms. The detector's latency is the worker's (`Runner.submit`); while
@@ -139,6 +141,34 @@ class VisionPipeline:
         self.bad_frames = 0
         """Frames dropped as not what the camera model describes (see `frame_problem`)."""
         self._bad_said: set[str] = set()
+        self.targets = targets
+        """Each partner's reference (`aim`); None: `detector` is the only one."""
+        self.aimed_at: int | None = None
+        self._aim_generation = 0
+
+    def aim(self, system_id: int) -> bool:
+        """Look for boat `system_id`'s artwork from now on (a dock with it starts).
+
+        The track and any detection in flight were of the boat looked for before, so
+        both are dropped (`SwitchA` starts afresh in DETECT). False, and the detector
+        unchanged, when there is no reference for it."""
+        if self.targets is None:
+            return False
+        if system_id == self.aimed_at:
+            return True
+        detector = self.targets.detector(system_id)
+        if detector is None:
+            log.warning("no reference image of system %d: still looking for %s",
+                        system_id, self.aimed_at or "the configured target")
+            return False
+        self.detector = detector
+        self.aimed_at = system_id
+        self._aim_generation += 1
+        self.switch = SwitchA()
+        self.report = NOT_YET
+        self._held.clear()
+        self.detection = None
+        return True
 
     def step(self) -> None:
         now_s = self.clock.now_s()
@@ -167,7 +197,8 @@ class VisionPipeline:
             search = self.switch.search(frame.image_bgr.shape)
             job = functools.partial(self.detector.detect, frame.image_bgr, search.window_px,
                                     search.target_height_px)
-            if self.submit(job, frame.capture_s, functools.partial(self._on_detection, frame)):
+            done = functools.partial(self._on_detection, frame, self._aim_generation)
+            if self.submit(job, frame.capture_s, done):
                 self._last_submit_s = now_s
                 self._in_flight = True
                 self._undetected = None
@@ -176,8 +207,10 @@ class VisionPipeline:
             self._snapshot_wanted = False
             self.save_snapshot()
 
-    def _on_detection(self, frame: Frame, result: Stamped) -> None:
+    def _on_detection(self, frame: Frame, generation: int, result: Stamped) -> None:
         self._in_flight = False
+        if generation != self._aim_generation:
+            return  # it looked for the boat aimed at before
         found: Detection | None = result.value if result.ok else None
         if found is not None:
             self.detections += 1
@@ -256,15 +289,30 @@ def open_vision(camera_config: dict[str, Any], camera: CameraConfig, clock: Cloc
     from companion.vision.reference import ReferenceImage
     from companion.vision.scale_table import DEFAULT_TABLE
 
-    if "reference" not in camera_config:
+    if "reference" not in camera_config and "references" not in camera_config:
         raise CameraError("camera: a reference image of the target is needed "
-                          "(camera.reference = \"target.png\")")
+                          "(camera.reference = \"target.png\", or camera.references = "
+                          "a folder of <sysid>.png)")
     name = camera_config.get("detector", "fast+sift")
     if name not in DETECTORS:
         raise CameraError(f"camera.detector = {name!r}: expected one of "
                           + ", ".join(repr(d) for d in DETECTORS))
-    reference = ReferenceImage.load(Path(camera_config["reference"]))
+    make = DETECTORS[name]
+    targets = None
+    if "references" in camera_config:  # one per partner, chosen as each dock starts
+        targets = TargetMarkers.folder(Path(camera_config["references"]), make)
+    if "reference" in camera_config:
+        detector = make(ReferenceImage.load(Path(camera_config["reference"])))
+    else:  # nothing to look for until a dock names its partner: the lowest id's artwork
+        assert targets is not None
+        first = min((int(p.stem) for p in Path(camera_config["references"]).glob("*.png")
+                     if p.stem.isdigit()), default=None)
+        found = targets.detector(first) if first is not None else None
+        if found is None:
+            raise CameraError(f"camera.references = {camera_config['references']!r}: "
+                              "no <sysid>.png in it")
+        detector = found
     table = ScaleTable.load(Path(camera_config.get("scale_table", DEFAULT_TABLE)))
-    detector = DETECTORS[name](reference)
     source = open_frame_source(camera_config, clock)
-    return VisionPipeline(source, detector, camera, table, submit, clock, snapshot_dir)
+    return VisionPipeline(source, detector, camera, table, submit, clock, snapshot_dir,
+                          targets=targets)

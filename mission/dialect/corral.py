@@ -372,6 +372,34 @@ enums["CORRAL_APPROACH_SIDE"][3] = EnumEntry("CORRAL_APPROACH_SIDE_STERN", """Ov
 CORRAL_APPROACH_SIDE_ENUM_END = 4
 enums["CORRAL_APPROACH_SIDE"][4] = EnumEntry("CORRAL_APPROACH_SIDE_ENUM_END", """""")
 
+# CORRAL_CHAIN_STATE
+enums["CORRAL_CHAIN_STATE"] = Enum()
+enums["CORRAL_CHAIN_STATE"].bitmask = False
+CORRAL_CHAIN_STATE_IDLE = 0
+enums["CORRAL_CHAIN_STATE"][0] = EnumEntry("CORRAL_CHAIN_STATE_IDLE", """Not in a chain step (no mission, not in AUTO, or on a plain item before the formation).""")
+CORRAL_CHAIN_STATE_TRANSIT = 1
+enums["CORRAL_CHAIN_STATE"][1] = EnumEntry("CORRAL_CHAIN_STATE_TRANSIT", """Driving to its perimeter way-point.""")
+CORRAL_CHAIN_STATE_WAITING_START = 2
+enums["CORRAL_CHAIN_STATE"][2] = EnumEntry("CORRAL_CHAIN_STATE_WAITING_START", """On MAV_CMD_CORRAL_WAIT_FORMATION_START: keeping station until the station starts the formation.""")
+CORRAL_CHAIN_STATE_DOCK_APPROACH = 3
+enums["CORRAL_CHAIN_STATE"][3] = EnumEntry("CORRAL_CHAIN_STATE_DOCK_APPROACH", """Docking: approaching the partner on its GPS reports (outer loop B), or waiting for it to hold.""")
+CORRAL_CHAIN_STATE_DOCK_SERVO = 4
+enums["CORRAL_CHAIN_STATE"][4] = EnumEntry("CORRAL_CHAIN_STATE_DOCK_SERVO", """Docking: the camera has the partner, visual servoing (outer loop A).""")
+CORRAL_CHAIN_STATE_LATCHED = 5
+enums["CORRAL_CHAIN_STATE"][5] = EnumEntry("CORRAL_CHAIN_STATE_LATCHED", """The dock made contact with the partner (its latch holds).""")
+CORRAL_CHAIN_STATE_SEPARATING = 6
+enums["CORRAL_CHAIN_STATE"][6] = EnumEntry("CORRAL_CHAIN_STATE_SEPARATING", """On MAV_CMD_CORRAL_NAV_SEPARATE: driving away from the partner while the boom pays out.""")
+CORRAL_CHAIN_STATE_HOLDING_TARGET = 7
+enums["CORRAL_CHAIN_STATE"][7] = EnumEntry("CORRAL_CHAIN_STATE_HOLDING_TARGET", """On MAV_CMD_CORRAL_NAV_HOLD_DOCK_TARGET: keeping station with a steady heading, ready as the docking target of the partner.""")
+CORRAL_CHAIN_STATE_RING_CLOSED = 8
+enums["CORRAL_CHAIN_STATE"][8] = EnumEntry("CORRAL_CHAIN_STATE_RING_CLOSED", """The last dock (MAV_CMD_CORRAL_NAV_CLOSE_RING) made contact: the ring is closed.""")
+CORRAL_CHAIN_STATE_DONE = 9
+enums["CORRAL_CHAIN_STATE"][9] = EnumEntry("CORRAL_CHAIN_STATE_DONE", """The chain steps are over: keeping station on the ring.""")
+CORRAL_CHAIN_STATE_FAILED = 10
+enums["CORRAL_CHAIN_STATE"][10] = EnumEntry("CORRAL_CHAIN_STATE_FAILED", """The step failed (the reason went out as STATUSTEXT "Chain: ..."); the boat keeps station clear of its partner.""")
+CORRAL_CHAIN_STATE_ENUM_END = 11
+enums["CORRAL_CHAIN_STATE"][11] = EnumEntry("CORRAL_CHAIN_STATE_ENUM_END", """""")
+
 # MAV_CMD
 enums["MAV_CMD"] = Enum()
 enums["MAV_CMD"].bitmask = False
@@ -6401,6 +6429,7 @@ enums["MAV_COMPONENT"][251] = EnumEntry("MAV_COMPONENT_ENUM_END", """""")
 # message IDs
 MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
+MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS = 31100
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6611,6 +6640,53 @@ MAVLINK_MSG_ID_HYGROMETER_SENSOR = 12920
 MAVLINK_MSG_ID_GLOBAL_POSITION_INT = 33
 MAVLINK_MSG_ID_AUTOPILOT_VERSION = 148
 MAVLINK_MSG_ID_HEARTBEAT = 0
+
+
+class MAVLink_corral_chain_status_message(MAVLink_message):
+    """
+    A boat's chain-formation step, broadcast by every boat at 2 Hz and
+    on every change, so the station and the neighbours follow the
+    chain (a docking boat waits for its target's HOLDING_TARGET, a
+    holding boat for its docker's LATCHED). Id 31100, the number of
+    the first chain command, is used by no dialect pymavlink ships.
+    """
+
+    id = MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS
+    msgname = "CORRAL_CHAIN_STATUS"
+    fieldnames = ["formation_id", "seq", "command", "state", "partner", "progress"]
+    ordered_fieldnames = ["seq", "command", "formation_id", "state", "partner", "progress"]
+    fieldtypes = ["uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {"command": "MAV_CMD", "state": "CORRAL_CHAIN_STATE"}
+    fieldunits_by_name: Dict[str, str] = {"progress": "%"}
+    native_format = bytearray(b"<HHBBBB")
+    orders = [2, 0, 1, 3, 4, 5]
+    lengths = [1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0]
+    crc_extra = 242
+    unpacker = struct.Struct("<HHBBBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, formation_id: int, seq: int, command: int, state: int, partner: int, progress: int):
+        MAVLink_message.__init__(self, MAVLink_corral_chain_status_message.id, MAVLink_corral_chain_status_message.msgname)
+        self._fieldnames = MAVLink_corral_chain_status_message.fieldnames
+        self._instance_field = MAVLink_corral_chain_status_message.instance_field
+        self._instance_offset = MAVLink_corral_chain_status_message.instance_offset
+        self.formation_id = formation_id
+        self.seq = seq
+        self.command = command
+        self.state = state
+        self.partner = partner
+        self.progress = progress
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.seq, self.command, self.formation_id, self.state, self.partner, self.progress), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_corral_chain_status_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16686,6 +16762,7 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 
 
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
+    MAVLINK_MSG_ID_CORRAL_CHAIN_STATUS: MAVLink_corral_chain_status_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17291,6 +17368,44 @@ class MAVLink(object):
         m._crc = crc
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
+
+    def corral_chain_status_encode(self, formation_id: int, seq: int, command: int, state: int, partner: int, progress: int) -> MAVLink_corral_chain_status_message:
+        """
+        A boat's chain-formation step, broadcast by every boat at 2 Hz and on
+        every change, so the station and the neighbours follow the
+        chain (a docking boat waits for its target's HOLDING_TARGET, a
+        holding boat for its docker's LATCHED). Id 31100, the number
+        of the first chain command, is used by no dialect pymavlink
+        ships.
+
+        formation_id              : Formation id of the mission's MAV_CMD_CORRAL_WAIT_FORMATION_START (0 when the mission has none). (type:uint8_t)
+        seq                       : Sequence number of the mission item being run (UINT16_MAX: none). (type:uint16_t)
+        command                   : MAV_CMD of the item being run (0: none). (type:uint16_t, values:MAV_CMD)
+        state                     : Where the boat is in its step. (type:uint8_t, values:CORRAL_CHAIN_STATE)
+        partner                   : System id of the boat this step concerns (docking with, waiting for, holding for, separating from); 0 none or any. (type:uint8_t)
+        progress                  : Progress of a dock (0-24 approach, 25 acquired, 50-99 servo, 100 contact, as the dock command reports it); 0 otherwise. [%] (type:uint8_t)
+
+        """
+        return MAVLink_corral_chain_status_message(formation_id, seq, command, state, partner, progress)
+
+    def corral_chain_status_send(self, formation_id: int, seq: int, command: int, state: int, partner: int, progress: int, force_mavlink1: bool = False) -> None:
+        """
+        A boat's chain-formation step, broadcast by every boat at 2 Hz and on
+        every change, so the station and the neighbours follow the
+        chain (a docking boat waits for its target's HOLDING_TARGET, a
+        holding boat for its docker's LATCHED). Id 31100, the number
+        of the first chain command, is used by no dialect pymavlink
+        ships.
+
+        formation_id              : Formation id of the mission's MAV_CMD_CORRAL_WAIT_FORMATION_START (0 when the mission has none). (type:uint8_t)
+        seq                       : Sequence number of the mission item being run (UINT16_MAX: none). (type:uint16_t)
+        command                   : MAV_CMD of the item being run (0: none). (type:uint16_t, values:MAV_CMD)
+        state                     : Where the boat is in its step. (type:uint8_t, values:CORRAL_CHAIN_STATE)
+        partner                   : System id of the boat this step concerns (docking with, waiting for, holding for, separating from); 0 none or any. (type:uint8_t)
+        progress                  : Progress of a dock (0-24 approach, 25 acquired, 50-99 servo, 100 contact, as the dock command reports it); 0 otherwise. [%] (type:uint8_t)
+
+        """
+        self.send(self.corral_chain_status_encode(formation_id, seq, command, state, partner, progress), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

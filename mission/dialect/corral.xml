@@ -15,6 +15,9 @@
     of its placeholder entries (31000-31014, MAV_CMD_WAYPOINT_USER_1 ... MAV_CMD_USER_5, which
     mavgen would reject as duplicate values) and of every dialect pymavlink ships
     (ardupilotmega uses 42000-42999, ASLUAV 40001-41999). tests/unit/test_dialect.py checks it.
+
+    One message, CORRAL_CHAIN_STATUS (id 31100, clear of every message id pymavlink's
+    dialects use), says where each boat is in its step; boats and the station hear it.
   -->
   <include>common.xml</include>
   <enums>
@@ -31,6 +34,42 @@
       </entry>
       <entry value="3" name="CORRAL_APPROACH_SIDE_STERN">
         <description>Over the target's stern, where its boom connector is.</description>
+      </entry>
+    </enum>
+    <enum name="CORRAL_CHAIN_STATE">
+      <description>Where a boat is in its chain-formation step (CORRAL_CHAIN_STATUS.state).</description>
+      <entry value="0" name="CORRAL_CHAIN_STATE_IDLE">
+        <description>Not in a chain step (no mission, not in AUTO, or on a plain item before the formation).</description>
+      </entry>
+      <entry value="1" name="CORRAL_CHAIN_STATE_TRANSIT">
+        <description>Driving to its perimeter way-point.</description>
+      </entry>
+      <entry value="2" name="CORRAL_CHAIN_STATE_WAITING_START">
+        <description>On MAV_CMD_CORRAL_WAIT_FORMATION_START: keeping station until the station starts the formation.</description>
+      </entry>
+      <entry value="3" name="CORRAL_CHAIN_STATE_DOCK_APPROACH">
+        <description>Docking: approaching the partner on its GPS reports (outer loop B), or waiting for it to hold.</description>
+      </entry>
+      <entry value="4" name="CORRAL_CHAIN_STATE_DOCK_SERVO">
+        <description>Docking: the camera has the partner, visual servoing (outer loop A).</description>
+      </entry>
+      <entry value="5" name="CORRAL_CHAIN_STATE_LATCHED">
+        <description>The dock made contact with the partner (its latch holds).</description>
+      </entry>
+      <entry value="6" name="CORRAL_CHAIN_STATE_SEPARATING">
+        <description>On MAV_CMD_CORRAL_NAV_SEPARATE: driving away from the partner while the boom pays out.</description>
+      </entry>
+      <entry value="7" name="CORRAL_CHAIN_STATE_HOLDING_TARGET">
+        <description>On MAV_CMD_CORRAL_NAV_HOLD_DOCK_TARGET: keeping station with a steady heading, ready as the docking target of the partner.</description>
+      </entry>
+      <entry value="8" name="CORRAL_CHAIN_STATE_RING_CLOSED">
+        <description>The last dock (MAV_CMD_CORRAL_NAV_CLOSE_RING) made contact: the ring is closed.</description>
+      </entry>
+      <entry value="9" name="CORRAL_CHAIN_STATE_DONE">
+        <description>The chain steps are over: keeping station on the ring.</description>
+      </entry>
+      <entry value="10" name="CORRAL_CHAIN_STATE_FAILED">
+        <description>The step failed (the reason went out as STATUSTEXT "Chain: ..."); the boat keeps station clear of its partner.</description>
       </entry>
     </enum>
     <enum name="MAV_CMD">
@@ -73,5 +112,15 @@
       </entry>
     </enum>
   </enums>
-  <messages/>
+  <messages>
+    <message id="31100" name="CORRAL_CHAIN_STATUS">
+      <description>A boat's chain-formation step, broadcast by every boat at 2 Hz and on every change, so the station and the neighbours follow the chain (a docking boat waits for its target's HOLDING_TARGET, a holding boat for its docker's LATCHED). Id 31100, the number of the first chain command, is used by no dialect pymavlink ships.</description>
+      <field type="uint8_t" name="formation_id">Formation id of the mission's MAV_CMD_CORRAL_WAIT_FORMATION_START (0 when the mission has none).</field>
+      <field type="uint16_t" name="seq" invalid="UINT16_MAX">Sequence number of the mission item being run (UINT16_MAX: none).</field>
+      <field type="uint16_t" name="command" enum="MAV_CMD">MAV_CMD of the item being run (0: none).</field>
+      <field type="uint8_t" name="state" enum="CORRAL_CHAIN_STATE">Where the boat is in its step.</field>
+      <field type="uint8_t" name="partner">System id of the boat this step concerns (docking with, waiting for, holding for, separating from); 0 none or any.</field>
+      <field type="uint8_t" name="progress" units="%">Progress of a dock (0-24 approach, 25 acquired, 50-99 servo, 100 contact, as the dock command reports it); 0 otherwise.</field>
+    </message>
+  </messages>
 </mavlink>

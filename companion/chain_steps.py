@@ -1,0 +1,416 @@
+"""The chain-formation steps of a mission (paper section 3), as the executor runs them.
+
+Pure logic beside `mission_executor`: told the time, the boat's position and heading,
+what the other boats last said of their own steps (CORRAL_CHAIN_STATUS, `PeerChain`),
+their positions (`Partners`) and how the dock it asked for is going (`DockReport`); it
+answers where the boat should go (a `NavTarget`, or a `DockOrder` the mission loop
+turns into a `DockLoop`), whether the item is running, done or failed, and what the
+boat reports about its step (`ChainReport`).
+
+Each item runs until / fails when:
+- WAIT_FORMATION_START: the station's start with the same formation id / p2 s without it.
+- NAV_DOCK, NAV_CLOSE_RING: its target reports HOLDING_TARGET for us (meanwhile she keeps
+  station clear of it), the dock makes contact, and LATCHED (RING_CLOSED) has been said
+  for CHAIN_LATCH_S / p2 s without contact, or the dock aborts (target lost).
+- NAV_SEPARATE: within its accept radius of the point, driven at p2 / the boom is out,
+  measured as: less than CHAIN_STALL_M closed on the point in CHAIN_STALL_S.
+- NAV_HOLD_DOCK_TARGET: its partner reports LATCHED or RING_CLOSED with partner = us /
+  p2 s without it. Each such report (system, seq) ends one hold only: for N = 2 the
+  first boat holds twice for the same docker, once for its dock and once for the ring.
+
+Pause and resume: the executor is stepped only while AUTO flies; a gap longer than
+`PAUSE_GAP_S` between two steps is a pause, which counts against no timeout, and a dock
+under way starts afresh (a new `DockOrder`) on resume. A failure keeps the boat on the
+item, keeping station clear of the target (where it waited for it); MISSION_START or
+DO_SET_MISSION_CURRENT tries the item again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum, IntEnum
+
+from companion.docking.dock_mode import DockEnd
+from companion.docking.partners import Partners
+from companion.geo import LocalFrame, distance_bearing
+from companion.mission_executor import ItemStatus as StepStatus
+from companion.mission_executor import NavTarget
+from mission import chain
+from mission.dialect import corral
+from mission.items import MissionItem
+from params import ParamDef, ParamStore, ParamType
+
+PARAMS = (
+    ParamDef("CHAIN_STALE_S", ParamType.REAL32, 10.0, 1.0, 120.0, "s",
+             "Chain: another boat's CORRAL_CHAIN_STATUS older than this is not believed."),
+    ParamDef("CHAIN_CLEAR_M", ParamType.REAL32, 6.0, 2.0, 100.0, "m",
+             "Chain: waiting for a docking target, or after a failed dock, keep station at "
+             "least this far from it."),
+    ParamDef("CHAIN_LATCH_S", ParamType.REAL32, 2.0, 0.0, 30.0, "s",
+             "Chain: after contact, report LATCHED this long (so the target hears it) "
+             "before the dock item is reached."),
+    ParamDef("CHAIN_STALL_S", ParamType.REAL32, 30.0, 5.0, 600.0, "s",
+             "Chain: NAV_SEPARATE fails (boom out) when in this long it has not closed "
+             "CHAIN_STALL_M on its point."),
+    ParamDef("CHAIN_STALL_M", ParamType.REAL32, 1.0, 0.1, 20.0, "m",
+             "Chain: the progress NAV_SEPARATE must make every CHAIN_STALL_S."),
+)
+
+PAUSE_GAP_S = 1.5
+"""Longer than this between two steps (which come at 2 Hz or faster while AUTO flies)
+is a pause: HOLD, another mode, or no position."""
+
+ChainState = IntEnum("ChainState", {  # type: ignore[misc]
+    e.name.removeprefix("CORRAL_CHAIN_STATE_"): value
+    for value, e in corral.enums["CORRAL_CHAIN_STATE"].items()
+    if not e.name.endswith("_ENUM_END")
+})
+"""CORRAL_CHAIN_STATE from the dialect, under its names without the prefix."""
+
+DOCK_COMMANDS = frozenset({chain.NAV_DOCK, chain.NAV_CLOSE_RING})
+RELEASING = frozenset({ChainState.LATCHED, ChainState.RING_CLOSED})
+"""What a docker reports that ends its target's NAV_HOLD_DOCK_TARGET."""
+
+
+@dataclass(frozen=True)
+class ChainConfig:
+    stale_s: float
+    clear_m: float
+    latch_s: float
+    stall_s: float
+    stall_m: float
+
+    @classmethod
+    def from_params(cls, params: ParamStore) -> ChainConfig:
+        g = params.get
+        return cls(g("CHAIN_STALE_S"), g("CHAIN_CLEAR_M"), g("CHAIN_LATCH_S"),
+                   g("CHAIN_STALL_S"), g("CHAIN_STALL_M"))
+
+
+DEFAULT_CONFIG = ChainConfig(*(d.default for d in PARAMS))
+
+
+@dataclass(frozen=True)
+class PeerStatus:
+    """One CORRAL_CHAIN_STATUS another boat sent, as heard (our clock)."""
+
+    system_id: int
+    formation_id: int
+    seq: int
+    command: int
+    state: int
+    partner: int
+    progress: int
+    heard_s: float
+
+
+class PeerChain:
+    """Each other boat's last CORRAL_CHAIN_STATUS (the bridge fills it, as `Partners`)."""
+
+    MAX_SYSTEMS = 255
+
+    def __init__(self) -> None:
+        self._last: dict[int, PeerStatus] = {}
+
+    def heard(self, status: PeerStatus) -> None:
+        if 1 <= status.system_id <= self.MAX_SYSTEMS:
+            self._last[status.system_id] = status
+
+    def status(self, system_id: int) -> PeerStatus | None:
+        return self._last.get(system_id)
+
+    def all(self) -> list[PeerStatus]:
+        return [self._last[k] for k in sorted(self._last)]
+
+
+@dataclass(frozen=True)
+class DockOrder:
+    """Dock with `partner` now: the mission loop runs a `DockLoop` for each new `order`."""
+
+    partner: int
+    timeout_s: float
+    """What is left of the item's timeout (inf: none)."""
+    order: int
+
+
+@dataclass(frozen=True)
+class DockReport:
+    """How the dock the autopilot runs for `order` is going."""
+
+    order: int
+    progress: int
+    servoing: bool
+    """Outer loop A (the camera has the partner)."""
+    end: DockEnd | None
+
+
+@dataclass(frozen=True)
+class ChainContext:
+    """What the chain steps read besides position and time; all of it plain data."""
+
+    system_id: Callable[[], int]
+    heading_rad: Callable[[], float]
+    peers: PeerChain
+    partners: Partners
+    dock: Callable[[], DockReport | None]
+    config: Callable[[], ChainConfig] = lambda: DEFAULT_CONFIG
+
+
+class StartAnswer(Enum):
+    """The answer to the station's formation start (COMMAND_LONG 31100)."""
+
+    ACCEPTED = "accepted"
+    """Released from the wait (or already released by an earlier copy of this start)."""
+    NOT_YET = "not yet"
+    """The mission waits on this formation, but not now (in transit, paused): retry."""
+    NOT_OURS = "not ours"
+    """The mission has no wait for this formation."""
+
+
+@dataclass(frozen=True)
+class ChainReport:
+    """What CORRAL_CHAIN_STATUS says of the step being run."""
+
+    state: int
+    partner: int = 0
+    progress: int = 0
+
+
+@dataclass
+class _Step:
+    """The state of the one chain item being run; a fresh one per item."""
+
+    seq: int
+    last_s: float
+    active_s: float = 0.0
+    """Time the step has been flown, pauses left out (what timeouts count)."""
+    resumed: bool = False
+    keep_at: tuple[float, float] | None = None
+    heading_rad: float | None = None
+    docking: bool = False
+    order: int = 0
+    latched_at_s: float | None = None
+    best_m: float = math.inf
+    best_at_s: float = 0.0
+    report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
+
+
+class ChainSteps:
+    def __init__(self, context: ChainContext) -> None:
+        self.ctx = context
+        self.reason: str | None = None
+        """Why the last step failed (said as STATUSTEXT "Chain: ...")."""
+        self.report = ChainReport(ChainState.IDLE)
+        self._step: _Step | None = None
+        self._orders = 0
+        self._released: set[int] = set()
+        """Formation ids whose start we took."""
+        self._start_for: set[int] = set()
+        """A start heard while waiting on that formation: the next step ends the wait."""
+        self._releases_used: set[tuple[int, int]] = set()
+        """(system, seq) of the dock reports that ended one of our holds: each ends one."""
+        self.last_partner = 0
+        """The boat of the last dock (a NAV_SEPARATE separates from it)."""
+
+    def report_of(self, seq: int) -> ChainReport | None:
+        """What the step of item `seq` last reported, or None if it has not run."""
+        if self._step is None or self._step.seq != seq:
+            return None
+        return self.report
+
+    @property
+    def docking(self) -> bool:
+        """A dock is under way: the autopilot runs the visual servo's rate."""
+        return self._step is not None and self._step.docking
+
+    def reset(self) -> None:
+        """The current item was set anew: its step starts again from nothing."""
+        self._step = None
+        self.reason = None
+
+    def start_formation(self, formation_id: int, item: MissionItem | None, running: bool,
+                        items: list[MissionItem]) -> StartAnswer:
+        """The station's start of formation `formation_id` (see `StartAnswer`)."""
+        if formation_id in self._released:
+            return StartAnswer.ACCEPTED
+        waiting = (item is not None and item.command == chain.WAIT_FORMATION_START
+                   and int(item.param1) == formation_id)
+        if waiting and running:
+            self._start_for.add(formation_id)
+            self._released.add(formation_id)
+            return StartAnswer.ACCEPTED
+        if waiting or any(i.command == chain.WAIT_FORMATION_START
+                          and int(i.param1) == formation_id for i in items):
+            return StartAnswer.NOT_YET
+        return StartAnswer.NOT_OURS
+
+    # ----------------------------------------------------------------- steps
+    def run(self, item: MissionItem, now_s: float, lat: float, lon: float,
+            default_radius_m: float) -> tuple[NavTarget | DockOrder, StepStatus]:
+        step = self._step
+        if step is None or step.seq != item.seq:
+            step = self._step = _Step(item.seq, now_s, keep_at=(lat, lon),
+                                      heading_rad=self.ctx.heading_rad())
+            self.reason = None
+        else:
+            dt = now_s - step.last_s
+            step.resumed = dt > PAUSE_GAP_S
+            step.active_s += 0.0 if step.resumed else max(0.0, dt)
+            step.last_s = now_s
+        cfg = self.ctx.config()
+        cmd = item.command
+        if cmd == chain.WAIT_FORMATION_START:
+            out = self._wait_start(item, step, default_radius_m)
+        elif cmd in DOCK_COMMANDS:
+            out = self._dock(item, step, now_s, lat, lon, default_radius_m, cfg)
+        elif cmd == chain.NAV_SEPARATE:
+            out = self._separate(item, step, lat, lon, default_radius_m, cfg)
+        else:
+            out = self._hold(item, step, now_s, default_radius_m, cfg)
+        self.report = step.report
+        if out[1] is StepStatus.FAILED:
+            step.docking = False
+            self.report = ChainReport(ChainState.FAILED, step.report.partner)
+        return out
+
+    def _keep(self, step: _Step, radius_m: float) -> NavTarget:
+        assert step.keep_at is not None
+        return NavTarget(step.keep_at[0], step.keep_at[1], radius_m, loiter=True)
+
+    def _fail(self, step: _Step, reason: str, radius_m: float) -> tuple[NavTarget, StepStatus]:
+        self.reason = reason
+        return self._keep(step, radius_m), StepStatus.FAILED
+
+    def _timed_out(self, timeout_s: float, step: _Step) -> bool:
+        return math.isfinite(timeout_s) and timeout_s > 0 and step.active_s >= timeout_s
+
+    def _wait_start(self, item: MissionItem, step: _Step,
+                    radius_m: float) -> tuple[NavTarget, StepStatus]:
+        formation = int(item.param1)
+        step.report = ChainReport(ChainState.WAITING_START)
+        if formation in self._start_for:
+            self._start_for.discard(formation)
+            return self._keep(step, radius_m), StepStatus.DONE
+        if self._timed_out(item.param2, step):
+            return self._fail(step, f"no start of formation {formation} in "
+                                    f"{item.param2:g} s", radius_m)
+        return self._keep(step, radius_m), StepStatus.RUNNING
+
+    def _fresh(self, status: PeerStatus | None, now_s: float,
+               cfg: ChainConfig) -> PeerStatus | None:
+        if status is None or now_s - status.heard_s > cfg.stale_s:
+            return None
+        return status
+
+    def _dock(self, item: MissionItem, step: _Step, now_s: float, lat: float, lon: float,
+              radius_m: float, cfg: ChainConfig) -> tuple[NavTarget | DockOrder, StepStatus]:
+        partner = int(item.param1)
+        closing = item.command == chain.NAV_CLOSE_RING
+        if step.latched_at_s is None and step.order == 0:
+            # First step of the item: wait clear of the target (where she is, or pushed
+            # out to CHAIN_CLEAR_M from where the target says it is).
+            step.keep_at = self._clear_of(partner, lat, lon, cfg.clear_m)
+        if step.latched_at_s is not None:
+            step.report = ChainReport(ChainState.RING_CLOSED if closing else ChainState.LATCHED,
+                                      partner, 100)
+            keep = NavTarget(lat, lon, radius_m, loiter=True) if step.keep_at is None \
+                else self._keep(step, radius_m)
+            if now_s - step.latched_at_s >= cfg.latch_s:
+                self.last_partner = partner
+                return keep, StepStatus.DONE
+            return keep, StepStatus.RUNNING
+        timeout_s = item.param2 if item.param2 > 0 else math.inf
+        if self._timed_out(timeout_s, step):
+            return self._fail(step, f"dock with {partner}: no contact in {timeout_s:g} s",
+                              radius_m)
+        me = self.ctx.system_id()
+        if not step.docking:
+            target = self._fresh(self.ctx.peers.status(partner), now_s, cfg)
+            ready = (target is not None and target.state == ChainState.HOLDING_TARGET
+                     and target.partner in (0, me))
+            step.report = ChainReport(ChainState.DOCK_APPROACH, partner, 0)
+            if not ready:
+                return self._keep(step, radius_m), StepStatus.RUNNING
+            step.docking = True
+        if step.order == 0 or step.resumed:
+            self._orders += 1
+            step.order = self._orders
+        report = self.ctx.dock()
+        if report is not None and report.order == step.order:
+            if report.end is not None:
+                if report.end.success:
+                    step.docking = False
+                    step.latched_at_s = now_s
+                    step.keep_at = (lat, lon)
+                    step.report = ChainReport(
+                        ChainState.RING_CLOSED if closing else ChainState.LATCHED, partner, 100)
+                    return self._keep(step, radius_m), StepStatus.RUNNING
+                reason = report.end.reason.removeprefix("Dock: ")
+                return self._fail(step, f"dock with {partner}: {reason}", radius_m)
+            state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
+            step.report = ChainReport(state, partner, report.progress)
+        left_s = timeout_s - step.active_s
+        return DockOrder(partner, left_s, step.order), StepStatus.RUNNING
+
+    def _clear_of(self, partner: int, lat: float, lon: float,
+                  clear_m: float) -> tuple[float, float]:
+        """Where she is, or the point `clear_m` from the partner's reported position on
+        the line from it through her, when she is nearer than that."""
+        fix = self.ctx.partners.position(partner)
+        if fix is None:
+            return lat, lon
+        distance_m, bearing = distance_bearing(fix.lat_deg, fix.lon_deg, lat, lon)
+        if distance_m >= clear_m:
+            return lat, lon
+        if distance_m < 0.1:  # on top of it: back off along her own stern
+            bearing = self.ctx.heading_rad() + math.pi
+        frame = LocalFrame(fix.lat_deg, fix.lon_deg)
+        return frame.to_lat_lon(clear_m * math.cos(bearing), clear_m * math.sin(bearing))
+
+    def _separate(self, item: MissionItem, step: _Step, lat: float, lon: float,
+                  default_radius_m: float,
+                  cfg: ChainConfig) -> tuple[NavTarget, StepStatus]:
+        """Drive to the point at p2; the boom is out when she stops closing on it:
+        less than CHAIN_STALL_M nearer in CHAIN_STALL_S of flown time."""
+        radius = item.param3 if item.param3 > 0 else default_radius_m
+        speed = item.param2 if item.param2 > 0 else None
+        target = NavTarget(item.lat_deg, item.lon_deg, radius, loiter=False, speed_m_s=speed)
+        step.report = ChainReport(ChainState.SEPARATING, self.last_partner)
+        distance_m, _ = distance_bearing(lat, lon, item.lat_deg, item.lon_deg)
+        if distance_m <= radius:
+            return target, StepStatus.DONE
+        if distance_m <= step.best_m - cfg.stall_m or math.isinf(step.best_m):
+            step.best_m, step.best_at_s = distance_m, step.active_s
+        if step.active_s - step.best_at_s >= cfg.stall_s:
+            step.keep_at = (lat, lon)
+            return self._fail(step, f"boom out: stuck {distance_m:.1f} m short of the "
+                                    "separation point", default_radius_m)
+        return target, StepStatus.RUNNING
+
+    def _hold(self, item: MissionItem, step: _Step, now_s: float, radius_m: float,
+              cfg: ChainConfig) -> tuple[NavTarget, StepStatus]:
+        """Keep station on the point, heading p4 (NaN: the heading she arrived with),
+        until the partner (p1, 0 any) reports it latched onto us."""
+        partner = int(item.param1)
+        heading = step.heading_rad if math.isnan(item.param4) else math.radians(item.param4)
+        target = NavTarget(item.lat_deg, item.lon_deg, radius_m, loiter=True,
+                           heading_rad=heading)
+        step.report = ChainReport(ChainState.HOLDING_TARGET, partner)
+        me = self.ctx.system_id()
+        peers = [self.ctx.peers.status(partner)] if partner else self.ctx.peers.all()
+        for peer in peers:
+            peer = self._fresh(peer, now_s, cfg)
+            if peer is None or peer.state not in RELEASING or peer.partner != me:
+                continue
+            key = (peer.system_id, peer.seq)
+            if key in self._releases_used:
+                continue  # the dock that ended an earlier hold (N = 2: the same docker)
+            self._releases_used.add(key)
+            return target, StepStatus.DONE
+        if self._timed_out(item.param2, step):
+            step.keep_at = (item.lat_deg, item.lon_deg)
+            return self._fail(step, f"system {partner or 'any'} did not dock in "
+                                    f"{item.param2:g} s", radius_m)
+        return target, StepStatus.RUNNING
