@@ -59,7 +59,7 @@ class TargetFollower:
         if target.speed_m_s is not None:  # a chain step's own speed (a boom paying out)
             cruise = functools.partial(float, target.speed_m_s)
         if target.loiter and target.heading_rad is not None:
-            return SteadyHeadingKeeping(point, target.heading_rad, self.params, cruise)
+            return SteadyHeadingKeeping(point, target.heading_rad, target.radius_m, cruise)
         if target.loiter:
             return StationKeeping(point, self.params, cruise)
         here = (state.north_m, state.east_m)

@@ -141,7 +141,8 @@ class Sitl:
                 source, FastSiftDetector(reference), CameraConfig.from_params(
                     boat.autopilot.params), table, self.runner.submit, self.world.clock,
                 snapshots, track_latency_s=track_latency_s,
-                targets=TargetMarkers(functools.partial(_marker_of, n), FastSiftDetector))
+                targets=TargetMarkers(functools.partial(_marker_of, n), FastSiftDetector),
+                aimed_at=target + 1)
 
     def _sense_and_record(self) -> None:
         for i, camera in enumerate(self.cameras):

@@ -109,12 +109,13 @@ class VisionPipeline:
                  snapshot_dir: Path | None = None, switch: SwitchA | None = None,
                  track_latency_s: float = 0.0,
                  verify_interval_s: float = VERIFY_INTERVAL_S,
-                 targets: TargetMarkers | None = None) -> None:
+                 targets: TargetMarkers | None = None, aimed_at: int | None = None) -> None:
         """`track_latency_s` > 0 holds each tracker report until that long after its
         frame's capture (control clock): SITL's stand-in for a slower tracker, such as the
         paper's 100 ms. The detector's latency is the worker's (`Runner.submit`); while
         tracking it runs at most every `verify_interval_s`, while detecting on every frame
-        the worker takes."""
+        the worker takes. `targets` gives each dock partner's detector (`aim`);
+        `aimed_at` is the system id `detector` looks for, when known."""
         if not (math.isfinite(track_latency_s) and track_latency_s >= 0):
             raise ValueError(f"tracker latency must be finite and >= 0, not {track_latency_s}")
         self.clock = clock
@@ -143,7 +144,9 @@ class VisionPipeline:
         self._bad_said: set[str] = set()
         self.targets = targets
         """Each partner's reference (`aim`); None: `detector` is the only one."""
-        self.aimed_at: int | None = None
+        self.aimed_at = aimed_at
+        if targets is not None and aimed_at is not None:
+            targets.add(aimed_at, detector)
         self._aim_generation = 0
 
     def aim(self, system_id: int) -> bool:

@@ -27,6 +27,10 @@ class TargetMarkers:
         self.make_detector = make_detector
         self._detectors: dict[int, Detector] = {}
 
+    def add(self, system_id: int, detector: Detector) -> None:
+        """`detector` looks for boat `system_id` (one already built for it)."""
+        self._detectors.setdefault(system_id, detector)
+
     def detector(self, system_id: int) -> Detector | None:
         """The detector for boat `system_id`'s artwork, or None when it has no reference."""
         if system_id not in self._detectors:

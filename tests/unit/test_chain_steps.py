@@ -1,0 +1,337 @@
+"""The chain-formation steps in the mission executor, against hand-made partner reports.
+
+No vehicle, no simulator: the executor is told positions, time, the other boats'
+CORRAL_CHAIN_STATUS and how the dock it ordered is going, as the autopilot would tell
+it; what it answers is judged against hand calculations in a local frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from companion.chain_steps import (
+    DEFAULT_CONFIG,
+    ChainContext,
+    ChainState,
+    ChainSteps,
+    DockOrder,
+    DockReport,
+    PeerChain,
+    PeerStatus,
+    StartAnswer,
+)
+from companion.docking.dock_mode import DockEnd
+from companion.docking.partners import Partners
+from companion.geo import LocalFrame
+from companion.mission_executor import (
+    CurrentChanged,
+    ItemReached,
+    MissionExecutor,
+    MissionFailed,
+    NavTarget,
+)
+from mission import chain
+from mission.items import NAV_LOITER_UNLIM, MissionItem
+
+FRAME = LocalFrame(30.0, -96.0)
+HOME = FRAME.to_lat_lon(0.0, 0.0)
+ME, TARGET, DOCKER = 2, 1, 3
+RADIUS_M = 2.0
+G = 6  # MAV_FRAME_GLOBAL_INT
+
+
+def at(north: float, east: float) -> tuple[float, float]:
+    return FRAME.to_lat_lon(north, east)
+
+
+def ne(target: NavTarget) -> tuple[float, float]:
+    return FRAME.to_ne_m(target.lat_deg, target.lon_deg)
+
+
+def chain_item(seq: int, command: int, p1: float = 0.0, p2: float = 0.0, p3: float = 0.0,
+               p4: float = 0.0, north: float | None = None, east: float = 0.0) -> MissionItem:
+    x = y = 0
+    frame = 2  # MAV_FRAME_MISSION
+    if north is not None:
+        lat, lon = at(north, east)
+        x, y, frame = round(lat * 1e7), round(lon * 1e7), G
+    return MissionItem(seq, frame, command, 0, 1, p1, p2, p3, p4, x, y, 0.0)
+
+
+class Fleet:
+    """What the autopilot would tell the chain steps: hand-set, step by step."""
+
+    def __init__(self, heading_rad: float = 0.0) -> None:
+        self.peers = PeerChain()
+        self.partners = Partners()
+        self.heading_rad = heading_rad
+        self.dock: DockReport | None = None
+        self.steps = ChainSteps(ChainContext(lambda: ME, lambda: self.heading_rad, self.peers,
+                                             self.partners, lambda: self.dock))
+
+    def says(self, system_id: int, state: int, partner: int, now_s: float,
+             seq: int = 4, command: int = chain.NAV_DOCK) -> None:
+        self.peers.heard(PeerStatus(system_id, 1, seq, command, int(state), partner, 0, now_s))
+
+    def executor(self, items: list[MissionItem]) -> MissionExecutor:
+        return MissionExecutor(items, chain=self.steps)
+
+
+def run(ex: MissionExecutor, t: float, north: float, east: float = 0.0):
+    return ex.step(t, *at(north, east), HOME, RADIUS_M)
+
+
+def failures(events: list) -> list[MissionFailed]:
+    return [e for e in events if isinstance(e, MissionFailed)]
+
+
+# ------------------------------------------------------------ formation start
+def test_a_boat_waits_in_place_until_the_start_of_its_own_formation() -> None:
+    fleet = Fleet()
+    wait = chain_item(0, chain.WAIT_FORMATION_START, 7)
+    ex = fleet.executor([wait, chain_item(1, NAV_LOITER_UNLIM, north=30)])
+    target, events = run(ex, 0.0, 10, 5)
+    assert target.loiter and ne(target) == pytest.approx((10, 5), abs=0.01) and events == []
+    assert fleet.steps.report.state == ChainState.WAITING_START
+    # Another formation's start is not ours; ours while paused is "not now".
+    assert fleet.steps.start_formation(3, wait, True, ex.items) is StartAnswer.NOT_OURS
+    assert fleet.steps.start_formation(7, wait, False, ex.items) is StartAnswer.NOT_YET
+    for t in (0.5, 1.0, 1.5):  # drifted a metre: station is kept where the wait began
+        target, events = run(ex, t, 11, 5)
+        assert ne(target) == pytest.approx((10, 5), abs=0.01) and events == []
+    assert fleet.steps.start_formation(7, wait, True, ex.items) is StartAnswer.ACCEPTED
+    _, events = run(ex, 2.0, 11, 5)
+    assert ItemReached(0) in events and CurrentChanged(1) in events
+    # The station's second copy (addressed after the broadcast) is not an error.
+    assert fleet.steps.start_formation(7, None, True, ex.items) is StartAnswer.ACCEPTED
+
+
+def test_a_start_before_the_boat_reaches_its_wait_is_not_yet() -> None:
+    fleet = Fleet()
+    items = [chain_item(0, NAV_LOITER_UNLIM, north=30),
+             chain_item(1, chain.WAIT_FORMATION_START, 1)]
+    assert fleet.steps.start_formation(1, items[0], True, items) is StartAnswer.NOT_YET
+
+
+def test_the_wait_times_out_on_flown_time_not_on_a_pause() -> None:
+    fleet = Fleet()
+    ex = fleet.executor([chain_item(0, chain.WAIT_FORMATION_START, 1, 10)])
+    for k in range(11):  # 0 .. 5 s flown
+        _, events = run(ex, k * 0.5, 0)
+        assert not failures(events)
+    # HOLD for a minute (the executor is not stepped), then AUTO again.
+    for k in range(9):  # 60 .. 64 s: 4 s more flown, 9 in all
+        _, events = run(ex, 60.0 + k * 0.5, 0)
+        assert not failures(events), k
+    _, events = run(ex, 64.5, 0)
+    _, events = run(ex, 65.0, 0)
+    assert failures(events) == [MissionFailed(0, "no start of formation 1 in 10 s")]
+    assert ex.failed and fleet.steps.report.state == ChainState.FAILED
+
+
+# ----------------------------------------------------------------------- dock
+def dock_mission(timeout_s: float = 300.0) -> list[MissionItem]:
+    return [chain_item(0, chain.NAV_DOCK, TARGET, timeout_s, north=0),
+            chain_item(1, chain.NAV_SEPARATE, 20, 0.3, 0, north=20)]
+
+
+def test_a_docker_waits_clear_of_its_target_until_it_holds_for_us() -> None:
+    fleet = Fleet()
+    fleet.partners.heard(TARGET, *at(0, 0), 0.0)
+    ex = fleet.executor(dock_mission())
+    # She starts 2 m north of the target: she keeps station 6 m (CHAIN_CLEAR_M) north of it.
+    target, _ = run(ex, 0.0, 2.0)
+    assert isinstance(target, NavTarget) and target.loiter
+    assert ne(target) == pytest.approx((DEFAULT_CONFIG.clear_m, 0.0), abs=0.01)
+    assert fleet.steps.report.state == ChainState.DOCK_APPROACH
+    assert fleet.steps.report.partner == TARGET
+    for t, state, partner, heard in ((0.5, ChainState.SEPARATING, 0, 0.5),
+                                     (1.0, ChainState.HOLDING_TARGET, DOCKER, 1.0),
+                                     (12.0, ChainState.HOLDING_TARGET, ME, 1.0)):  # stale
+        fleet.says(TARGET, state, partner, heard)
+        target, _ = run(ex, t, 2.0)
+        assert isinstance(target, NavTarget), (state, partner)
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, 0, 12.5)  # 0: anyone may dock
+    order, _ = run(ex, 12.5, 2.0)
+    # What is left of p2: 1.5 s flown (0 to 1, then 12 to 12.5; the gap was a pause).
+    assert order == DockOrder(TARGET, 300.0 - 1.5, order.order)
+    assert fleet.steps.docking
+
+
+def test_a_dock_reports_its_loops_latches_then_moves_on() -> None:
+    fleet = Fleet()
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(dock_mission())
+    order, _ = run(ex, 0.0, 10)
+    assert isinstance(order, DockOrder)
+    fleet.dock = DockReport(order.order, 12, False, None)
+    again, _ = run(ex, 0.5, 8)
+    assert again == DockOrder(TARGET, 299.5, order.order)  # the same dock goes on
+    assert (fleet.steps.report.state, fleet.steps.report.progress) == (ChainState.DOCK_APPROACH, 12)
+    fleet.dock = DockReport(order.order, 60, True, None)
+    run(ex, 1.0, 3)
+    assert (fleet.steps.report.state, fleet.steps.report.progress) == (ChainState.DOCK_SERVO, 60)
+    fleet.dock = DockReport(order.order, 100, True, DockEnd(True, "Dock: contact", 1.5))
+    target, events = run(ex, 1.5, 1)
+    assert target.loiter and ne(target) == pytest.approx((1, 0), abs=0.01)  # where she touched
+    assert fleet.steps.report.state == ChainState.LATCHED and events == []
+    _, events = run(ex, 3.0, 1)  # LATCHED is said for CHAIN_LATCH_S (2 s) first
+    assert events == []
+    target, events = run(ex, 3.5, 1)
+    assert ItemReached(0) in events and CurrentChanged(1) in events
+    # Separating from the boat it docked with, at the item's speed.
+    assert fleet.steps.report.state == ChainState.SEPARATING
+    assert fleet.steps.report.partner == TARGET
+    assert target.speed_m_s == 0.3 and not target.loiter
+
+
+def test_closing_the_ring_reports_ring_closed() -> None:
+    fleet = Fleet()
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_CLOSE_RING, TARGET, 0, north=0)])
+    order, _ = run(ex, 0.0, 5)
+    assert order.timeout_s == math.inf  # p2 = 0: never gives up
+    fleet.dock = DockReport(order.order, 100, True, DockEnd(True, "Dock: contact", 0.5))
+    run(ex, 0.5, 1)
+    assert fleet.steps.report.state == ChainState.RING_CLOSED
+
+
+def test_a_failed_dock_fails_the_mission_and_keeps_station_where_it_waited() -> None:
+    fleet = Fleet()
+    fleet.partners.heard(TARGET, *at(0, 0), 0.0)
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(dock_mission())
+    order, _ = run(ex, 0.0, 15, 3)
+    fleet.dock = DockReport(order.order, 40, True, DockEnd(False, "Dock: target 1 lost", 0.5))
+    target, events = run(ex, 0.5, 1.5)
+    assert failures(events) == [MissionFailed(0, "dock with 1: target 1 lost")]
+    assert target.loiter and ne(target) == pytest.approx((15, 3), abs=0.01)
+    assert fleet.steps.report.state == ChainState.FAILED and not fleet.steps.docking
+    target, events = run(ex, 1.0, 1.6)  # stays failed, on the item, clear of the target
+    assert events == [] and ex.current == 0 and ne(target) == pytest.approx((15, 3), abs=0.01)
+    ex.set_current(0)  # MISSION_START / DO_SET_MISSION_CURRENT: try again
+    again, _ = run(ex, 1.5, 1.6)
+    assert ex.failed is None and isinstance(again, DockOrder) and again.order > order.order
+
+
+def test_a_dock_times_out_without_contact() -> None:
+    fleet = Fleet()
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(dock_mission(timeout_s=5.0))
+    for k in range(10):
+        target, events = run(ex, k * 0.5, 5)
+        assert isinstance(target, DockOrder) and not failures(events)
+    _, events = run(ex, 5.0, 5)
+    assert failures(events) == [MissionFailed(0, "dock with 1: no contact in 5 s")]
+
+
+def test_a_paused_dock_starts_afresh_on_resume() -> None:
+    fleet = Fleet()
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(dock_mission(timeout_s=20.0))
+    first, _ = run(ex, 0.0, 8)
+    fleet.dock = DockReport(first.order, 30, True, None)
+    run(ex, 0.5, 7)
+    resumed, _ = run(ex, 300.0, 7)  # five minutes in HOLD
+    assert resumed.order != first.order and resumed.timeout_s == pytest.approx(19.5)
+
+
+# ------------------------------------------------------------------- separate
+def test_separation_ends_at_the_point_and_fails_when_the_boom_stops_her() -> None:
+    fleet = Fleet()
+    sep = chain_item(0, chain.NAV_SEPARATE, 20, 0.3, 1.5, north=20)
+    ex = fleet.executor([sep, chain_item(1, NAV_LOITER_UNLIM, north=20)])
+    target, _ = run(ex, 0.0, 0)
+    assert target.radius_m == 1.5 and target.speed_m_s == 0.3
+    _, events = run(ex, 1.0, 18.6)
+    assert ItemReached(0) in events
+
+    fleet = Fleet()
+    ex = fleet.executor([sep])
+    # 0.3 m/s for 40 s (12 m), then 0.05 m/s for 60 s (1.5 m per CHAIN_STALL_S: still
+    # progress), then the boom is taut at 15 m and she creeps 1 cm/s at most.
+    stall_s, stall_m = DEFAULT_CONFIG.stall_s, DEFAULT_CONFIG.stall_m
+    assert (stall_s, stall_m) == (30.0, 1.0)
+
+    def north_at(t: float) -> float:
+        if t <= 40:
+            return 0.3 * t
+        if t <= 100:
+            return 12 + 0.05 * (t - 40)
+        return 15 + 0.01 * (t - 100)
+
+    t, events = 0.0, []
+    while not events:
+        events = run(ex, t, north_at(t))[1]
+        t += 0.5
+        assert t < 300
+    t_fail = t - 0.5
+    assert failures(events) == [MissionFailed(0, events[0].reason)]
+    assert events[0].reason == (f"boom out: stuck {20 - north_at(t_fail):.1f} m short of "
+                                "the separation point")
+    # Her last metre's progress came at most 1 m / 0.05 m/s = 20 s before she stopped at
+    # 100 s: so the fail is due at 100 + 30 s at the latest, 100 + 30 - 20 s at the soonest.
+    assert 100 + stall_s - 20 - 0.5 <= t_fail <= 100 + stall_s + 0.5
+
+
+# ----------------------------------------------------------------------- hold
+def test_a_hold_keeps_a_heading_and_ends_when_its_docker_latches_for_us() -> None:
+    fleet = Fleet(heading_rad=1.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_HOLD_DOCK_TARGET, DOCKER, 0, 0, math.nan,
+                                    north=5), chain_item(1, NAV_LOITER_UNLIM, north=5)])
+    target, _ = run(ex, 0.0, 5)
+    assert target.loiter and target.heading_rad == 1.0  # the heading she arrived with
+    fleet.heading_rad = 2.0
+    assert fleet.steps.report.state == ChainState.HOLDING_TARGET
+    assert fleet.steps.report.partner == DOCKER
+    for state, partner, src in ((ChainState.DOCK_SERVO, ME, DOCKER),
+                                (ChainState.LATCHED, 7, DOCKER),  # latched onto someone else
+                                (ChainState.LATCHED, ME, 4)):  # not the docker we wait for
+        fleet.says(src, state, partner, 1.0)
+        target, events = run(ex, 1.0, 5)
+        assert events == [] and target.heading_rad == 1.0, (state, partner, src)
+    fleet.says(DOCKER, ChainState.LATCHED, ME, 1.5)
+    _, events = run(ex, 1.5, 5)
+    assert ItemReached(0) in events
+
+
+def test_a_hold_takes_its_heading_from_param4() -> None:
+    fleet = Fleet(heading_rad=1.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_HOLD_DOCK_TARGET, 0, 0, 0, 90, north=5)])
+    target, _ = run(ex, 0.0, 5)
+    assert target.heading_rad == pytest.approx(math.pi / 2)
+    fleet.says(9, ChainState.RING_CLOSED, ME, 0.5)  # p1 = 0: anyone's latch ends it
+    _, events = run(ex, 0.5, 5)
+    assert ItemReached(0) in events
+
+
+def test_two_boats_the_first_holds_twice_for_the_docks_and_the_ring() -> None:
+    """N = 2: boat 0's hold(s_1) · hold(s_1); s_1's LATCHED ends the first only, and its
+    RING_CLOSED the second."""
+    fleet = Fleet()
+    hold = [chain_item(s, chain.NAV_HOLD_DOCK_TARGET, DOCKER, 0, 0, math.nan, north=0)
+            for s in (0, 1)]
+    ex = fleet.executor([*hold, chain_item(2, NAV_LOITER_UNLIM, north=0)])
+    run(ex, 0.0, 0)
+    fleet.says(DOCKER, ChainState.LATCHED, ME, 0.5, seq=4)
+    _, events = run(ex, 0.5, 0)
+    assert ItemReached(0) in events and ex.current == 1
+    for t in (1.0, 1.5, 2.0):  # the docker still says LATCHED (seq 4) for a while
+        fleet.says(DOCKER, ChainState.LATCHED, ME, t, seq=4)
+        _, events = run(ex, t, 0)
+        assert events == [] and fleet.steps.report.state == ChainState.HOLDING_TARGET
+    fleet.says(DOCKER, ChainState.RING_CLOSED, ME, 9.0, seq=6, command=chain.NAV_CLOSE_RING)
+    _, events = run(ex, 2.5, 0)
+    assert ItemReached(1) in events and ex.finished
+
+
+def test_a_hold_times_out() -> None:
+    fleet = Fleet()
+    ex = fleet.executor([chain_item(0, chain.NAV_HOLD_DOCK_TARGET, DOCKER, 3, 0, math.nan,
+                                    north=0)])
+    events: list = []
+    for k in range(8):
+        events += [(k * 0.5, e) for e in run(ex, k * 0.5, 0)[1]]
+    assert events == [(3.0, MissionFailed(0, "system 3 did not dock in 3 s"))]
