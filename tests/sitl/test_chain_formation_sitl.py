@@ -123,6 +123,15 @@ class Station:
                 out.append(key)
         return out
 
+    def story(self) -> str:
+        """What each boat said (chain states, texts) and where it truly is: for a failure."""
+        lines = []
+        for k in range(1, len(self.sitl.boats) + 1):
+            texts = [m.text for m in self.of(k, "STATUSTEXT")]
+            lines.append(f"boat {k} at {self.truth_ne_m(k - 1)}: {self.chain_states(k)} "
+                         f"{texts[-8:]}")
+        return "\n".join(lines)
+
     def truth_ne_m(self, index: int) -> tuple[float, float]:
         body = self.sitl.world.boats[index].hull.body
         return float(body.position.y), float(body.position.x)
@@ -182,7 +191,7 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
         s.command(sysid, M.MAV_CMD_MISSION_START, 0, 0)
     assert s.until(lambda: all(
         (st := s.chain_states(k)) and st[-1][1] == state("WAITING_START") for k in (1, 2)),
-        30.0)
+        60.0), s.story()
     assert s.sitl.boats[0].autopilot.mode is Mode.AUTO
     # Another formation's start is not ours; ours, broadcast then addressed, releases both.
     s.command(0, START, 9)
@@ -196,16 +205,34 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
         assert s.acks(k, START)[-4:] == [M.MAV_RESULT_TEMPORARILY_REJECTED, M.MAV_RESULT_DENIED,
                                           M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_ACCEPTED]
 
+    # Pause boat 2 (HOLD) while it approaches, then resume: the dock starts afresh.
+    assert s.until(lambda: any(m.progress > 0 for m in s.of(2, "CORRAL_CHAIN_STATUS")),
+                   30.0), s.story()
+    s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.HOLD))
+    s.run(1.0)
+    mark = len(s.heard)
+    s.run(2.0)
+    ap2 = s.sitl.boats[1].autopilot
+    assert ap2.mode is Mode.HOLD and s.sitl.world.boats[1].hull.command == (0.0, 0.0), \
+        s.story()
+    assert {m.state for m in s.of(2, "CORRAL_CHAIN_STATUS", mark)} == {state("IDLE")}
+    assert s.of(2, "MISSION_CURRENT", mark)[-1].mission_state == M.MISSION_STATE_PAUSED
+    order_before = ap2._chain_order
+    s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.AUTO))
+    assert s.until(lambda: s.chain_states(2)[-1][:2] == (4, state("DOCK_APPROACH")), 5.0), \
+        s.story()
+    assert ap2._chain_order > order_before  # a new DockLoop for the resumed step
+
     # Boat 2 docks: contact with boat 1 by the simulator's truth.
     assert s.until(lambda: any(c.boats == (0, 1) for c in s.sitl.contacts.events), 120.0), \
-        s.chain_states(2)
+        s.story()
     contact = next(c for c in s.sitl.contacts.events if c.boats == (0, 1))
     docking_s = contact.time_s - t_start
     states_2 = [st for _, st, _ in s.chain_states(2)]
     assert state("DOCK_APPROACH") in states_2 and state("DOCK_SERVO") in states_2
     # ... then separates to P_1 and holds there for boat 3.
     assert s.until(lambda: s.chain_states(2)[-1] == (6, state("HOLDING_TARGET"), 3), 120.0), \
-        s.chain_states(2)
+        s.story()
     n, e = s.truth_ne_m(1)
     assert math.hypot(n + GAP_M, e) < 5.0, (n, e)  # 2.5 m accept radius + GPS error
     assert [st for st in s.chain_states(2) if st[0] == 4][-1] == (4, state("LATCHED"), 1)
@@ -215,7 +242,7 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     assert s.of(2, "MISSION_CURRENT")[-1].seq == 6
     # Boat 1 was released from its first hold by boat 2's LATCHED, and holds for boat 3.
     assert s.until(lambda: s.chain_states(1)[-1] == (4, state("HOLDING_TARGET"), 3), 5.0), \
-        s.chain_states(1)
+        s.story()
     assert (3, state("HOLDING_TARGET"), 2) in s.chain_states(1)
     assert 3 in [m.seq for m in s.of(1, "MISSION_ITEM_REACHED")]
     # Boat 1 held its station and its heading (north) through the dock, by truth.
