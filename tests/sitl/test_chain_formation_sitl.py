@@ -39,7 +39,8 @@ class Station:
     """A pymavlink GCS whose parser is the Corral dialect's, stepping the lock-step SITL
     while it waits (the simulator only moves when told to)."""
 
-    def __init__(self, seed: int, boats: int = 2, scenario: str = "calm") -> None:
+    def __init__(self, seed: int, boats: int = 2, scenario: str = "calm",
+                 gap_m: float = GAP_M) -> None:
         port = free_loopback_port()
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="common",
                                                source_system=255, source_component=190)
@@ -53,7 +54,7 @@ class Station:
                          speedup=0.0, vision=True, scenario=SCENARIOS[scenario])
         for i, boat in enumerate(self.sitl.world.boats):  # a column heading north
             body = boat.hull.body
-            body.position = (0.0, -GAP_M * i)
+            body.position = (0.0, -gap_m * i)
             body.angle = math.pi / 2
             body.velocity = (0.0, 0.0)
             boat.hull.after_step = (0.0, 0.0, body.angle)
@@ -253,3 +254,65 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     mission_state = s.of(2, "MISSION_CURRENT")[-1].mission_state
     assert mission_state == M.MISSION_STATE_ACTIVE
     print(f"dock in {docking_s:.1f} s after the start")
+
+
+def ring_of_two(s: Station, gap_m: float) -> tuple[list[MissionItem], list[MissionItem]]:
+    """The contract's N = 2 missions: s_0 holds twice for s_1, which docks, separates,
+    closes the ring on s_0 and separates again."""
+    p0, p1 = s.point(0), s.point(-gap_m)
+    first = [
+        item(0, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, -1),
+        item(1, G, M.MAV_CMD_NAV_WAYPOINT, 0, 3, 0, math.nan, *p0),
+        item(2, M.MAV_FRAME_MISSION, START, F, 0),
+        item(3, G, chain.NAV_HOLD_DOCK_TARGET, 2, 0, 0, 0, *p0),
+        item(4, G, chain.NAV_HOLD_DOCK_TARGET, 2, 0, 0, 0, *p0),
+        item(5, G, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, math.nan, *p0),
+    ]
+    last = [
+        item(0, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, -1),
+        item(1, G, M.MAV_CMD_NAV_WAYPOINT, 0, 3, 0, math.nan, *p1),
+        item(2, M.MAV_FRAME_MISSION, START, F, 0),
+        item(3, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, 1, 0.4, -1),
+        item(4, G, chain.NAV_DOCK, 1, 120, chain.APPROACH_SIDE_STERN, 0, *p0),
+        item(5, G, chain.NAV_SEPARATE, gap_m, 0.4, 2.5, 0, *p1),
+        item(6, G, chain.NAV_CLOSE_RING, 1, 120, chain.APPROACH_SIDE_STERN, 0, *p0),
+        item(7, G, chain.NAV_SEPARATE, gap_m, 0.4, 2.5, 0, *p1),
+        item(8, G, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, math.nan, *p1),
+    ]
+    return first, last
+
+
+def test_two_boats_dock_separate_and_close_the_ring() -> None:
+    gap_m = 9.0
+    s = Station(seed=5, gap_m=gap_m)
+    try:
+        s.run(6.0)
+        first, last = ring_of_two(s, gap_m)
+        assert s.upload(1, first) == s.upload(2, last) == M.MAV_MISSION_ACCEPTED
+        for sysid in (1, 2):
+            s.command(sysid, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            s.command(sysid, M.MAV_CMD_MISSION_START, 0, 0)
+        assert s.until(lambda: all(
+            (st := s.chain_states(k)) and st[-1][1] == state("WAITING_START") for k in (1, 2)),
+            60.0), s.story()
+        s.command(0, START, F)
+        # Until boat 1 is released from its second hold, by the ring's close.
+        assert s.until(lambda: s.chain_states(1)[-1][1] == state("DONE"), 240.0), s.story()
+        # Two dockings by the simulator's truth, apart: the boats separated in between.
+        contacts = [c.time_s for c in s.sitl.contacts.events if c.boats == (0, 1)]
+        episodes = [t for i, t in enumerate(contacts) if i == 0 or t - contacts[i - 1] > 15.0]
+        assert len(episodes) == 2, contacts
+        s.run(0.5)
+        assert (4, state("LATCHED"), 1) in s.chain_states(2)
+        assert (6, state("RING_CLOSED"), 1) in s.chain_states(2)
+        # Boat 1 held for the dock, held again, and was released by the ring's close.
+        assert [st for st in s.chain_states(1) if st[0] in (3, 4)] == [
+            (3, state("HOLDING_TARGET"), 2), (4, state("HOLDING_TARGET"), 2)]
+        assert {3, 4} <= {m.seq for m in s.of(1, "MISSION_ITEM_REACHED")}
+        assert s.until(lambda: s.of(1, "MISSION_CURRENT")[-1].mission_state
+                       == M.MISSION_STATE_COMPLETE, 5.0)
+        # ... and boat 2 goes on to separate again.
+        assert s.until(lambda: s.chain_states(2)[-1] == (7, state("SEPARATING"), 1), 5.0)
+        print(f"ring closed: contacts at {[round(t, 1) for t in episodes]} s")
+    finally:
+        s.close()
