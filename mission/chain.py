@@ -1,8 +1,8 @@
 """The chain-formation mission items (paper section 3): their MAV_CMD numbers, read from the
 generated dialect module, and their declared params from the dialect XML.
 
-The executor does not run them yet; see `mission.items.check_item` for what an upload of
-them gets.
+The vehicle runs them in AUTO (`companion.chain_steps`); see `mission.items.check_item`
+for what an upload of them gets.
 """
 
 from __future__ import annotations
