@@ -505,6 +505,7 @@ class Autopilot:
 
     def _new_executor(self) -> MissionExecutor:
         items: list[MissionItem] = self.missions.get(MissionType.MISSION)
+        self.chain_dock = None  # a new executor numbers its dock orders afresh
         chain = ChainSteps(ChainContext(
             lambda: int(self.params.get("SYSID_THISMAV")), lambda: self.nav.yaw_rad,
             self.chain_peers, self.partners, self._chain_dock_report,

@@ -16,7 +16,8 @@ import pytest
 from pymavlink.dialects.v20 import all as stock_all
 
 from autopilot_bridge.dialect import mavlink as M
-from companion.chain_steps import ChainState
+from companion.chain_steps import ChainState, PeerStatus
+from companion.docking.dock_mode import DockEnd
 from companion.modes import Mode
 from mission import chain
 from mission.dialect import corral
@@ -176,3 +177,30 @@ def test_a_paused_chain_step_says_idle(mode: Mode) -> None:
         assert h.autopilot.set_mode(mode).accepted
         out = h.run(0.6)
         assert statuses(out)[-1].state == ChainState.IDLE
+
+
+def test_a_new_mission_docks_afresh_not_on_the_last_missions_ended_dock() -> None:
+    with VehicleHarness() as h:
+        ap = h.autopilot
+        lat, lon = DEFAULT_ORIGIN
+        dock = [MissionItem(0, M.MAV_FRAME_GLOBAL_INT, chain.NAV_DOCK, 0, 1, 5, 60, 0, 0,
+                            round(lat * 1e7), round(lon * 1e7), 0.0)]
+        load(h, dock)
+        ready(h)
+        now = ap.clock.now_s()
+        ap.chain_peers.heard(PeerStatus(5, 1, 3, chain.NAV_HOLD_DOCK_TARGET,
+                                        ChainState.HOLDING_TARGET, 1, 0, now + 60.0))
+        ap.partners.heard(5, lat + 1e-4, lon, now + 60.0)
+        assert ap.start_mission().accepted
+        h.run(1.0)
+        first = ap.chain_dock
+        assert first is not None and first.end is None and first.partner == 5
+        first.end = DockEnd(False, "Dock: target 5 lost", ap.clock.now_s())
+        h.run(0.6)
+        assert ap.executor.failed == "dock with 5: target 5 lost"
+        load(h, dock)  # the same mission again: a new executor, its orders from 1 again
+        assert ap.start_mission().accepted
+        h.run(1.0)
+        assert ap.executor.failed is None
+        assert ap.chain_dock is not None and ap.chain_dock is not first
+        assert ap.chain_dock.end is None
