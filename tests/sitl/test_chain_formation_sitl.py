@@ -209,15 +209,16 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     # Pause boat 2 (HOLD) while it approaches, then resume: the dock starts afresh.
     assert s.until(lambda: any(m.progress > 0 for m in s.of(2, "CORRAL_CHAIN_STATUS")),
                    30.0), s.story()
-    s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.HOLD))
-    s.run(1.0)
     mark = len(s.heard)
-    s.run(2.0)
+    s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.HOLD))
+    # The streams run on the wall clock, which lock-step outruns: wait for one of each.
+    assert s.until(lambda: s.of(2, "MISSION_CURRENT", mark)
+                   and s.of(2, "MISSION_CURRENT", mark)[-1].mission_state
+                   == M.MISSION_STATE_PAUSED, 10.0, 0.2), s.story()
     ap2 = s.sitl.boats[1].autopilot
     assert ap2.mode is Mode.HOLD and s.sitl.world.boats[1].hull.command == (0.0, 0.0), \
         s.story()
-    assert {m.state for m in s.of(2, "CORRAL_CHAIN_STATUS", mark)} == {state("IDLE")}
-    assert s.of(2, "MISSION_CURRENT", mark)[-1].mission_state == M.MISSION_STATE_PAUSED
+    assert s.of(2, "CORRAL_CHAIN_STATUS", mark)[-1].state == state("IDLE")
     order_before = ap2._chain_order
     s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.AUTO))
     assert s.until(lambda: s.chain_states(2)[-1][:2] == (4, state("DOCK_APPROACH")), 5.0), \
