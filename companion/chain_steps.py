@@ -188,6 +188,8 @@ class _Step:
     """Time the step has been flown, pauses left out (what timeouts count)."""
     resumed: bool = False
     keep_at: tuple[float, float] | None = None
+    """Where she keeps station while the step waits, or after it failed."""
+    cleared: bool = False
     heading_rad: float | None = None
     docking: bool = False
     order: int = 0
@@ -308,10 +310,11 @@ class ChainSteps:
               radius_m: float, cfg: ChainConfig) -> tuple[NavTarget | DockOrder, StepStatus]:
         partner = int(item.param1)
         closing = item.command == chain.NAV_CLOSE_RING
-        if step.latched_at_s is None and step.order == 0:
+        if not step.cleared:
             # First step of the item: wait clear of the target (where she is, or pushed
             # out to CHAIN_CLEAR_M from where the target says it is).
             step.keep_at = self._clear_of(partner, lat, lon, cfg.clear_m)
+            step.cleared = True
         if step.latched_at_s is not None:
             step.report = ChainReport(ChainState.RING_CLOSED if closing else ChainState.LATCHED,
                                       partner, 100)

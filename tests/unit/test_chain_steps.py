@@ -335,3 +335,12 @@ def test_a_hold_times_out() -> None:
     for k in range(8):
         events += [(k * 0.5, e) for e in run(ex, k * 0.5, 0)[1]]
     assert events == [(3.0, MissionFailed(0, "system 3 did not dock in 3 s"))]
+
+
+def test_waiting_for_the_target_the_docker_holds_one_point_as_she_drifts() -> None:
+    fleet = Fleet()
+    ex = fleet.executor(dock_mission())
+    target, _ = run(ex, 0.0, 10.0, 0.0)
+    for k, drift_m in enumerate((0.5, 1.0, 2.0)):  # pushed east by a current
+        again, _ = run(ex, 0.5 * (k + 1), 10.0, drift_m)
+        assert again == target
