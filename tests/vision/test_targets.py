@@ -12,11 +12,15 @@ from pathlib import Path
 import cv2
 import pytest
 
+from companion.clock import SimClock
+from companion.frames import CameraError
+from companion.service import check_config
 from companion.vision.detector import FastSiftDetector
+from companion.vision.pipeline import open_vision
 from companion.vision.reference import ReferenceError, ReferenceImage
 from companion.vision.targets import TargetMarkers
 from sim.camera import marker_image
-from tests.vision.scenes import on_target, scene, still
+from tests.vision.scenes import CAMERA, on_target, scene, still
 
 EAST = math.pi / 2
 
@@ -64,3 +68,22 @@ def test_a_folder_of_sysid_pngs_gives_each_partner_its_photo(tmp_path: Path) -> 
     assert book.detector(4) is None
     with pytest.raises(ReferenceError, match="no such folder"):
         TargetMarkers.folder(tmp_path / "missing", FastSiftDetector)
+
+
+def test_a_boat_config_names_a_folder_of_references(tmp_path: Path) -> None:
+    check_config({"camera": {"device": "0", "references": "markers"}}, Path("c.toml"))
+
+    def submit(*_args: object) -> bool:
+        return False
+
+    with pytest.raises(CameraError, match=r"no <sysid>\.png in it"):
+        open_vision({"device": "0", "references": str(tmp_path)}, CAMERA, SimClock(), submit,
+                    None)
+    with pytest.raises(ReferenceError, match="no such folder"):
+        open_vision({"device": "0", "references": str(tmp_path / "nope")}, CAMERA,
+                    SimClock(), submit, None)
+    cv2.imwrite(str(tmp_path / "2.png"), marker_image(1))
+    # The references are read (the first boat's built), then the camera is opened.
+    with pytest.raises(CameraError, match="could not be opened"):
+        open_vision({"device": str(tmp_path / "no-camera.avi"), "references": str(tmp_path)},
+                    CAMERA, SimClock(), submit, None)
