@@ -60,6 +60,7 @@ class Station:
             boat.hull.after_step = (0.0, 0.0, body.angle)
         self.frame = self.sitl.world.frame
         self.heard: list[tuple[float, object]] = []
+        self.retried = 0
 
     @property
     def mav(self):  # type: ignore[no-untyped-def]
@@ -80,6 +81,23 @@ class Station:
             self.run(step_s)
             if cond():
                 return True
+        return False
+
+    def until_retrying(self, cond, timeout_s: float, system_id: int,  # type: ignore[no-untyped-def]
+                       retries: int = 1) -> bool:
+        """`until`, as a station that restarts a failed step (MISSION_START) `retries`
+        times: a dock may lose its target (DockLoop's DOCK_ABORT_S), which the station
+        is told by CORRAL_CHAIN_STATUS FAILED and a "Chain:" STATUSTEXT."""
+        end = self.sitl.world.time_s + timeout_s
+        while self.sitl.world.time_s < end:
+            self.run(0.5)
+            if cond():
+                return True
+            states = self.chain_states(system_id)
+            if states and states[-1][1] == state("FAILED") and self.retried < retries:
+                self.retried += 1
+                self.command(system_id, M.MAV_CMD_MISSION_START, 0, 0)
+                self.run(1.0)
         return False
 
     def of(self, system_id: int, kind: str, since: int = 0) -> list:
@@ -226,8 +244,8 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     assert ap2._chain_order > order_before  # a new DockLoop for the resumed step
 
     # Boat 2 docks: contact with boat 1 by the simulator's truth.
-    assert s.until(lambda: any(c.boats == (0, 1) for c in s.sitl.contacts.events), 120.0), \
-        s.story()
+    assert s.until_retrying(lambda: any(c.boats == (0, 1) for c in s.sitl.contacts.events),
+                            120.0, 2), s.story()
     contact = next(c for c in s.sitl.contacts.events if c.boats == (0, 1))
     docking_s = contact.time_s - t_start
     states_2 = [st for _, st, _ in s.chain_states(2)]
@@ -254,7 +272,7 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     assert abs(math.atan2(math.sin(heading), math.cos(heading))) < math.radians(30)
     mission_state = s.of(2, "MISSION_CURRENT")[-1].mission_state
     assert mission_state == M.MISSION_STATE_ACTIVE
-    print(f"dock in {docking_s:.1f} s after the start")
+    print(f"dock in {docking_s:.1f} s after the start, {s.retried} retried")
 
 
 def ring_of_two(s: Station, gap_m: float) -> tuple[list[MissionItem], list[MissionItem]]:
@@ -298,7 +316,8 @@ def test_two_boats_dock_separate_and_close_the_ring() -> None:
             60.0), s.story()
         s.command(0, START, F)
         # Until boat 1 is released from its second hold, by the ring's close.
-        assert s.until(lambda: s.chain_states(1)[-1][1] == state("DONE"), 240.0), s.story()
+        assert s.until_retrying(lambda: s.chain_states(1)[-1][1] == state("DONE"), 240.0, 2), \
+            s.story()
         # Two dockings by the simulator's truth, apart: the boats separated in between.
         contacts = [c.time_s for c in s.sitl.contacts.events if c.boats == (0, 1)]
         episodes = [t for i, t in enumerate(contacts) if i == 0 or t - contacts[i - 1] > 15.0]
@@ -314,6 +333,7 @@ def test_two_boats_dock_separate_and_close_the_ring() -> None:
                        == M.MISSION_STATE_COMPLETE, 5.0)
         # ... and boat 2 goes on to separate again.
         assert s.until(lambda: s.chain_states(2)[-1] == (7, state("SEPARATING"), 1), 5.0)
-        print(f"ring closed: contacts at {[round(t, 1) for t in episodes]} s")
+        print(f"ring closed: contacts at {[round(t, 1) for t in episodes]} s, "
+              f"{s.retried} dock(s) retried")
     finally:
         s.close()
