@@ -228,21 +228,23 @@ class ChainSteps:
         return self._step is not None and self._step.docking
 
     def reset(self) -> None:
-        """The current item was set anew: its step starts again from nothing."""
+        """The current item was set anew: its step starts again from nothing (a start
+        heard for the item left behind is forgotten)."""
         self._step = None
         self.reason = None
+        self._start_for.clear()
 
     def start_formation(self, formation_id: int, item: MissionItem | None, running: bool,
                         items: list[MissionItem]) -> StartAnswer:
         """The station's start of formation `formation_id` (see `StartAnswer`)."""
-        if formation_id in self._released:
-            return StartAnswer.ACCEPTED
         waiting = (item is not None and item.command == chain.WAIT_FORMATION_START
                    and int(item.param1) == formation_id)
         if waiting and running:
             self._start_for.add(formation_id)
             self._released.add(formation_id)
             return StartAnswer.ACCEPTED
+        if formation_id in self._released:
+            return StartAnswer.ACCEPTED  # a copy of a start taken (broadcast, then addressed)
         if waiting or any(i.command == chain.WAIT_FORMATION_START
                           and int(i.param1) == formation_id for i in items):
             return StartAnswer.NOT_YET

@@ -344,3 +344,19 @@ def test_waiting_for_the_target_the_docker_holds_one_point_as_she_drifts() -> No
     for k, drift_m in enumerate((0.5, 1.0, 2.0)):  # pushed east by a current
         again, _ = run(ex, 0.5 * (k + 1), 10.0, drift_m)
         assert again == target
+
+
+def test_a_mission_run_again_waits_again_for_a_new_start() -> None:
+    fleet = Fleet()
+    wait = chain_item(0, chain.WAIT_FORMATION_START, 1)
+    ex = fleet.executor([wait, chain_item(1, NAV_LOITER_UNLIM, north=0)])
+    run(ex, 0.0, 0)
+    assert fleet.steps.start_formation(1, wait, True, ex.items) is StartAnswer.ACCEPTED
+    _, events = run(ex, 0.5, 0)
+    assert ItemReached(0) in events
+    ex.set_current(0)  # the station runs the mission again
+    _, events = run(ex, 1.0, 0)
+    assert events == [] and fleet.steps.report.state == ChainState.WAITING_START
+    assert fleet.steps.start_formation(1, wait, True, ex.items) is StartAnswer.ACCEPTED
+    _, events = run(ex, 1.5, 0)
+    assert ItemReached(0) in events
