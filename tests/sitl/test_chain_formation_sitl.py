@@ -61,6 +61,9 @@ class Station:
         self.frame = self.sitl.world.frame
         self.heard: list[tuple[float, object]] = []
         self.retried = 0
+        self.scenario = scenario
+        self.track: list[tuple[float, list[tuple[float, float, float]]]] = []
+        """The boats' true (north, east, heading) after each run."""
 
     @property
     def mav(self):  # type: ignore[no-untyped-def]
@@ -72,6 +75,9 @@ class Station:
 
     def run(self, duration_s: float) -> None:
         self.sitl.run(duration_s)
+        self.track.append((self.sitl.world.time_s, [
+            (*self.truth_ne_m(i), b.hull.heading_rad)
+            for i, b in enumerate(self.sitl.world.boats)]))
         while (msg := self.conn.recv_match(blocking=False)) is not None:
             self.heard.append((self.sitl.world.time_s, msg))
 
@@ -188,15 +194,16 @@ def middle_boat(s: Station) -> list[MissionItem]:
     ]
 
 
-@pytest.fixture
-def station():
-    s = Station(seed=5)
+@pytest.fixture(params=["calm", "river"])
+def station(request):  # type: ignore[no-untyped-def]
+    s = Station(seed=5, scenario=request.param)
     yield s
     s.close()
 
 
 def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
         station: Station) -> None:
+    """In `river` the current and the wind push both boats; GPS error is on in both."""
     s = station
     s.run(6.0)  # fixes, home, and each other's position reports heard
     assert s.upload(1, first_boat(s)) == M.MAV_MISSION_ACCEPTED
@@ -227,7 +234,7 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     # Pause boat 2 (HOLD) while it approaches, then resume: the dock starts afresh.
     assert s.until(lambda: any(m.progress > 0 for m in s.of(2, "CORRAL_CHAIN_STATUS")),
                    30.0), s.story()
-    mark = len(s.heard)
+    mark, paused_s = len(s.heard), s.sitl.world.time_s
     s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.HOLD))
     # The streams run on the wall clock, which lock-step outruns: wait for one of each.
     assert s.until(lambda: s.of(2, "MISSION_CURRENT", mark)
@@ -237,6 +244,7 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     assert ap2.mode is Mode.HOLD and s.sitl.world.boats[1].hull.command == (0.0, 0.0), \
         s.story()
     assert s.of(2, "CORRAL_CHAIN_STATUS", mark)[-1].state == state("IDLE")
+    s.run(max(0.0, paused_s + 3.0 - s.sitl.world.time_s))  # a pause, not a blink
     order_before = ap2._chain_order
     s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.AUTO))
     assert s.until(lambda: s.chain_states(2)[-1][:2] == (4, state("DOCK_APPROACH")), 5.0), \
@@ -265,11 +273,14 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
         s.story()
     assert (3, state("HOLDING_TARGET"), 2) in s.chain_states(1)
     assert 3 in [m.seq for m in s.of(1, "MISSION_ITEM_REACHED")]
-    # Boat 1 held its station and its heading (north) through the dock, by truth.
-    n1, e1 = s.truth_ne_m(0)
-    assert math.hypot(n1, e1) < 4.0
-    heading = s.sitl.world.boats[0].hull.heading_rad
-    assert abs(math.atan2(math.sin(heading), math.cos(heading))) < math.radians(30)
+    # Boat 1 held its station, and in calm water its heading (north), from the start to
+    # the contact, by truth. (In a cross current a boat that cannot push sideways drifts
+    # off a steady heading and turns back to its point: the docker then sees a turned hull.)
+    held = [b[0] for t, b in s.track if t_start <= t <= contact.time_s]
+    assert held and max(math.hypot(n, e) for n, e, _ in held) < 4.0
+    if s.scenario == "calm":
+        assert max(abs(math.atan2(math.sin(h), math.cos(h))) for _, _, h in held) \
+            < math.radians(30)
     mission_state = s.of(2, "MISSION_CURRENT")[-1].mission_state
     assert mission_state == M.MISSION_STATE_ACTIVE
     print(f"dock in {docking_s:.1f} s after the start, {s.retried} retried")
