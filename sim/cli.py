@@ -53,7 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "TEXT' (default: each boat's signing.key in its state directory, if any)")
     p.add_argument("--vision", action="store_true",
                    help="run the companion's vision on each boat's camera (boat i looks "
-                        "for boat i + 1); MAV_CMD_IMAGE_START_CAPTURE saves an annotated JPEG")
+                        "for boat i + 1, then for each dock's partner); "
+                        "MAV_CMD_IMAGE_START_CAPTURE saves an annotated JPEG")
     p.add_argument("--detector-latency", type=finite_float(0.0), default=None, metavar="S",
                    help="with --vision: release detections S s of sim time after their "
                         "frame (default 0.3; the paper's detector took 1.0)")
