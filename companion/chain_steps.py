@@ -11,7 +11,8 @@ Each item runs until / fails when:
 - WAIT_FORMATION_START: the station's start with the same formation id / p2 s without it.
 - NAV_DOCK, NAV_CLOSE_RING: its target reports HOLDING_TARGET for us (meanwhile she keeps
   station clear of it), the dock makes contact, and LATCHED (RING_CLOSED) has been said
-  for CHAIN_LATCH_S / p2 s without contact, or the dock aborts (target lost).
+  for CHAIN_LATCH_S / p2 s without contact, or CHAIN_DOCK_TRIES docks aborted (target
+  lost; each abort before that starts a new dock from loop B).
 - NAV_SEPARATE: within its accept radius of the point, driven at p2 / the boom is out,
   measured as: less than CHAIN_STALL_M closed on the point in CHAIN_STALL_S.
 - NAV_HOLD_DOCK_TARGET: its partner reports LATCHED or RING_CLOSED with partner = us /
@@ -51,6 +52,9 @@ PARAMS = (
     ParamDef("CHAIN_LATCH_S", ParamType.REAL32, 2.0, 0.0, 30.0, "s",
              "Chain: after contact, report LATCHED this long (so the target hears it) "
              "before the dock item is reached."),
+    ParamDef("CHAIN_DOCK_TRIES", ParamType.INT32, 3, 1, 20, "",
+             "Chain: a dock that aborts (target lost) starts again from loop B, within its "
+             "timeout, until this many have aborted; then the mission fails."),
     ParamDef("CHAIN_STALL_S", ParamType.REAL32, 30.0, 5.0, 600.0, "s",
              "Chain: NAV_SEPARATE fails (boom out) when in this long it has not closed "
              "CHAIN_STALL_M on its point."),
@@ -58,6 +62,8 @@ PARAMS = (
              "Chain: the progress NAV_SEPARATE must make every CHAIN_STALL_S."),
 )
 
+RETRY_MIN_S = 1.0
+"""A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
 """Longer than this between two steps (which come at 2 Hz or faster while AUTO flies)
 is a pause: HOLD, another mode, or no position."""
@@ -79,6 +85,7 @@ class ChainConfig:
     stale_s: float
     clear_m: float
     latch_s: float
+    dock_tries: int
     stall_s: float
     stall_m: float
 
@@ -86,10 +93,11 @@ class ChainConfig:
     def from_params(cls, params: ParamStore) -> ChainConfig:
         g = params.get
         return cls(g("CHAIN_STALE_S"), g("CHAIN_CLEAR_M"), g("CHAIN_LATCH_S"),
-                   g("CHAIN_STALL_S"), g("CHAIN_STALL_M"))
+                   int(g("CHAIN_DOCK_TRIES")), g("CHAIN_STALL_S"), g("CHAIN_STALL_M"))
 
 
-DEFAULT_CONFIG = ChainConfig(*(d.default for d in PARAMS))
+DEFAULT_CONFIG = ChainConfig(*(int(d.default) if d.type is ParamType.INT32 else d.default
+                               for d in PARAMS))
 
 
 @dataclass(frozen=True)
@@ -194,6 +202,8 @@ class _Step:
     docking: bool = False
     order: int = 0
     latched_at_s: float | None = None
+    attempts: int = 0
+    """Docks of this item that ended without contact."""
     best_m: float = math.inf
     best_at_s: float = 0.0
     report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
@@ -353,7 +363,11 @@ class ChainSteps:
                         ChainState.RING_CLOSED if closing else ChainState.LATCHED, partner, 100)
                     return self._keep(step, radius_m), StepStatus.RUNNING
                 reason = report.end.reason.removeprefix("Dock: ")
-                return self._fail(step, f"dock with {partner}: {reason}", radius_m)
+                step.attempts += 1
+                if step.attempts >= cfg.dock_tries or timeout_s - step.active_s < RETRY_MIN_S:
+                    return self._fail(step, f"dock with {partner}: {reason}", radius_m)
+                self._orders += 1  # aborted (target lost): again from loop B, in the time left
+                step.order = self._orders
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
             step.report = ChainReport(state, partner, report.progress)
         left_s = timeout_s - step.active_s

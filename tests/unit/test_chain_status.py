@@ -180,7 +180,7 @@ def test_a_paused_chain_step_says_idle(mode: Mode) -> None:
 
 
 def test_a_new_mission_docks_afresh_not_on_the_last_missions_ended_dock() -> None:
-    with VehicleHarness() as h:
+    with VehicleHarness(extra_params={"CHAIN_DOCK_TRIES": 1}) as h:  # one abort fails it
         ap = h.autopilot
         lat, lon = DEFAULT_ORIGIN
         dock = [MissionItem(0, M.MAV_FRAME_GLOBAL_INT, chain.NAV_DOCK, 0, 1, 5, 60, 0, 0,

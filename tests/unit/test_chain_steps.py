@@ -198,22 +198,45 @@ def test_closing_the_ring_reports_ring_closed() -> None:
     assert fleet.steps.report.state == ChainState.RING_CLOSED
 
 
-def test_a_failed_dock_fails_the_mission_and_keeps_station_where_it_waited() -> None:
+def test_a_dock_that_keeps_losing_its_target_fails_and_keeps_station_where_it_waited(
+        ) -> None:
     fleet = Fleet()
     fleet.partners.heard(TARGET, *at(0, 0), 0.0)
     fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
     ex = fleet.executor(dock_mission())
-    order, _ = run(ex, 0.0, 15, 3)
-    fleet.dock = DockReport(order.order, 40, True, DockEnd(False, "Dock: target 1 lost", 0.5))
-    target, events = run(ex, 0.5, 1.5)
+    first, _ = run(ex, 0.0, 15, 3)
+    order = first
+    # CHAIN_DOCK_TRIES (3) docks abort: the first two are started again from loop B ...
+    for k in range(DEFAULT_CONFIG.dock_tries - 1):
+        fleet.dock = DockReport(order.order, 40, True,
+                                DockEnd(False, "Dock: target 1 lost", 0.5 * (k + 1)))
+        again, events = run(ex, 0.5 * (k + 1), 1.5)
+        assert events == [] and isinstance(again, DockOrder) and again.order > order.order
+        assert again.timeout_s == pytest.approx(300 - 0.5 * (k + 1))
+        order = again
+    # ... the third fails the mission.
+    fleet.dock = DockReport(order.order, 40, True, DockEnd(False, "Dock: target 1 lost", 1.5))
+    target, events = run(ex, 1.5, 1.5)
     assert failures(events) == [MissionFailed(0, "dock with 1: target 1 lost")]
     assert target.loiter and ne(target) == pytest.approx((15, 3), abs=0.01)
     assert fleet.steps.report.state == ChainState.FAILED and not fleet.steps.docking
-    target, events = run(ex, 1.0, 1.6)  # stays failed, on the item, clear of the target
+    target, events = run(ex, 2.0, 1.6)  # stays failed, on the item, clear of the target
     assert events == [] and ex.current == 0 and ne(target) == pytest.approx((15, 3), abs=0.01)
     ex.set_current(0)  # MISSION_START / DO_SET_MISSION_CURRENT: try again
-    again, _ = run(ex, 1.5, 1.6)
+    again, _ = run(ex, 2.5, 1.6)
     assert ex.failed is None and isinstance(again, DockOrder) and again.order > order.order
+
+
+def test_a_dock_lost_at_the_end_of_its_timeout_is_not_tried_again() -> None:
+    fleet = Fleet()
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(dock_mission(timeout_s=2.0))
+    order, _ = run(ex, 0.0, 5)
+    for t in (0.5, 1.0):
+        order, _ = run(ex, t, 5)
+    fleet.dock = DockReport(order.order, 40, True, DockEnd(False, "Dock: target 1 lost", 1.5))
+    _, events = run(ex, 1.5, 5)  # 0.5 s left: not enough for another dock
+    assert failures(events) == [MissionFailed(0, "dock with 1: target 1 lost")]
 
 
 def test_a_dock_times_out_without_contact() -> None:
