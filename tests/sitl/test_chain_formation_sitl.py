@@ -244,7 +244,8 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
     assert ap2.mode is Mode.HOLD and s.sitl.world.boats[1].hull.command == (0.0, 0.0), \
         s.story()
     assert s.of(2, "CORRAL_CHAIN_STATUS", mark)[-1].state == state("IDLE")
-    s.run(max(0.0, paused_s + 3.0 - s.sitl.world.time_s))  # a pause, not a blink
+    if (left_s := paused_s + 3.0 - s.sitl.world.time_s) > 0:
+        s.run(left_s)  # a pause of 3 s, not a blink shorter than PAUSE_GAP_S
     order_before = ap2._chain_order
     s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.AUTO))
     assert s.until(lambda: s.chain_states(2)[-1][:2] == (4, state("DOCK_APPROACH")), 5.0), \
