@@ -19,6 +19,7 @@ GROUPS: dict[str, str] = {
     "ATC": "Steering and speed control",
     "CAM": "Camera",
     "CAN": "CAN boards",
+    "CHAIN": "Chain formation",
     "FENCE": "Geofence",
     "DIST": "Disturbance rejection",
     "DOCK": "Docking",
