@@ -194,6 +194,8 @@ class Autopilot:
             est.imu(sample, self.thrust, self.nav.heading_at(sample.time_s))
         for fix in frame.gps:
             est.gps(fix)
+        for reading in frame.compass:
+            est.compass(reading.time_s, reading.heading_rad)
         if frame.contact:
             self.contact = frame.contact[-1]
         if self.supervised is not None:

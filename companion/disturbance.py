@@ -31,6 +31,7 @@ import numpy as np
 
 from companion.boards import GpsFix, ImuSample
 from companion.gravity import Attitude, InitialGravity
+from companion.gyro_bias import GyroBiasReference
 from companion.hull_model import DATA_SHEET, HullModel
 from companion.imu_filter import BA, BW, A, ImuKalman, ImuNoise, V, W
 from companion.navigation import GPS_VELOCITY_SIGMA_M_S, IMU_STALE_S
@@ -52,8 +53,9 @@ PARAMS = (
              "IMU filter: how far a body rate may move in one second (Q_w)."),
     ParamDef("KF_TILT_RATE", ParamType.REAL32, 0.3, 0.001, 5.0, "rad/s",
              "IMU filter: 1 sigma of the roll and pitch rates the waves give (Q_w of x, y)."),
-    ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.002, 0.0, 0.1, "rad/s",
-             "IMU filter: gyro bias random walk in one second (Q_bw)."),
+    ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.0002, 0.0, 0.1, "rad/s",
+             "IMU filter: gyro bias random walk in one second (Q_bw); the part's data "
+             "sheet: 0.01 deg/s per root second."),
     ParamDef("KF_GRAV_N", ParamType.INT32, 300, 10, 10000, "",
              "Samples at rest averaged for the initial gravity (Eq. 4): 3 s at 100 Hz."),
     ParamDef("KF_NIS_MAX", ParamType.REAL32, 30.0, 6.0, 1000.0, "",
@@ -105,6 +107,8 @@ class DisturbanceEstimator:
         self.params = params
         self.hull = hull
         self.filter = ImuKalman(noise_from_params(params))
+        self.bias_reference = self._new_reference()
+        self._reference_updates = 0
         self.gravity = InitialGravity(int(params.get("KF_GRAV_N")))
         self.attitude: Attitude | None = None
         self.nis_mean = 0.0
@@ -125,6 +129,11 @@ class DisturbanceEstimator:
         limits (full speed, the largest heading offset)."""
         self.time_jumps = 0
         """Samples earlier than the last one (a boards clock that went back)."""
+
+    def _new_reference(self) -> GyroBiasReference:
+        p = self.params
+        return GyroBiasReference(p, p.get("KF_GYR_NSE"), p.get("KF_GBIAS_PNSE"),
+                                 GYRO_BIAS_START_SIGMA_RAD_S)
 
     def retune(self) -> None:
         """The filter's parameters changed: use them from the next sample on."""
@@ -167,12 +176,14 @@ class DisturbanceEstimator:
                 # that now lies in the future (else no step for as long as it went back)
                 self.time_jumps += 1
                 self._step_s = sample.time_s
+                self.bias_reference.start(sample.time_s)
                 self._window = [0.0] * 9
                 self._window_saturated = False
                 hist.clear()
                 hist.append((sample.time_s, heading_rad, self.filter.get(V, 0),
                              self.filter.get(V, 1)))
             return
+        self.bias_reference.gyro(sample.time_s, sample.gyro_rad_s)
         kf = self.filter
         u, v, r = kf.get(V, 0), kf.get(V, 1), kf.get(W, 2)
         left, right = thrust
@@ -202,6 +213,11 @@ class DisturbanceEstimator:
         w = self._window
         n = w[0]
         kf = self.filter
+        ref = self.bias_reference
+        if ref.updates != self._reference_updates:  # b_ω as the second reference has it
+            self._reference_updates = ref.updates
+            kf.set_gyro_bias(ref.bias_rad_s, (ref.bias_sigma_rad_s(0), ref.bias_sigma_rad_s(1),
+                                              ref.bias_sigma_rad_s(2)))
         nu_dot_f = np.array([w[7] / n, w[8] / n, 0.0])
         assert self.attitude is not None
         if self._window_saturated:
@@ -246,6 +262,10 @@ class DisturbanceEstimator:
         kf.velocity(z, np.array([GPS_VELOCITY_SIGMA_M_S, GPS_VELOCITY_SIGMA_M_S,
                                  FLOAT_VELOCITY_SIGMA_M_S]))
 
+    def compass(self, time_s: float, heading_rad: float) -> None:
+        """A compass heading: the yaw gyro's bias reference (`companion.gyro_bias`)."""
+        self.bias_reference.compass(time_s, heading_rad)
+
     def _at(self, time_s: float) -> tuple[float, float, float, float] | None:
         """The newest history entry not after `time_s` (the oldest if all are later)."""
         hist = self._history
@@ -265,6 +285,7 @@ class DisturbanceEstimator:
         v0 = self._v_gps_body if self._v_gps_body is not None else np.zeros(3)
         self._step_s = self._last_s if self._last_s is not None else 0.0
         self.filter.start(np.zeros(3), GYRO_BIAS_START_SIGMA_RAD_S, v0)
+        self.bias_reference.start(self._step_s)
 
     # ----------------------------------------------------------------- outputs
     def health(self, now_s: float) -> Health:

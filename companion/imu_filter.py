@@ -36,16 +36,15 @@ Where this departs from the paper, and why:
   fix describes. The gyro biases start from the data sheet's zero (`start`; the mean
   rate over Eq. 4's window at rest was tried, as the rate sensors' counterpart of the
   initial gravity, and is worse: in the river the hull yaws with the wind and rolls
-  with the waves at rest, 0.007-0.06 rad/s, where the biases are 0.001). The yaw
-  gyro's bias is not observed (the compass is the navigation's). Roll and pitch rates
+  with the waves at rest, 0.007-0.06 rad/s, where the biases are 0.001). Within this
+  filter the yaw gyro's bias is not observed. Roll and pitch rates
   are not random walks but return to zero, ω(k+1) = e^(−T_s/τ_ω) ω(k)
   (a floating hull rights itself, `RATE_RESTORE_S`), so what the gyro holds for
-  longer than that is bias. That makes them observable, but slowly: against rates of
-  σ 0.3 rad/s (`KF_TILT_RATE`, what the simulated waves need for a consistent NIS) the
-  bias's time constant is some 10³ s, and in tens of minutes they have not converged
-  (measured: 0.002 rad/s off after two minutes of calm water). What that costs is a
-  tilt of b τ (`companion.gravity`), steady in the body frame, which the accelerometer
-  bias takes up.
+  longer than that is bias. That alone makes them observable only slowly (against rates of
+  σ 0.3 rad/s, `KF_TILT_RATE`, the bias's time constant is some 10³ s; measured 2-3
+  mrad/s off after two minutes), so the gyro biases come from a second reference,
+  the compass and the rest attitude (`companion.gyro_bias`), which sets b_ωm here
+  (`set_gyro_bias`).
 
 Noises are per second of the random walks (Q = q² T_s) and per sample (R); all come from
 parameters (`companion.disturbance`).
@@ -196,6 +195,20 @@ class ImuKalman:
                 self.kf.P[m * STATES + BW, m * STATES + BW] = gyro_bias_sigma_rad_s**2
         self.kf.x = x
         self._x = x.tolist()
+
+    def set_gyro_bias(self, bias_rad_s: tuple[float, float, float],
+                      sigma_rad_s: tuple[float, float, float]) -> None:
+        """b_ωm from a second reference (`companion.gyro_bias`), which sees what this
+        filter cannot: its value and variance replace the state's, uncorrelated with
+        the rest (the reference's information is its own, not this filter's)."""
+        kf = self.kf
+        for m in range(AXES):
+            i = m * STATES + BW
+            kf.x[i] = bias_rad_s[m]
+            kf.P[i, :] = 0.0
+            kf.P[:, i] = 0.0
+            kf.P[i, i] = sigma_rad_s[m] ** 2
+        self._x = kf.x.tolist()
 
     def get(self, state: int, axis: int) -> float:
         return self._x[axis * STATES + state]  # plain floats, refreshed after each change

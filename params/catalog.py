@@ -10,6 +10,7 @@ from companion import (
     disturbance,
     failsafe,
     guidance,
+    gyro_bias,
     heading_speed,
     mixer,
 )
@@ -20,7 +21,7 @@ from params.registry import ParamDef, check_catalog
 
 OWNERS = (identity, autopilot, camera, compensator, disturbance, failsafe, guidance,
           heading_speed, mixer, can_params, signing, ibvs, loop_switch, pid_servo, sarsa,
-          dock_mode)
+          dock_mode, gyro_bias)
 
 
 def all_params() -> list[ParamDef]:
