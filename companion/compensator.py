@@ -18,27 +18,48 @@ cannot follow the waves' second-by-second surge and sway (the inner loop's own w
 filter, `heading_speed.WAVE_FILTER_S`, argues the same); what is left is the gusts,
 the current's changes and the waves' drift, which they can.
 
-The paper gives no values for g_x and g_y. What was measured (river, RTK-class GPS so
-that the GPS's own error does not hide the loop's; `corral bench --disturbance`):
+The paper gives no values for g_x and g_y. g_x ≈ 0.4-0.5 rad per m/s² is what the
+hull asks for at cruise: a push D to starboard is cancelled by a crab whose sway
+through the water makes the sway drag m₂₂ D, v = m₂₂ D / (Y_v + Y_|u|v u) at u = 1 m/s,
+δ = v / u ≈ 0.5 D (`companion.hull_model`).
 
-* g_y = 0.5-1 s without the high-pass: station keeping worse (p95 1.0-2.1 m against
-  0.67-0.93 m off, 3 seeds): asking for speed along the bow against the current's
-  steady push drives her past the point, since the speed PI makes the speed good;
-* with the high-pass (DIST_HP_TC 5 s) g_y = 0.3 is neutral (0.97×), and g_x = 0.4
-  is neutral on the leg (1.03×);
-* the defaults together, 5 seeds, 5 min: leg 1.17×, station keeping 1.20× (worse).
+Why it does not beat "off" here, measured (river, `corral bench --disturbance` and the
+same runs with the simulator's true disturbance put in place of the estimate, "oracle"):
 
-* the speed adjustment put into the speed loop's feed-forward only (the PI holding
-  ṡ), g_y = 1 s: station keeping 1.44× (no high-pass) and 1.54× (5 s), 3 seeds.
+* The bench first measured the leg from the wrong line (see `sim.bench_disturbance`):
+  against the leg she was given, off is 0.16 m RMS (RTK GPS, seeds 0-3), not 0.34.
+* The estimate is not late: the cross-correlation of estimate and truth peaks at lag 0
+  (10 ms steps) on both axes in the river and the chop.
+* Even the oracle does not reach 0.6×. Alg. 2 with the true D and no high-pass,
+  heading term only (g_y = 0): leg 0.80× (0.129 against 0.162 m), station keeping with
+  a perfect position 0.89× (0.66 against 0.74 m, 3 min, seeds 0-2). The hull's own
+  crab (the sway drag above, inverted, scheduled on the speed): leg 0.74×. A surge
+  force fed forward to the thrusters (−m₁₁ D_x): station keeping 1.13-1.19×, worse.
+  The speed term g_y makes every case worse: the speed PI already holds a steady
+  push along the bow, and the one lever against a push to the side is the heading,
+  whose effect reaches the position only through the sway and the crab.
+* With the estimate instead of the truth the heading term is worse than off on the
+  leg (1.25×, 0.203 m) and a little better at station keeping (0.91×, 0.68 m). The
+  estimate's error to starboard, 0.14 m/s² RMS against the truth's σ of 0.32, is
+  mostly slow (0.13 m/s² after a 1 s average): the filter's velocity error over
+  ground (0.06-0.09 m/s, the GPS's) times the hull's damping (≈ 2 /s), and the
+  accelerometer bias's error (0.06-0.11 m/s²). At g_x 0.4 that is a heading error of
+  3° that the outer loop has to undo.
+* Floors: in calm water the leg is 0.02 m RMS and station keeping 0.31 m p95 (the
+  station-keeping law's own dead band, 0.3 × LOIT_RADIUS), so the compensator could
+  in principle take off most of the river's share; with the standard GPS (σ 1.5 m,
+  correlated over a minute) station keeping is bounded by the GPS: the navigation's
+  own error is 3.4 m p95 against a radius of 4.0 m.
+* Earlier (before the bench's line was fixed, so on a figure dominated by the slant):
+  g_y = 0.5-1 s without the high-pass and the speed adjustment in the speed loop's
+  feed-forward were each worse at station keeping (1.0-2.1 m against 0.67-0.93 m).
 
-Why, most likely: along the bow in the river the estimate's error over 1 s (0.15-0.19
-m/s² RMS) is larger than the disturbance's own variation over 1 s (σ 0.10), so leaning
-on it adds more than it takes away; to starboard (error 0.11-0.15 against σ 0.29) it
-is better, and the heading term is the neutral one.
-
-So it stays off by default (DIST_ENABLE = 0): Alg. 2's feed-through does not beat the
-outer loops' integrals here, and the ≤ 0.6× the issue aims at is not reached. The
-measurement itself runs either way (telemetry, health).
+So it stays off by default (DIST_ENABLE = 0), the high-pass (DIST_HP_TC 5 s) stays
+(it makes the estimate's slow error harmless, at the cost of the steady crab), and the
+≤ 0.6× the issue aims at is not reached, not even with the true disturbance. The next
+step is the estimate's slow error: a velocity over ground better than the GPS's (so
+the hull model's term is right), or D taken from the velocity residual at the outer
+loop's time scale. The measurement itself runs either way (telemetry, health).
 """
 
 from __future__ import annotations

@@ -19,6 +19,13 @@ of pushing garbage to the thrusters and comes back by itself:
   averaged over `NIS_WINDOW_S`, above `KF_NIS_MAX` (its mean is 6 when the filter's
   noises are right); healthy again below half of that;
 * starting: fewer than `KF_GRAV_N` samples at rest so far (Eq. 4 is still summing).
+
+A hull striking another reads as one of these, and should: the soak's one "saturated"
+and one "diverging" (`corral bench --soak`, 3 boats, seed 1, at 311 s and 315 s) are two
+boats of its fleet touching, 0.7 m between centres, 28 and 18 m/s² for one 10 ms step.
+The first is past the 2 g range; the second is not, but no noise the filter assumes
+explains it, so its innovation lifts the averaged NIS over `KF_NIS_MAX` for 1.5 s.
+Either way the compensator is out for the second or two of the knock and back after.
 """
 
 from __future__ import annotations

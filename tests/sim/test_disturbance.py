@@ -26,16 +26,21 @@ def _leg(sea: AtSea, north_m: float = 60.0, east_m: float = 20.0) -> None:
 
 
 @pytest.mark.parametrize(("scenario", "rmse_share", "corr_min"),
-                         [("river", 0.85, 0.75), ("choppy", 0.7, 0.8)])
+                         [("river", 0.85, 0.75), ("choppy", 0.7, 0.77)])
 def test_disturbance_estimate_tracks_the_true_disturbance_on_a_leg(
         scenario: str, rmse_share: float, corr_min: float) -> None:
     """100 s of a way-point leg, estimate beside truth at every 10 ms step.
 
-    Measured (seed 1), RMSE / σ of the truth / correlation: river x 0.20 / 0.26 / 0.81,
-    y 0.18 / 0.32 / 0.87; choppy x 0.15 / 0.45 / 0.95, y 0.23 / 0.38 / 0.87 (m/s²).
+    Measured (seed 1), RMSE / σ of the truth / correlation: river x 0.18 / 0.27 / 0.84,
+    y 0.14 / 0.32 / 0.90; choppy x 0.16 / 0.45 / 0.94, y 0.25 / 0.38 / 0.82 (m/s²).
+    (Before the gyro biases had their reference, `companion.gyro_bias`: river x 0.21 /
+    0.80, y 0.18 / 0.86; choppy x 0.15 / 0.95, y 0.23 / 0.85. The chop's sway lost
+    0.03 of correlation where the river's gained 0.04.)
     The bound: the RMSE below `rmse_share` of the truth's own σ (so the estimate explains
     at least 1 − share² of its variance, more than a constant could) and the correlation
-    above `corr_min`, each with a margin of about 0.05 on what was measured.
+    above `corr_min`, each with a margin of about 0.05 on what was measured; and the
+    estimate not late: the correlation with the truth is highest at a lag of at most
+    20 ms (measured: 0 ms on every axis), against gusts of τ 5 s and waves of 1.4-2.5 s.
     """
     sea = AtSea(SCENARIOS[scenario].environment, seed=1)
     sea.run(4.0)
@@ -54,6 +59,12 @@ def test_disturbance_estimate_tracks_the_true_disturbance_on_a_leg(
         corr = float(np.corrcoef(e[:, axis], t[:, axis])[0, 1])
         assert rmse < rmse_share * float(t[:, axis].std()), (axis, rmse)
         assert corr > corr_min, (axis, corr)
+        x, y = e[:, axis] - e[:, axis].mean(), t[:, axis] - t[:, axis].mean()
+        lagged = [float(np.dot(x[lag:], y[:len(y) - lag])
+                        / math.sqrt(np.dot(x[lag:], x[lag:]) * np.dot(y[:len(y) - lag],
+                                                                      y[:len(y) - lag])))
+                  for lag in range(50)]  # the estimate behind the truth by 0-490 ms
+        assert int(np.argmax(lagged)) <= 2, (axis, int(np.argmax(lagged)))
 
 
 def test_finds_an_accelerometer_bias_that_appears_after_start_within_ten_seconds() -> None:
