@@ -79,7 +79,7 @@ PARAMS = (
     ParamDef("DIST_GAIN_X", ParamType.REAL32, 0.4, 0.0, 10.0, "",
              "g_x: heading offset (rad) per m/s/s of disturbance to starboard; sign: steer "
              "against it. Units: rad per m/s/s."),
-    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.3, 0.0, 10.0, "s",
+    ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.0, 0.0, 10.0, "s",
              "g_y: speed offset (m/s) per m/s/s of disturbance along the bow; a push ahead "
              "slows the speed asked for."),
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",

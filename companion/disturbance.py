@@ -9,6 +9,16 @@ boat's data sheet) and b_a the accelerometer's bias; the IMU Kalman filter
 (`companion.imu_filter`) estimates D_m and b_a together with the velocity and the rates.
 What a wrong hull model leaves is in `companion.hull_model`.
 
+Q_ba (`KF_ABIAS_PNSE`) is 0.03 m/s²/√s, fifteen times the simulated part's own walk
+(0.002): b_a is then also where the slow errors go that are not the disturbance's, the
+gravity a small attitude error leaks in (0.01 rad is 0.1 m/s²) and the hull model's
+error at the filter's velocity error, so D_m keeps what changes faster. Measured (river,
+seed 1, 100 s of a leg; RMSE / correlation with the truth / RMSE after a 1 s mean), to
+starboard: 0.143 / 0.90 / 0.131 m/s² at 0.005, 0.104 / 0.95 / 0.080 at 0.03; along the
+bow 0.181 / 0.84 / 0.170 and 0.107 / 0.93 / 0.086 (0.001: 0.23 / 0.72; 0.1: 0.14 /
+0.91). The price: b_a is no longer the sensor's bias alone (`tests/sim/test_disturbance.py`
+holds how close it stays).
+
 Health, checked every time the compensator asks (`health`), so it drops out instead
 of pushing garbage to the thrusters and comes back by itself:
 
@@ -54,8 +64,10 @@ PARAMS = (
     ParamDef("KF_DIST_PNSE", ParamType.REAL32, 3.0, 0.001, 50.0, "m/s/s",
              "IMU filter: how far the disturbance acceleration may move in one second "
              "(Q_a)."),
-    ParamDef("KF_ABIAS_PNSE", ParamType.REAL32, 0.005, 0.0, 1.0, "m/s/s",
-             "IMU filter: accelerometer bias random walk in one second (Q_ba)."),
+    ParamDef("KF_ABIAS_PNSE", ParamType.REAL32, 0.03, 0.0, 1.0, "m/s/s",
+             "IMU filter: accelerometer bias random walk in one second (Q_ba); above the "
+             "part's own walk, so the state also takes up the slow errors of the gravity "
+             "and hull models (see companion.disturbance)."),
     ParamDef("KF_RATE_PNSE", ParamType.REAL32, 2.0, 0.001, 50.0, "rad/s",
              "IMU filter: how far a body rate may move in one second (Q_w)."),
     ParamDef("KF_TILT_RATE", ParamType.REAL32, 0.3, 0.001, 5.0, "rad/s",

@@ -26,16 +26,16 @@ def _leg(sea: AtSea, north_m: float = 60.0, east_m: float = 20.0) -> None:
 
 
 @pytest.mark.parametrize(("scenario", "rmse_share", "corr_min"),
-                         [("river", 0.85, 0.75), ("choppy", 0.7, 0.77)])
+                         [("river", 0.5, 0.88), ("choppy", 0.45, 0.89)])
 def test_disturbance_estimate_tracks_the_true_disturbance_on_a_leg(
         scenario: str, rmse_share: float, corr_min: float) -> None:
     """100 s of a way-point leg, estimate beside truth at every 10 ms step.
 
-    Measured (seed 1), RMSE / σ of the truth / correlation: river x 0.18 / 0.27 / 0.84,
-    y 0.14 / 0.32 / 0.90; choppy x 0.16 / 0.45 / 0.94, y 0.25 / 0.38 / 0.82 (m/s²).
-    (Before the gyro biases had their reference, `companion.gyro_bias`: river x 0.21 /
-    0.80, y 0.18 / 0.86; choppy x 0.15 / 0.95, y 0.23 / 0.85. The chop's sway lost
-    0.03 of correlation where the river's gained 0.04.)
+    Measured (seed 1), RMSE / σ of the truth / correlation: river x 0.107 / 0.269 / 0.93,
+    y 0.104 / 0.320 / 0.95; choppy x 0.103 / 0.445 / 0.98, y 0.137 / 0.377 / 0.94 (m/s²).
+    (Before the gyro biases had their reference, `companion.gyro_bias`, and Q_ba was
+    raised to 0.03, `companion.disturbance`: river x 0.21 / 0.80, y 0.18 / 0.86; choppy
+    x 0.15 / 0.95, y 0.23 / 0.85, which these bounds fail.)
     The bound: the RMSE below `rmse_share` of the truth's own σ (so the estimate explains
     at least 1 − share² of its variance, more than a constant could) and the correlation
     above `corr_min`, each with a margin of about 0.05 on what was measured; and the
@@ -70,9 +70,10 @@ def test_disturbance_estimate_tracks_the_true_disturbance_on_a_leg(
 def test_finds_an_accelerometer_bias_that_appears_after_start_within_ten_seconds() -> None:
     """Calm water, a 0.2 / −0.15 m/s² step of the bias after Eq. 4 has summed.
 
-    Measured: 0.04 / 0.03 m/s² off 10 s later; over the next two minutes within 0.1,
-    which is what the gyro's uncorrected bias (≈0.1 °/s) leaks of gravity through the
-    attitude's 5 s leak."""
+    Measured: 0.067 / 0.033 m/s² off 10 s later; over the next two minutes within 0.105.
+    (With Q_ba at 0.005 it was 0.04 / 0.03 and within 0.1: at 0.03, `KF_ABIAS_PNSE`, the
+    state also takes up the hull model's error while she gets under way, the price of
+    a disturbance estimate with a third less error; see `companion.disturbance`.)"""
     sea = AtSea(SCENARIOS["calm"].environment, seed=2)
     sea.run(4.0)
     assert sea.ap.disturbance.ready
@@ -80,7 +81,7 @@ def test_finds_an_accelerometer_bias_that_appears_after_start_within_ten_seconds
     _leg(sea, 80.0)
     sea.run(10.0)
     error = np.array(sea.ap.disturbance.accel_bias_m_s2[:2]) - sea.boat.imu.accel_bias_m_s2[:2]
-    assert np.all(np.abs(error) < 0.06), error
+    assert np.all(np.abs(error) < 0.08), error
     for _ in range(12):
         sea.run(10.0)
         error = (np.array(sea.ap.disturbance.accel_bias_m_s2[:2])

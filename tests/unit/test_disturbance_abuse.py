@@ -51,8 +51,10 @@ class Feed:
         self.est.imu(ImuSample(self.t_s, accel, gyro), (0.0, 0.0), 0.0)
 
 
-TRACKED_RMS_M_S2 = 0.15
-"""Measured 0.12 once settled; an estimate held at any constant is 0.35 or more (A / √2)."""
+TRACKED_RMS_M_S2 = 0.2
+"""Measured 0.17 once settled (0.12 with Q_ba at 0.005: at 0.03, `KF_ABIAS_PNSE`, the
+bias state takes up some of a wave the GPS says did not move her); an estimate held at
+any constant is 0.35 or more (A / √2)."""
 
 
 def started() -> Feed:
