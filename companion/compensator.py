@@ -23,7 +23,7 @@ hull asks for at cruise: a push D to starboard is cancelled by a crab whose sway
 through the water makes the sway drag m₂₂ D, v = m₂₂ D / (Y_v + Y_|u|v u) at u = 1 m/s,
 δ = v / u ≈ 0.5 D (`companion.hull_model`).
 
-Why it does not beat "off" here, measured (river, `corral bench --disturbance` and the
+What was measured (river, `corral bench --disturbance` and the
 same runs with the simulator's true disturbance put in place of the estimate, "oracle"):
 
 * The bench first measured the leg from the wrong line (see `sim.bench_disturbance`):
@@ -38,13 +38,18 @@ same runs with the simulator's true disturbance put in place of the estimate, "o
   The speed term g_y makes every case worse: the speed PI already holds a steady
   push along the bow, and the one lever against a push to the side is the heading,
   whose effect reaches the position only through the sway and the crab.
-* With the estimate instead of the truth the heading term is worse than off on the
-  leg (1.25×, 0.203 m) and a little better at station keeping (0.91×, 0.68 m). The
-  estimate's error to starboard, 0.14 m/s² RMS against the truth's σ of 0.32, is
-  mostly slow (0.13 m/s² after a 1 s average): the filter's velocity error over
-  ground (0.06-0.09 m/s, the GPS's) times the hull's damping (≈ 2 /s), and the
-  accelerometer bias's error (0.06-0.11 m/s²). At g_x 0.4 that is a heading error of
-  3° that the outer loop has to undo.
+* With the estimate instead of the truth, and Q_ba at 0.005 as it first was, the
+  heading term was worse than off on the leg (1.25×, 0.203 m): the estimate's error to
+  starboard (0.14 m/s² RMS against the truth's σ of 0.32) was mostly slow (0.13 after
+  a 1 s mean), the filter's velocity error over ground (0.06-0.09 m/s) times the hull's
+  damping (≈ 2 /s) and the accelerometer bias's error (0.06-0.11 m/s²); at g_x 0.4 a
+  3° heading error for the outer loop to undo. With Q_ba at 0.03 (`companion.disturbance`)
+  that error is 0.10 (0.08 after 1 s), and the defaults (high-pass 5 s, g_x 0.4,
+  g_y 0) beat off on the leg: 0.88× with RTK GPS (0.157 against 0.179 m, 10 seeds,
+  `corral bench --disturbance --runs 10 --keep-seconds 300`), 1.00× with the standard
+  GPS. Station keeping does not gain: 1.02× (standard GPS), 1.20× (RTK, 0.92 against
+  0.77 m), 1.01× (perfect position). Without the high-pass the leg is worse (1.1×):
+  what is left of the estimate's slow error is still the outer loops' to take.
 * Floors: in calm water the leg is 0.02 m RMS and station keeping 0.31 m p95 (the
   station-keeping law's own dead band, 0.3 × LOIT_RADIUS), so the compensator could
   in principle take off most of the river's share; with the standard GPS (σ 1.5 m,
@@ -54,12 +59,13 @@ same runs with the simulator's true disturbance put in place of the estimate, "o
   g_y = 0.5-1 s without the high-pass and the speed adjustment in the speed loop's
   feed-forward were each worse at station keeping (1.0-2.1 m against 0.67-0.93 m).
 
-So it stays off by default (DIST_ENABLE = 0), the high-pass (DIST_HP_TC 5 s) stays
-(it makes the estimate's slow error harmless, at the cost of the steady crab), and the
-≤ 0.6× the issue aims at is not reached, not even with the true disturbance. The next
-step is the estimate's slow error: a velocity over ground better than the GPS's (so
-the hull model's term is right), or D taken from the velocity residual at the outer
-loop's time scale. The measurement itself runs either way (telemetry, health).
+So it stays off by default (DIST_ENABLE = 0): it helps on a leg and not at station
+keeping, where with RTK it is worse. (With it on, the at-sea, disturbance, docking,
+pymavlink-GCS and chain-mission SITL tests all pass.) The ≤ 0.6× the issue aims at is
+not reached, not even with the true disturbance. The next step is the estimate's slow
+error at station keeping: a velocity over ground better than the GPS's (so the hull
+model's term is right), or D taken from the velocity residual at the outer loop's time
+scale. The measurement itself runs either way (telemetry, health).
 """
 
 from __future__ import annotations
@@ -81,7 +87,7 @@ PARAMS = (
              "against it. Units: rad per m/s/s."),
     ParamDef("DIST_GAIN_Y", ParamType.REAL32, 0.0, 0.0, 10.0, "s",
              "g_y: speed offset (m/s) per m/s/s of disturbance along the bow; a push ahead "
-             "slows the speed asked for."),
+             "slows the speed asked for. 0 by default: every value tried was worse."),
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",
              "Time constant of the low-pass on the disturbance before the compensator "
              "acts on it (0: none)."),
