@@ -9,6 +9,16 @@ boat's data sheet) and b_a the accelerometer's bias; the IMU Kalman filter
 (`companion.imu_filter`) estimates D_m and b_a together with the velocity and the rates.
 What a wrong hull model leaves is in `companion.hull_model`.
 
+Q_ba (`KF_ABIAS_PNSE`) is 0.03 m/s²/√s, fifteen times the simulated part's own walk
+(0.002): b_a is then also where the slow errors go that are not the disturbance's, the
+gravity a small attitude error leaks in (0.01 rad is 0.1 m/s²) and the hull model's
+error at the filter's velocity error, so D_m keeps what changes faster. Measured (river,
+seed 1, 100 s of a leg; RMSE / correlation with the truth / RMSE after a 1 s mean), to
+starboard: 0.143 / 0.90 / 0.131 m/s² at 0.005, 0.104 / 0.95 / 0.080 at 0.03; along the
+bow 0.181 / 0.84 / 0.170 and 0.107 / 0.93 / 0.086 (0.001: 0.23 / 0.72; 0.1: 0.14 /
+0.91). The price: b_a is no longer the sensor's bias alone (`tests/sim/test_disturbance.py`
+holds how close it stays).
+
 Health, checked every time the compensator asks (`health`), so it drops out instead
 of pushing garbage to the thrusters and comes back by itself:
 
@@ -19,6 +29,13 @@ of pushing garbage to the thrusters and comes back by itself:
   averaged over `NIS_WINDOW_S`, above `KF_NIS_MAX` (its mean is 6 when the filter's
   noises are right); healthy again below half of that;
 * starting: fewer than `KF_GRAV_N` samples at rest so far (Eq. 4 is still summing).
+
+A hull striking another reads as one of these, and should: the soak's one "saturated"
+and one "diverging" (`corral bench --soak`, 3 boats, seed 1, at 311 s and 315 s) are two
+boats of its fleet touching, 0.7 m between centres, 28 and 18 m/s² for one 10 ms step.
+The first is past the 2 g range; the second is not, but no noise the filter assumes
+explains it, so its innovation lifts the averaged NIS over `KF_NIS_MAX` for 1.5 s.
+Either way the compensator is out for the second or two of the knock and back after.
 """
 
 from __future__ import annotations
@@ -31,6 +48,7 @@ import numpy as np
 
 from companion.boards import GpsFix, ImuSample
 from companion.gravity import Attitude, InitialGravity
+from companion.gyro_bias import GyroBiasReference
 from companion.hull_model import DATA_SHEET, HullModel
 from companion.imu_filter import BA, BW, A, ImuKalman, ImuNoise, V, W
 from companion.navigation import GPS_VELOCITY_SIGMA_M_S, IMU_STALE_S
@@ -46,14 +64,17 @@ PARAMS = (
     ParamDef("KF_DIST_PNSE", ParamType.REAL32, 3.0, 0.001, 50.0, "m/s/s",
              "IMU filter: how far the disturbance acceleration may move in one second "
              "(Q_a)."),
-    ParamDef("KF_ABIAS_PNSE", ParamType.REAL32, 0.005, 0.0, 1.0, "m/s/s",
-             "IMU filter: accelerometer bias random walk in one second (Q_ba)."),
+    ParamDef("KF_ABIAS_PNSE", ParamType.REAL32, 0.03, 0.0, 1.0, "m/s/s",
+             "IMU filter: accelerometer bias random walk in one second (Q_ba); above the "
+             "part's own walk, so the state also takes up the slow errors of the gravity "
+             "and hull models (see companion.disturbance)."),
     ParamDef("KF_RATE_PNSE", ParamType.REAL32, 2.0, 0.001, 50.0, "rad/s",
              "IMU filter: how far a body rate may move in one second (Q_w)."),
     ParamDef("KF_TILT_RATE", ParamType.REAL32, 0.3, 0.001, 5.0, "rad/s",
              "IMU filter: 1 sigma of the roll and pitch rates the waves give (Q_w of x, y)."),
-    ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.002, 0.0, 0.1, "rad/s",
-             "IMU filter: gyro bias random walk in one second (Q_bw)."),
+    ParamDef("KF_GBIAS_PNSE", ParamType.REAL32, 0.0002, 0.0, 0.1, "rad/s",
+             "IMU filter: gyro bias random walk in one second (Q_bw); the part's data "
+             "sheet: 0.01 deg/s per root second."),
     ParamDef("KF_GRAV_N", ParamType.INT32, 300, 10, 10000, "",
              "Samples at rest averaged for the initial gravity (Eq. 4): 3 s at 100 Hz."),
     ParamDef("KF_NIS_MAX", ParamType.REAL32, 30.0, 6.0, 1000.0, "",
@@ -105,6 +126,8 @@ class DisturbanceEstimator:
         self.params = params
         self.hull = hull
         self.filter = ImuKalman(noise_from_params(params))
+        self.bias_reference = self._new_reference()
+        self._reference_updates = 0
         self.gravity = InitialGravity(int(params.get("KF_GRAV_N")))
         self.attitude: Attitude | None = None
         self.nis_mean = 0.0
@@ -125,6 +148,11 @@ class DisturbanceEstimator:
         limits (full speed, the largest heading offset)."""
         self.time_jumps = 0
         """Samples earlier than the last one (a boards clock that went back)."""
+
+    def _new_reference(self) -> GyroBiasReference:
+        p = self.params
+        return GyroBiasReference(p, p.get("KF_GYR_NSE"), p.get("KF_GBIAS_PNSE"),
+                                 GYRO_BIAS_START_SIGMA_RAD_S)
 
     def retune(self) -> None:
         """The filter's parameters changed: use them from the next sample on."""
@@ -167,12 +195,14 @@ class DisturbanceEstimator:
                 # that now lies in the future (else no step for as long as it went back)
                 self.time_jumps += 1
                 self._step_s = sample.time_s
+                self.bias_reference.start(sample.time_s)
                 self._window = [0.0] * 9
                 self._window_saturated = False
                 hist.clear()
                 hist.append((sample.time_s, heading_rad, self.filter.get(V, 0),
                              self.filter.get(V, 1)))
             return
+        self.bias_reference.gyro(sample.time_s, sample.gyro_rad_s)
         kf = self.filter
         u, v, r = kf.get(V, 0), kf.get(V, 1), kf.get(W, 2)
         left, right = thrust
@@ -202,6 +232,11 @@ class DisturbanceEstimator:
         w = self._window
         n = w[0]
         kf = self.filter
+        ref = self.bias_reference
+        if ref.updates != self._reference_updates:  # b_ω as the second reference has it
+            self._reference_updates = ref.updates
+            kf.set_gyro_bias(ref.bias_rad_s, (ref.bias_sigma_rad_s(0), ref.bias_sigma_rad_s(1),
+                                              ref.bias_sigma_rad_s(2)))
         nu_dot_f = np.array([w[7] / n, w[8] / n, 0.0])
         assert self.attitude is not None
         if self._window_saturated:
@@ -246,6 +281,10 @@ class DisturbanceEstimator:
         kf.velocity(z, np.array([GPS_VELOCITY_SIGMA_M_S, GPS_VELOCITY_SIGMA_M_S,
                                  FLOAT_VELOCITY_SIGMA_M_S]))
 
+    def compass(self, time_s: float, heading_rad: float) -> None:
+        """A compass heading: the yaw gyro's bias reference (`companion.gyro_bias`)."""
+        self.bias_reference.compass(time_s, heading_rad)
+
     def _at(self, time_s: float) -> tuple[float, float, float, float] | None:
         """The newest history entry not after `time_s` (the oldest if all are later)."""
         hist = self._history
@@ -265,6 +304,7 @@ class DisturbanceEstimator:
         v0 = self._v_gps_body if self._v_gps_body is not None else np.zeros(3)
         self._step_s = self._last_s if self._last_s is not None else 0.0
         self.filter.start(np.zeros(3), GYRO_BIAS_START_SIGMA_RAD_S, v0)
+        self.bias_reference.start(self._step_s)
 
     # ----------------------------------------------------------------- outputs
     def health(self, now_s: float) -> Health:
