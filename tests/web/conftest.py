@@ -1,5 +1,5 @@
-"""The web tests' rigs: `corral sim` with 4 boats and `corral station serve` in front of
-it (one of each for the whole module, loopback only), and headless Debian Chromium.
+"""The web tests' rigs: `corral sim` with 4 boats (one for the whole module, loopback
+only), and headless Debian Chromium.
 
 The browser is never skipped: without /usr/bin/chromium or Playwright's Python package
 the tests fail and say which Debian packages to install (`make browser` does it)."""
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.sitl.sim_process import SimProcess, free_udp_port
-from tests.web.harness import ARTEFACTS, ServeProcess, launch_browser
+from tests.web.harness import ARTEFACTS, launch_browser
 
 
 @pytest.fixture(scope="session")
@@ -28,14 +28,6 @@ def sim4(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimProcess,
     sim = SimProcess(tmp / "state", port, boats=4, speedup=1.0).start()
     yield sim, port, tmp
     sim.stop()
-
-
-@pytest.fixture(scope="module")
-def served(sim4, artefacts: Path) -> Iterator[ServeProcess]:  # type: ignore[no-untyped-def]
-    _, port, tmp = sim4
-    s = ServeProcess(port, artefacts / "serve", "--frames-dir", str(tmp / "state")).start()
-    yield s
-    s.stop()
 
 
 @pytest.fixture(scope="session")

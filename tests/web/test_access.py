@@ -12,14 +12,14 @@ pytest.importorskip("mission.station.station",
                     reason="the station core (mission/station/station.py, branch h/station) "
                            "is not in this build")
 
-from starlette.testclient import TestClient  # noqa: E402
-from starlette.websockets import WebSocketDisconnect  # noqa: E402
+from starlette.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
 
-from companion.clock import SimClock  # noqa: E402
-from mission.station.web.access import Access, AccessError, RateLimiter  # noqa: E402
-from mission.station.web.app import create_app  # noqa: E402
-from mission.station.web.bridge import StationBridge  # noqa: E402
-from tests.sitl.sim_process import free_udp_port  # noqa: E402
+from companion.clock import SimClock
+from mission.station.web.access import Access, AccessError, RateLimiter
+from mission.station.web.app import create_app
+from mission.station.web.bridge import StationBridge
+from tests.sitl.sim_process import free_udp_port
 
 TOKEN = "access-test-token"
 
@@ -43,7 +43,7 @@ def refusals(app) -> list[tuple[str, str]]:  # type: ignore[no-untyped-def]
 
 
 def test_a_command_without_the_token_is_refused_and_logged(bridge: StationBridge) -> None:
-    tc, app = client_for(bridge)
+    tc, _ = client_for(bridge)
     with tc:
         r = tc.post("/api/command", json={"command": "recall", "confirmed": True})
         assert r.status_code == 401

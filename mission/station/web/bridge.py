@@ -358,6 +358,7 @@ class StationBridge:
                 "en_m": None if b["lat_deg"] is None or self.frame is None else
                 self._en(b["lat_deg"], b["lon_deg"]),
                 "heading_deg": b["heading_deg"], "speed_m_s": b["ground_speed_m_s"],
+                "boot_s": b.get("boot_s"),
                 "battery_pct": b["battery_pct"], "battery_v": b["battery_v"],
                 "link_quality": b["link_quality"], "lost": b["lost"],
                 "ready": b["ready_to_arm"], "step": b.get("step", "-"),

@@ -90,7 +90,7 @@ function setPill(sel, text, cls) { const e = $(sel); e.textContent = text; e.cla
 function status(text, cls) { const e = $("#status"); e.textContent = text; e.className = cls || ""; }
 
 // ------------------------------------------------------------------ the picture
-let fitted = false;
+let fitted = false, lastPlanKey = "";
 function onState(m) {
   corral.state = m;
   stats.states++;
@@ -110,6 +110,9 @@ function onState(m) {
   else setPill("#formation", "uploaded, not started", "");
   renderBoats(m.boats);
   if (!fitted && m.boats.some((b) => b.en_m)) { fitView(); fitted = true; }
+  const planKey = m.plan ? m.plan.note + m.plan.order.join(",") : "";
+  if (planKey && planKey !== lastPlanKey) fitView(); // a new plan: show all of it
+  lastPlanKey = planKey;
   scheduleDraw();
 }
 
@@ -173,7 +176,7 @@ function addTimeline(e) {
 
 // ------------------------------------------------------------------ the map
 const canvas = $("#map"), ctx = canvas.getContext("2d");
-const view = { e: 0, n: 0, pxPerM: 4 };
+const view = corral.view = { e: 0, n: 0, pxPerM: 4 };
 function resize() {
   const r = canvas.getBoundingClientRect(), dpr = window.devicePixelRatio || 1;
   canvas.width = Math.max(1, Math.round(r.width * dpr));
