@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 MAVPROXY_VENV := .venv-mavproxy
 MAVPROXY_STAMP := $(MAVPROXY_VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean browser
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,7 +25,22 @@ $(MAVPROXY_STAMP):
 demo: $(STAMP)
 	$(BIN)/corral demo
 
-test: $(STAMP) $(MAVPROXY_STAMP)
+# The web page's end-to-end tests drive Debian's Chromium (Playwright's own browser
+# download cannot be fetched here): installed when missing and this is root with apt,
+# otherwise a clear failure that names the packages. Never skipped.
+CHROMIUM := /usr/bin/chromium
+browser:
+	@test -x $(CHROMIUM) || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian's chromium and chromium-driver for the browser tests"; \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium chromium-driver; \
+	  else \
+	    echo "make test: the browser tests need Debian's packages chromium and chromium-driver" \
+	         "($(CHROMIUM)); install them: sudo apt-get install chromium chromium-driver" >&2; \
+	    exit 1; \
+	  fi; }
+
+test: $(STAMP) $(MAVPROXY_STAMP) browser
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
