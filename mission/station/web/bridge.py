@@ -324,7 +324,8 @@ class StationBridge:
                 self._publish("truth", self._truth_json)
         if now < self._next_state_s:
             return
-        self._next_state_s = now + self.state_period_s
+        # on the period's grid (not "now + period"), so pump granularity does not slow it
+        self._next_state_s = max(self._next_state_s + self.state_period_s, now)
         self.state_json = json.dumps(self.state())
         self.states_published += 1
         self._publish("state", self.state_json)

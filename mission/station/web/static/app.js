@@ -10,7 +10,7 @@ const corral = window.corral = {
 };
 const stats = window.corralStats = {
   t0: performance.now(), states: 0, renders: 0, renderMsMax: 0, renderMsSum: 0,
-  boatUpdates: {}, lastPos: {},
+  boatUpdates: {}, lastPos: {}, lastStateMs: null, maxGapMs: 0, gapsOver500ms: 0,
 };
 
 // ------------------------------------------------------------------ the connection
@@ -94,6 +94,13 @@ let fitted = false, lastPlanKey = "";
 function onState(m) {
   corral.state = m;
   stats.states++;
+  const now = performance.now();
+  if (stats.lastStateMs !== null) {
+    const gap = now - stats.lastStateMs;
+    stats.maxGapMs = Math.max(stats.maxGapMs, gap);
+    if (gap > 500) stats.gapsOver500ms++;
+  }
+  stats.lastStateMs = now;
   for (const b of m.boats) {
     const key = b.en_m ? b.en_m.join(",") : "";
     if (stats.lastPos[b.system_id] !== key) {
