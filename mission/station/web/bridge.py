@@ -67,8 +67,8 @@ LOOP_BY_CHAIN_STATE = {"DOCK_APPROACH": "B", "DOCK_SERVO": "A"}
 """The paper's outer loops (Fig. 7): B steers on the partner's GPS position, A on the camera."""
 
 Listener = Callable[[str, object], None]
-"""(kind, payload): "state" (JSON text), "event" (dict), "frame" ((sid, JPEG bytes)),
-"result" (dict with the client it answers)."""
+"""(kind, payload): "state" and "truth" (JSON text), "event" (dict), "frame" ((sid, JPEG
+bytes)). A command's answer goes to the `reply` given with it."""
 
 
 class CommandRefused(ValueError):
@@ -611,16 +611,21 @@ class StationBridge:
         feed.frames += 1
         self._publish("frame", (feed.system_id, data))
 
-    # ------------------------------------------------------------ a plan from disk
+    # ------------------------------------------------------------ a plan made elsewhere
+    def show_plan(self, plan, note: str = "") -> None:  # type: ignore[no-untyped-def]
+        """Show a StationPlan someone else made (the demo's), as if planned here."""
+        self.plan = plan
+        self.plan_note = note or (f"{len(plan.order)} boats, boom {plan.boom_length_m:g} m, "
+                                  f"chain {' → '.join(map(str, plan.order))} → {plan.order[0]}")
+        if self.frame is None and plan.region:
+            lat = sum(p[0] for p in plan.region) / len(plan.region)
+            lon = sum(p[1] for p in plan.region) / len(plan.region)
+            self.frame = LocalFrame(lat, lon)
+
     def load_plan_dir(self, path: Path) -> None:
         from mission.station import planning
 
-        self.plan = planning.read_plan_dir(path)
-        self.plan_note = f"from {path}"
-        if self.frame is None and self.plan.region:
-            lat = sum(p[0] for p in self.plan.region) / len(self.plan.region)
-            lon = sum(p[1] for p in self.plan.region) / len(self.plan.region)
-            self.frame = LocalFrame(lat, lon)
+        self.show_plan(planning.read_plan_dir(path), f"from {path}")
 
 
 FLEET_COMMANDS: dict[str, Callable[[StationBridge, Job], str]] = {
