@@ -89,3 +89,27 @@ def test_a_station_pumped_elsewhere_is_shown_read_only(tmp_path: Path) -> None:
         fleet.stop()
         web.stop()
         station.close()
+
+
+def test_a_recall_does_not_wait_for_the_command_running() -> None:
+    """Both to boats nobody answers for (each waits out the station's retries): the
+    recall, sent second, is said, sent and finished while the arm still waits."""
+    bridge = StationBridge.open(f"udpin:127.0.0.1:{free_udp_port()}").start()
+    clock = WallClock()
+    done: list[tuple[str, float]] = []
+    try:
+        bridge.submit("arm", {"system_ids": [8]}, "ana@test", "c1",
+                      lambda r: done.append((r["command"], clock.now_s())))
+        clock.sleep_s(0.5)
+        assert bridge.state()["busy"] == "arm"
+        bridge.submit("recall", {"system_ids": [9]}, "ana@test", "c1",
+                      lambda r: done.append((r["command"], clock.now_s())))
+        end = clock.now_s() + 30.0
+        while len(done) < 2 and clock.now_s() < end:
+            clock.sleep_s(0.1)
+        texts = [e["text"] for e in bridge.history]
+    finally:
+        bridge.stop()
+    assert [c for c, _ in done] == ["recall", "arm"]
+    said = [t for t in texts if t.startswith("ana@test")]
+    assert said[:2] == ["ana@test: arm [8]", "ana@test: RECALL [9]: RTL"]

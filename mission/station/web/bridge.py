@@ -2,7 +2,8 @@
 as the page's JSON in metres, and the operator's commands run one after another.
 
 Everything that touches the station happens on the bridge's thread: its `pump` loop, the
-commands (the station's blocking calls pump while they wait, so the picture keeps moving),
+commands (the station's blocking calls pump while they wait, so the picture keeps moving;
+a pause or a recall runs inside the running command's pumping rather than after it),
 and the snapshots, which the station's `tickers` hook builds at `STATE_HZ` at the end of a
 pump. Other threads only `subscribe`, `submit` and read the last published state.
 
@@ -202,7 +203,9 @@ class StationBridge:
         self._camera_lock = threading.Lock()
         self._listeners: list[Listener] = []
         self._jobs: queue.Queue[Job] = queue.Queue()
+        self._urgent: queue.Queue[Job] = queue.Queue()
         self._running: Job | None = None
+        self._urgent_running = False
         self.history: deque[dict] = deque(maxlen=EVENTS_KEPT)
         self.state_json = "{}"
         self.states_published = 0
@@ -271,7 +274,8 @@ class StationBridge:
         if not self.owned:
             raise CommandRefused("this station is driven by another program (corral demo): "
                                  "the page only watches")
-        self._jobs.put(Job(command, args, who, client, reply))
+        job = Job(command, args, who, client, reply)
+        (self._urgent if command in URGENT else self._jobs).put(job)
 
     def drop_client(self, client: str) -> None:
         """A page went away: close the camera views only it watched."""
@@ -282,13 +286,25 @@ class StationBridge:
     # ------------------------------------------------------------ the station's thread
     def _run(self) -> None:
         while not self._stop.is_set():
-            try:
-                job = self._jobs.get_nowait()
-            except queue.Empty:
-                job = None
+            job = _take(self._urgent) or _take(self._jobs)
             if job is not None:
                 self._do(job)
             self.station.pump(0.05)
+
+    def _urgent_now(self) -> None:
+        """A pause or a recall does not wait for the command running (an upload can take
+        a minute): it runs inside that command's own pumping. Only commands that are
+        plain COMMAND_LONG exchanges are urgent, so no mission transfer is disturbed."""
+        if self._running is None or self._urgent_running:
+            return
+        job = _take(self._urgent)
+        if job is None:
+            return
+        self._urgent_running = True
+        try:
+            self._do(job)
+        finally:
+            self._urgent_running = False
 
     def _publish(self, kind: str, payload: object) -> None:
         for listener in list(self._listeners):
@@ -316,6 +332,7 @@ class StationBridge:
     def _tick(self) -> None:
         """After every pump: the snapshot at STATE_HZ, the truth, the camera captures."""
         now = self.clock.now_s()
+        self._urgent_now()
         self._camera_tick(now)
         if self.truth is not None and now >= self._next_truth_s:
             self._next_truth_s = now + 1.0 / TRUTH_HZ
@@ -381,7 +398,8 @@ class StationBridge:
                 "boats": boats, "formation": snap.get("formation"),
                 "plan": self._plan_payload(), "cameras": cams,
                 "busy": None if self._running is None else self._running.command,
-                "queued": self._jobs.qsize(), "commands_open": self.owned}
+                "queued": self._jobs.qsize() + self._urgent.qsize(),
+                "commands_open": self.owned}
 
     def _plan_payload(self) -> dict | None:
         p = self.plan
@@ -415,6 +433,7 @@ class StationBridge:
 
     # ------------------------------------------------------------ commands
     def _do(self, job: Job) -> None:
+        outer = self._running
         self._running = job
         try:
             text = FLEET_COMMANDS[job.command](self, job)
@@ -427,7 +446,7 @@ class StationBridge:
             log.exception("command %s failed", job.command)
             result = {"ok": False, "text": f"{type(e).__name__}: {e}"}
         finally:
-            self._running = None
+            self._running = outer
         if not result["ok"]:
             self.station.say(f"{job.who}: {job.command} refused: {result['text']}",
                              M.MAV_SEVERITY_WARNING)
@@ -628,11 +647,20 @@ class StationBridge:
         self.show_plan(planning.read_plan_dir(path), f"from {path}")
 
 
+def _take(q: queue.Queue[Job]) -> Job | None:
+    try:
+        return q.get_nowait()
+    except queue.Empty:
+        return None
+
+
 FLEET_COMMANDS: dict[str, Callable[[StationBridge, Job], str]] = {
     "plan": StationBridge._cmd_plan, "upload": StationBridge._cmd_upload,
     "arm": StationBridge._cmd_arm, "auto": StationBridge._cmd_auto,
     "start": StationBridge._cmd_start, "pause": StationBridge._cmd_pause,
     "resume": StationBridge._cmd_resume, "recall": StationBridge._cmd_recall,
 }
+URGENT = frozenset({"pause", "recall"})
+"""Commands that go ahead of the queue, and run even while another command runs."""
 DANGEROUS = frozenset({"arm", "auto", "start", "resume", "recall"})
 """Commands the page asks to confirm, and the server takes only with `confirmed: true`."""

@@ -66,7 +66,13 @@ function send(command, args = {}, confirmed = false) {
 }
 
 const handlers = {
-  hello(m) { corral.hello = m; if (!m.commands_open) status("this station is driven by another program: the page only watches"); },
+  hello(m) {
+    corral.hello = m;
+    if (!m.commands_open) {
+      status("this station is driven by another program: the page only watches");
+      document.querySelectorAll("#commands button").forEach((b) => { b.disabled = true; });
+    }
+  },
   auth(m) {
     corral.authed = m.ok; corral.who = m.who;
     setPill("#who", m.ok ? m.who : "wrong token", m.ok ? "ok" : "bad");
