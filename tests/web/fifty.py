@@ -72,6 +72,14 @@ def measure(page, seconds: float, clock: WallClock | None = None) -> dict:  # ty
             "redraw_ms_max": round(s["renderMsMax"], 2)}
 
 
+def cpu_s(pid: int) -> float:
+    """A process's CPU time so far (user + system), from /proc."""
+    import os
+
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
@@ -83,7 +91,11 @@ def main() -> None:
         with sync_playwright() as p:
             browser = launch_browser(p)
             page = open_page(browser, rig.serve.url)
+            assert rig.serve.proc is not None
+            cpu0 = cpu_s(rig.serve.proc.pid)
             figures = measure(page, args.seconds)
+            figures["server_cpu_share"] = round(
+                (cpu_s(rig.serve.proc.pid) - cpu0) / figures["seconds"], 3)
             page.screenshot(path=str(ARTEFACTS / "fifty-boats.png"))
             browser.close()
     finally:
