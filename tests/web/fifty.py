@@ -42,7 +42,7 @@ class Rig:
 
 
 def open_page(browser, url: str, boats: int = BOATS):  # type: ignore[no-untyped-def]
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page = browser.new_page(viewport={"width": 1400, "height": 900}, bypass_csp=True)
     page.goto(url + f"#token={TOKEN}")
     page.wait_for_function(f"document.querySelectorAll('#boats tbody tr').length === {boats}"
                            " && window.corral.state.boats.every(b => b.en_m)", timeout=30000)

@@ -39,7 +39,7 @@ def served(sim4, artefacts):  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def page(browser, served):  # type: ignore[no-untyped-def]
-    ctx = browser.new_context(viewport=VIEW)
+    ctx = browser.new_context(viewport=VIEW, bypass_csp=True)  # for wait_for_function's eval
     p = ctx.new_page()
     p.errors = []
     p.on("pageerror", lambda e: p.errors.append(str(e)))
@@ -120,7 +120,7 @@ def test_draw_a_circle_and_plan(page, artefacts) -> None:  # type: ignore[no-unt
 
 def test_draw_a_polygon_by_touch_and_a_rubber_band(browser, served, artefacts) -> None:  # type: ignore[no-untyped-def]
     ctx = browser.new_context(viewport={"width": 900, "height": 1100}, has_touch=True,
-                              is_mobile=True)
+                              is_mobile=True, bypass_csp=True)
     p = ctx.new_page()
     try:
         p.goto(served.url)
@@ -184,23 +184,26 @@ def test_upload_then_arm_only_after_confirmation_then_to_the_stations(page, arte
 
 
 def test_a_page_without_the_token_is_refused(browser, served, artefacts) -> None:  # type: ignore[no-untyped-def]
-    ctx = browser.new_context(viewport=VIEW)  # a fresh browser profile: no token stored
+    """A fresh profile (no token stored), and the page under its own Content-Security-
+    Policy (no bypass here): it works, breaks none of it, and its commands are refused."""
+    ctx = browser.new_context(viewport=VIEW)
     p = ctx.new_page()
+    console: list[str] = []
+    p.on("console", lambda m: console.append(m.text))
     try:
         p.goto(served.url)
-        p.wait_for_function("document.querySelectorAll('#boats tbody tr').length === 4",
-                            timeout=15000)
-        assert p.locator("#who").inner_text() == "not signed in"
+        expect(p.locator("#boats tbody tr")).to_have_count(4, timeout=15000)
+        expect(p.locator("#who")).to_have_text("not signed in")
         p.locator("#btn-pause").click()
-        p.wait_for_function("window.corral.refused.length > 0", timeout=10000)
+        expect(p.locator("#status")).to_contain_text("pause refused: not authenticated")
         refused = p.evaluate("window.corral.refused[0]")
         assert refused["command"] == "pause" and "not authenticated" in refused["reason"]
-        expect(p.locator("#status")).to_contain_text("refused")
         p.screenshot(path=str(artefacts / "06-refused.png"))
         modes = {b["mode"] for b in p.evaluate("window.corral.state.boats")}
         assert "LOITER" not in modes
     finally:
         ctx.close()
+    assert not [c for c in console if "Content Security Policy" in c], console
     req = urllib.request.Request(served.url + "api/log",
                                  headers={"Authorization": f"Bearer {TOKEN}"})
     with urllib.request.urlopen(req, timeout=5) as r:

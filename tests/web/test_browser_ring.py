@@ -74,7 +74,7 @@ def test_draw_plan_deploy_and_watch_the_ring_close(browser, artefacts, tmp_path)
                          "--reference", f"{DEFAULT_ORIGIN[0]},{DEFAULT_ORIGIN[1]}")
     try:
         serve.start()
-        page = browser.new_page(viewport={"width": 1400, "height": 860})
+        page = browser.new_page(viewport={"width": 1400, "height": 860}, bypass_csp=True)
         page.goto(serve.url + f"#token={TOKEN}")
         page.wait_for_function("window.corral.authed && window.corral.state.boats.length "
                                "=== 4 && window.corral.state.boats.every(b => b.ready)",

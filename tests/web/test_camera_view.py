@@ -29,7 +29,7 @@ def test_the_camera_view_shows_the_vehicles_own_pictures(browser, artefacts, tmp
     serve = ServeProcess(port, artefacts / "serve-camera", "--frames-dir", str(state_dir))
     try:
         serve.start()
-        page = browser.new_page(viewport={"width": 1400, "height": 860})
+        page = browser.new_page(viewport={"width": 1400, "height": 860}, bypass_csp=True)
         page.goto(serve.url + f"#token={TOKEN}")
         page.wait_for_function("window.corral.authed && document.querySelectorAll("
                                "'#boats tbody tr').length === 2", timeout=30000)

@@ -41,6 +41,15 @@ COMMAND_WAIT_S = 600.0
 """How long a POST waits for its command's answer (an upload of 50 missions is the longest)."""
 OUTBOX_KEPT = 500
 COMMANDS = frozenset(FLEET_COMMANDS) | {"camera"}
+PAGE_HEADERS = {
+    "Cache-Control": "no-store",
+    # Only our own scripts and our own WebSocket; no framing (the confirm buttons must not
+    # be clicked through another site's page).
+    "Content-Security-Policy": "default-src 'self'; img-src 'self' blob: data:; "
+                               "connect-src 'self'; frame-ancestors 'none'",
+    "X-Frame-Options": "DENY",
+    "X-Content-Type-Options": "nosniff",
+}
 
 
 def _operator(name: object) -> str:
@@ -152,7 +161,7 @@ def create_app(bridge: StationBridge, access: Access, limiter: RateLimiter | Non
     # -------------------------------------------------------------- HTTP
     async def index(request: Request) -> Response:
         return FileResponse(str(STATIC / "index.html"), media_type="text/html",
-                            headers={"Cache-Control": "no-store"})
+                            headers=PAGE_HEADERS)
 
     async def favicon(request: Request) -> Response:
         return Response(status_code=204)

@@ -150,7 +150,7 @@ function renderBoats(boats) {
     }
     const c = b.chain;
     const cells = [
-      `<span class="swatch" style="background:${colour(b.system_id)}"></span>${b.system_id}`,
+      `<span class="swatch c${b.system_id % 10}"></span>${b.system_id}`,
       b.mode + (b.armed ? " ⚡" : ""),
       b.heading_deg === null ? "–" : `${b.heading_deg.toFixed(0)}°`,
       b.battery_pct === null ? "–" : `${b.battery_pct} %`,
