@@ -17,6 +17,7 @@ pytest.importorskip("mission.station.station",
                     reason="the station core (mission/station/station.py, branch h/station) "
                            "is not in this build")
 
+from companion.geo import LocalFrame
 from sim.sitl import BOAT_SPACING_M
 from sim.world import DEFAULT_ORIGIN
 from tests.web.harness import TOKEN, ServeProcess
@@ -80,6 +81,25 @@ def test_the_page_shows_the_four_boats_where_the_simulator_put_them(page, artefa
     assert page.errors == []
 
 
+def draw_circle(page, centre: tuple[float, float], radius_m: float) -> None:  # type: ignore[no-untyped-def]
+    page.locator("[data-tool=circle]").click()
+    x0, y0 = canvas_px(page, *centre)
+    x1, y1 = canvas_px(page, centre[0] + radius_m, centre[1])
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move((x0 + x1) / 2, y0, steps=3)
+    page.mouse.move(x1, y1, steps=3)
+    page.mouse.up()
+
+
+def test_a_spill_too_large_for_the_booms_is_refused_with_the_planners_reason(page) -> None:  # type: ignore[no-untyped-def]
+    draw_circle(page, (9.0, 12.0), 20.0)
+    page.fill("#boom", str(BOOM_M))
+    page.locator("#btn-plan").click()
+    expect(page.locator("#status")).to_contain_text("too large for 4 booms of 15 m")
+    assert state(page)["plan"] is None
+
+
 def test_draw_a_circle_and_plan(page, artefacts) -> None:  # type: ignore[no-untyped-def]
     s = state(page)
     centre = (sum(b["en_m"][0] for b in s["boats"]) / 4, 12.0)
@@ -116,6 +136,36 @@ def test_draw_a_circle_and_plan(page, artefacts) -> None:  # type: ignore[no-unt
         assert math.dist(a, b) < BOOM_M
     expect(page.locator("#status")).to_contain_text("chain")
     page.screenshot(path=str(artefacts / "02-plan.png"))
+
+
+def test_load_a_spill_and_a_shoreline_from_geojson_and_plan(page, artefacts, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    frame = LocalFrame(*DEFAULT_ORIGIN)  # the page's reference point in this module
+
+    def lon_lat(e: float, n: float) -> list[float]:
+        lat, lon = frame.to_lat_lon(n, e)
+        return [lon, lat]
+
+    square_en = [(7.0, 10.0), (11.0, 10.0), (11.0, 14.0), (7.0, 14.0), (7.0, 10.0)]
+    shore_en = [(-10.0, 30.0), (5.0, 32.0), (30.0, 29.0)]
+    doc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "slick"},
+         "geometry": {"type": "Polygon", "coordinates": [[lon_lat(*p) for p in square_en]]}},
+        {"type": "Feature", "properties": {"role": "shoreline"},
+         "geometry": {"type": "LineString", "coordinates": [lon_lat(*p) for p in shore_en]}}]}
+    path = tmp_path / "slick.geojson"
+    path.write_text(json.dumps(doc))
+    page.set_input_files("#geojson", str(path))
+    expect(page.locator("#status")).to_contain_text("spill and shoreline loaded")
+    shore = page.evaluate("window.corral.shoreline")
+    assert shore[0] == [pytest.approx(list(p), abs=0.01) for p in shore_en]
+    page.locator("#btn-plan").click()
+    page.wait_for_function("window.corral.state.plan && "
+                           "window.corral.state.plan.note.includes('chain') && "
+                           "window.corral.state.plan.region.length === 5", timeout=20000)
+    region = state(page)["plan"]["region"]
+    got = sorted(tuple(p) for p in region[:-1])
+    assert got == [pytest.approx(p, abs=0.011) for p in sorted(square_en[:-1])]
+    page.screenshot(path=str(artefacts / "02b-geojson-plan.png"))
 
 
 def test_draw_a_polygon_by_touch_and_a_rubber_band(browser, served, artefacts) -> None:  # type: ignore[no-untyped-def]

@@ -5,7 +5,7 @@
 
 const $ = (s) => document.querySelector(s);
 const corral = window.corral = {
-  state: null, truth: null, spill: null, events: [], authed: false, who: null,
+  state: null, truth: null, spill: null, shoreline: [], events: [], authed: false, who: null,
   hello: null, results: [], refused: [],
 };
 const stats = window.corralStats = {
@@ -234,6 +234,7 @@ function draw() {
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   ctx.clearRect(0, 0, W(), H());
   drawGrid();
+  drawShoreline();
   const s = corral.state, t = corral.truth;
   if (s && s.plan) drawPlan(s.plan);
   drawSpill();
@@ -264,6 +265,11 @@ function poly(points, close) {
   ctx.beginPath();
   points.forEach((p, i) => { const [x, y] = toPx(p[0], p[1]); if (i) ctx.lineTo(x, y); else ctx.moveTo(x, y); });
   if (close) ctx.closePath();
+}
+
+function drawShoreline() {
+  ctx.strokeStyle = "#5b7f3a"; ctx.lineWidth = 3;
+  for (const l of corral.shoreline) { poly(l, false); ctx.stroke(); }
 }
 
 function drawPlan(p) {
@@ -345,21 +351,44 @@ function llToEn(lat, lon) {
   const M = (a * (1 - e2)) / w ** 3, N = a / w;
   return [((lon - lon0) * Math.PI / 180) * N * Math.cos(p), ((lat - lat0) * Math.PI / 180) * M];
 }
-function geojsonPreview(doc) {
-  let g = doc, props = {};
-  if (g.type === "FeatureCollection") g = (g.features || [])[0] || {};
-  if (g.type === "Feature") { props = g.properties || {}; g = g.geometry || {}; }
+// A GeoJSON file: its first Polygon (or Point with properties.radius_m) is the spill; its
+// LineStrings, and anything with properties.role "shoreline", are the shoreline, drawn as
+// a background. The planner gets the spill's Feature alone.
+function features(doc) {
+  if (doc.type === "FeatureCollection") return doc.features || [];
+  if (doc.type === "Feature") return [doc];
+  return [{ type: "Feature", properties: {}, geometry: doc }];
+}
+const isShore = (f) => (f.properties || {}).role === "shoreline" || /LineString$/.test((f.geometry || {}).type || "");
+function geojsonParts(doc) {
+  const fs = features(doc);
+  const region = fs.find((f) => !isShore(f) && f.geometry && (f.geometry.type === "Polygon" || (f.geometry.type === "Point" && (f.properties || {}).radius_m)));
+  const shore = [];
+  for (const f of fs.filter(isShore)) {
+    const g = f.geometry || {};
+    const lines = g.type === "LineString" ? [g.coordinates] : g.type === "MultiLineString" ? g.coordinates : g.type === "Polygon" ? g.coordinates : [];
+    for (const l of lines) shore.push(l.map(([lon, lat]) => llToEn(lat, lon)));
+  }
+  return { region, shore };
+}
+function regionPreview(f) {
+  const g = f.geometry, props = f.properties || {};
   if (g.type === "Polygon") return g.coordinates[0].map(([lon, lat]) => llToEn(lat, lon));
-  if (g.type === "Point" && props.radius_m) { const [e, n] = llToEn(g.coordinates[1], g.coordinates[0]); return circlePoints({ east_m: e, north_m: n, radius_m: +props.radius_m }); }
-  throw new Error(`geometry ${g.type}: want a Polygon, or a Point with properties.radius_m`);
+  const [e, n] = llToEn(g.coordinates[1], g.coordinates[0]);
+  return circlePoints({ east_m: e, north_m: n, radius_m: +props.radius_m });
 }
 $("#geojson").onchange = async (ev) => {
   const f = ev.target.files[0]; if (!f) return;
   try {
     if (!corral.state || !corral.state.reference) throw new Error("no reference point yet");
-    const doc = JSON.parse(await f.text());
-    corral.spill = { kind: "geojson", name: f.name.replace(/\.(geo)?json$/, ""), doc, preview: geojsonPreview(doc) };
-    status(`spill loaded from ${f.name}`, "ok"); fitView();
+    const { region, shore } = geojsonParts(JSON.parse(await f.text()));
+    if (shore.length) corral.shoreline = shore;
+    if (region) {
+      const name = (region.properties || {}).name || f.name.replace(/\.(geo)?json$/, "");
+      corral.spill = { kind: "geojson", name, doc: region, preview: regionPreview(region) };
+    } else if (!shore.length) throw new Error("no Polygon, circle (Point with properties.radius_m) or shoreline in it");
+    status(`${f.name}: ${region ? "spill" : ""}${region && shore.length ? " and " : ""}${shore.length ? "shoreline" : ""} loaded`, "ok");
+    fitView();
   } catch (e) { status(`${f.name}: ${e.message}`, "bad"); }
   ev.target.value = "";
 };
@@ -519,6 +548,7 @@ async function onFrame(bytes) {
 
 // ------------------------------------------------------------------ go
 window.addEventListener("resize", resize);
+new ResizeObserver(resize).observe($("#mapwrap")); // the panels around the map change size too
 setTool("pan");
 resize();
 connect();
