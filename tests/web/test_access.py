@@ -52,10 +52,17 @@ def test_a_command_without_the_token_is_refused_and_logged(bridge: StationBridge
                     headers={"Authorization": "Bearer wrong-token-xx"})
         assert r.status_code == 401
         assert tc.get("/api/log").status_code == 401
+        head = {"Authorization": f"Bearer {TOKEN}"}
+        r = tc.post("/api/command", json={"command": "camera", "args": {"system_id": 1}},
+                    headers=head)
+        assert r.status_code == 400 and "WebSocket" in r.json()["text"]
+        r = tc.post("/api/command", json={"command": "plan", "args": "circle"}, headers=head)
+        assert r.status_code == 400 and "a JSON object is needed" in r.json()["text"]
         log = tc.get("/api/log", headers={"Authorization": f"Bearer {TOKEN}"}).json()
-    assert [e["outcome"].split(":")[0] for e in log] == ["refused", "refused"]
+    assert [e["outcome"].split(":")[0] for e in log] == ["refused"] * 4
     assert all(e["who"].startswith("unauthenticated@") and e["command"] == "recall"
-               for e in log)
+               for e in log[:2])
+    assert log[3]["who"].startswith("operator@") and log[3]["command"] == "plan"
     assert not bridge.station.commands  # nothing went out to a boat
 
 
@@ -77,6 +84,8 @@ def test_a_websocket_command_before_auth_is_refused_then_taken_after(
         assert auth["ok"] and auth["who"].startswith("ana@")
         ws.send_json({"type": "command", "id": 2, "command": "recall"})
         assert "must be confirmed" in _next(ws, "refused")["reason"]
+        ws.send_json({"type": "command", "id": 4, "command": "camera", "args": [1]})
+        assert "a JSON object is needed" in _next(ws, "refused")["reason"]
         # Past the gate: the station itself answers (no boat on this link).
         ws.send_json({"type": "command", "id": 3, "command": "pause"})
         result = _next(ws, "result")

@@ -140,14 +140,19 @@ def create_app(bridge: StationBridge, access: Access, limiter: RateLimiter | Non
         return h[7:].strip() if h.lower().startswith("bearer ") else None
 
     def gate(who: str, client_key: str, command: str, args: object, confirmed: bool,
-             authed: bool) -> str | None:
+             authed: bool, http: bool = False) -> str | None:
         """Why this command is refused, or None; every command is logged either way."""
-        if not isinstance(args, dict):
+        shape_ok = isinstance(args, dict)
+        if not shape_ok:
             args = {"args": args}
         if not authed:
             why = "not authenticated: send the station's token first"
+        elif not shape_ok:
+            why = "args: a JSON object is needed"
         elif command not in COMMANDS:
             why = f"unknown command {command!r}"
+        elif http and command == "camera":
+            why = "camera views are for the page: they stream over its WebSocket"
         elif not limiter.allow(who):
             why = (f"rate limit: at most {limiter.burst:g} commands at once and "
                    f"{limiter.per_s:g} a second")
@@ -187,7 +192,7 @@ def create_app(bridge: StationBridge, access: Access, limiter: RateLimiter | Non
         authed = access.check(bearer(request))
         who = f"{_operator(body.get('operator')) if authed else 'unauthenticated'}@{host}"
         command, args = str(body.get("command")), body.get("args") or {}
-        why = gate(who, who, command, args, body.get("confirmed") is True, authed)
+        why = gate(who, who, command, args, body.get("confirmed") is True, authed, http=True)
         if why is not None:
             return JSONResponse({"ok": False, "text": why}, status_code=401 if not authed
                                 else 429 if why.startswith("rate") else 400)
@@ -236,7 +241,7 @@ def create_app(bridge: StationBridge, access: Access, limiter: RateLimiter | Non
     async def _greet(client: Client) -> None:
         assert client.ws is not None
         await client.ws.send_text(json.dumps({"type": "history",
-                                              "events": list(bridge.history)}))
+                                              "events": bridge.events_so_far()}))
         if bridge.truth_json():
             client.outbox.append(bridge.truth_json())
         client.latest_state = bridge.state_json

@@ -207,6 +207,7 @@ class StationBridge:
         self._running: Job | None = None
         self._urgent_running = False
         self.history: deque[dict] = deque(maxlen=EVENTS_KEPT)
+        self._history_lock = threading.Lock()
         self.state_json = "{}"
         self.states_published = 0
         self._next_state_s = 0.0
@@ -313,9 +314,15 @@ class StationBridge:
             except Exception:  # one broken page must not stop the station
                 log.exception("listener failed on %s", kind)
 
+    def events_so_far(self) -> list[dict]:
+        """The timeline kept so far (any thread)."""
+        with self._history_lock:
+            return list(self.history)
+
     def _on_event(self, ev) -> None:  # type: ignore[no-untyped-def]
         d = ev.to_dict()
-        self.history.append(d)
+        with self._history_lock:
+            self.history.append(d)
         self._publish("event", d)
 
     def _on_message(self, msg: object) -> None:
