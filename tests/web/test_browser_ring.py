@@ -61,6 +61,7 @@ MISSING = missing_features()
 
 @pytest.mark.skipif(bool(MISSING), reason="the ring cannot close in this build: missing "
                     + "; ".join(MISSING))
+@pytest.mark.timeout(1800)  # on station, then the chain: minutes of simulated water
 def test_draw_plan_deploy_and_watch_the_ring_close(browser, artefacts, tmp_path) -> None:  # type: ignore[no-untyped-def]
     frame = LocalFrame(*DEFAULT_ORIGIN)
     (tmp_path / "world.json").write_text(json.dumps(world(frame)))
