@@ -272,4 +272,8 @@ def test_a_camera_view_asks_the_vehicle(page, artefacts) -> None:  # type: ignor
     page.wait_for_function("(window.corral.state.cameras['1'] || {}).answer", timeout=15000)
     assert state(page)["cameras"]["1"]["answer"] == "UNSUPPORTED"
     expect(page.locator(".camera[data-sid='1'] .cap")).to_contain_text("UNSUPPORTED")
+    page.wait_for_timeout(3000)  # six captures' worth at 2 a second: the boat is not pestered
+    said = [e for e in page.evaluate("window.corral.events")
+            if "no camera snapshots" in e["text"]]
+    assert 1 <= len(said) <= 2, said
     page.screenshot(path=str(artefacts / "07-camera-unsupported.png"))

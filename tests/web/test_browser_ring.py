@@ -7,7 +7,6 @@ without them it is skipped, naming what is missing (checked by feature, not by b
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 
@@ -35,10 +34,11 @@ def missing_features() -> list[str]:
     missing = []
     if not chain_status_decoded():
         missing.append("the chain executor (CORRAL_CHAIN_STATUS in the dialect)")
-    if importlib.util.find_spec("sim.containment") is None \
-            or importlib.util.find_spec("sim.world_file") is None:
-        missing.append("the simulator's booms and oil (sim.containment, sim.world_file: "
-                       "corral sim --world)")
+    from sim.cli import build_parser
+
+    flags = {o for a in build_parser()._actions for o in a.option_strings}
+    if "--world" not in flags:
+        missing.append("the simulator's booms and oil (corral sim --world)")
     return missing
 
 

@@ -60,6 +60,8 @@ STATE_HZ = 5.0
 TRUTH_HZ = 1.0
 CAMERA_FPS = 2.0
 """Captures a second asked of a boat whose view is open (each is a full JPEG on disk)."""
+CAMERA_REFUSED_RETRY_S = 10.0
+"""How often a boat that refused captures is asked again while its view stays open."""
 LANDING_TARGET_INTERVAL_US = 200_000
 EVENTS_KEPT = 300
 ROUND_M = 2  # centimetres
@@ -604,7 +606,11 @@ class StationBridge:
                 feed.captures = 0
                 continue
             if now_s >= feed.next_capture_s:
-                feed.next_capture_s = now_s + 1.0 / CAMERA_FPS
+                # a boat that refused (no camera snapshots there) is asked again only
+                # now and then: each refusal is a STATUSTEXT on the timeline
+                refused = feed.answer not in (None, "ACCEPTED", "IN_PROGRESS")
+                feed.next_capture_s = now_s + (CAMERA_REFUSED_RETRY_S if refused
+                                               else 1.0 / CAMERA_FPS)
                 feed.captures += 1
                 self.station.link.send(M.MAVLink_command_long_message(
                     feed.system_id, M.MAV_COMP_ID_AUTOPILOT1, M.MAV_CMD_IMAGE_START_CAPTURE,
