@@ -298,7 +298,7 @@ function drawTruth(t) {
   for (const b of t.booms) if (b.points.length > 1) { poly(b.points, false); ctx.stroke(); }
   if (t.contained_fraction !== null && t.contained_fraction !== undefined) {
     ctx.fillStyle = "#123"; ctx.font = "12px system-ui";
-    ctx.fillText(`oil inside the ring (ground truth): ${(100 * t.contained_fraction).toFixed(0)} %`, 12, H() - 12);
+    ctx.fillText(`oil inside the ring (simulator's ground truth): ${(100 * t.contained_fraction).toFixed(0)} %${t.ring_closed ? "" : " (ring open)"}`, 12, 20);
   }
 }
 
