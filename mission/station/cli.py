@@ -22,6 +22,8 @@ DEFAULT_LINK = "udpin:127.0.0.1:14550"
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="corral station", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="action", required=True)
+    sub.add_parser("serve", add_help=False,
+                   help="the station as a web page (corral station serve --help)")
     plan = sub.add_parser("plan", help="plan a formation round a spill region")
     where = plan.add_mutually_exclusive_group(required=True)
     where.add_argument("--region", type=Path, metavar="FILE.geojson",
@@ -58,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
+    if argv[:1] == ["serve"]:  # the web page: its own options (mission.station.web.cli)
+        from mission.station.web.cli import main as serve
+
+        return serve(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return {"plan": _plan, "deploy": _deploy, "watch": _watch}[args.action](args)
