@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from autopilot_bridge.camera_component import CameraComponent
 from autopilot_bridge.command_service import BROADCAST, CommandRefused, CommandService
 from autopilot_bridge.component_metadata import ComponentMetadata
 from autopilot_bridge.dialect import mavlink
@@ -90,6 +91,9 @@ class MavlinkVehicle:
         autopilot.failsafes.register(self.gcs_link)
         self.metadata = ComponentMetadata.in_temporary_directory(autopilot.params.defs)
         self.ftp = FtpServer(self.metadata.directory)
+        self.camera: CameraComponent | None = None
+        """The camera as MAVLink component 100, when the boat streams its camera
+        (`companion.runtime.attach_camera`)."""
         router.subscribe(self.handle)
         router.subscribe_local(sysid, self.hear_local)
         router.subscribe_notices(lambda text: self.statustext(M.MAV_SEVERITY_WARNING, text))
@@ -148,6 +152,8 @@ class MavlinkVehicle:
         if (msg.get_type() == "HEARTBEAT" and msg.type == M.MAV_TYPE_GCS  # type: ignore[attr-defined]
                 and (getattr(msg, "_signed", False) or not self.signing.required)):
             self.gcs_link.heard()  # the GCS failsafe's clock: a spoofed heartbeat is no GCS
+        if self.camera is not None and self.camera.handle(msg, link):
+            return
         if (self.params.handle(msg, now) or self.missions.handle(msg, now)
                 or self.dock.handle(msg, now) or self.commands.handle(msg, now)):
             return
@@ -191,6 +197,8 @@ class MavlinkVehicle:
             elif isinstance(ev, HomeChanged):  # GCSs redraw home at once, not at 0.2 Hz
                 self.streams.send_now(M.MAVLINK_MSG_ID_HOME_POSITION)
         self.dock.update(now)
+        if self.camera is not None:
+            self.camera.update(now)
         self.streams.update(now)
         self.signing.update(now)
         self.params.update(now)

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from autopilot_bridge.camera_component import CameraComponent
+from autopilot_bridge.dialect import mavlink
 from autopilot_bridge.identity import Identity
 from autopilot_bridge.router import Router
 from autopilot_bridge.signing import SigningConfig
@@ -35,6 +37,13 @@ from companion.clock import Clock, WallClock
 from companion.docking.sarsa_servo import Q_FILE
 from companion.loop_timing import LoopTiming
 from companion.modes import Mode
+from companion.video_stream import (
+    StreamBind,
+    VideoStreamServer,
+    dock_loop_name,
+    pipeline_view,
+    snapshot_lookup,
+)
 from companion.worker import LockstepWorker, Stamped, ThreadWorker, Worker
 from mission.store import MissionStore
 from params import ParamStore
@@ -90,6 +99,28 @@ def build_boat(boards: Boards, clock: Clock, router: Router, link_clock: Clock,
         ap.dock_learning.path = state_dir / Q_FILE
     signing = SigningConfig.for_state_dir(state_dir, signing_key)
     return Boat(ap, MavlinkVehicle(ap, router, link_clock, signing), state_dir)
+
+
+def attach_camera(boat: Boat, bind: StreamBind) -> CameraComponent:
+    """The boat's camera on the network, as camera-equipped vehicles have it: its annotated
+    view as an MJPEG stream (`companion.video_stream`) and a MAVLink camera component that
+    announces it (`autopilot_bridge.camera_component`). The boat's vision must be running;
+    `close_camera` stops the server."""
+    ap, vehicle = boat.autopilot, boat.vehicle
+    if ap.vision is None:
+        raise ValueError("a camera stream needs the boat's vision pipeline")
+    server = VideoStreamServer(pipeline_view(ap.vision, lambda: dock_loop_name(ap)),
+                               snapshot_lookup(ap.vision), bind)
+    vehicle.camera = CameraComponent(
+        ap, ap.vision, server, vehicle.router, vehicle.signing, vehicle.system_id,
+        vehicle.clock, lambda: vehicle.telemetry.build(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT),
+        lambda: vehicle.telemetry.build(mavlink.MAVLINK_MSG_ID_ATTITUDE))
+    return vehicle.camera
+
+
+def close_camera(boat: Boat) -> None:
+    if boat.vehicle.camera is not None:
+        boat.vehicle.camera.server.close()
 
 
 class Runner:

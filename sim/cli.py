@@ -11,6 +11,7 @@ from autopilot_bridge.link import LinkError
 from autopilot_bridge.signing import SigningKeyError
 from companion.arguments import MAX_SEED, MAX_SYSTEM_ID, finite_float, int_in
 from companion.runtime import SLOW_WORK_LATENCY_S
+from companion.video_stream import StreamBind, StreamConfigError
 from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
@@ -61,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "frame (default 0.3; the paper's detector took 1.0)")
     p.add_argument("--real-latency", action="store_true",
                    help="with --vision: the detector on a worker thread, its real latency")
+    p.add_argument("--camera-stream", metavar="HOST:PORT", default="127.0.0.1:0",
+                   help="with --vision: where each boat serves its annotated camera view as "
+                        "MJPEG over HTTP, announced by MAVLink VIDEO_STREAM_INFORMATION "
+                        "(default 127.0.0.1:0: each boat a free loopback port; PORT > 0: "
+                        "boat i on PORT + i - 1); 'off' for none")
     p.add_argument("--world", type=Path, metavar="FILE",
                    help="a formation's world (JSON, docs/world-file.md): boats' start "
                         "positions, their boom reels, the spill's oil")
@@ -89,6 +95,13 @@ def main(argv: list[str]) -> int:
         return 2
     if args.boards_on:
         return boards_only(args)
+    camera_stream = None
+    if args.vision and args.camera_stream != "off":
+        try:
+            camera_stream = StreamBind.parse(args.camera_stream)
+        except StreamConfigError as e:
+            print(f"corral sim: --camera-stream: {e}", file=sys.stderr)
+            return 2
     try:
         links = open_links(args.gcs or [DEFAULT_GCS])
     except LinkError as e:
@@ -102,8 +115,10 @@ def main(argv: list[str]) -> int:
                     vision=args.vision, gps_outages_per_h=args.gps_outages_per_h,
                     detector_latency_s=None if args.real_latency else (
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
-                        else args.detector_latency), world_file=world_file)
-    except (ParamError, MissionStoreError, SigningKeyError, OSError) as e:  # names the file
+                        else args.detector_latency), world_file=world_file,
+                    camera_stream=camera_stream)
+    except (ParamError, MissionStoreError, SigningKeyError, OSError,
+            StreamConfigError) as e:  # names the file
         for link in links:
             link.close()
         if isinstance(e, OSError) and e.filename:
@@ -117,7 +132,9 @@ def main(argv: list[str]) -> int:
           f"{', '.join(str(link.spec) for link in links)}, speedup {args.speedup:g}, "
           f"scenario {args.scenario}" + (f", recording to {args.record}" if args.record else "")
           + (", boards on CAN" if args.can else "")
-          + (f", world {args.world}" if args.world else ""),
+          + (f", world {args.world}" if args.world else "")
+          + "".join(f", camera {b.vehicle.system_id} {b.vehicle.camera.server.stream_url}"
+                    for b in sitl.boats if b.vehicle.camera is not None),
           flush=True)
     try:
         sitl.run(args.duration)

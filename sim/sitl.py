@@ -9,6 +9,7 @@ clock by its fixed dt each tick.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from autopilot_bridge.link import Link, open_link
@@ -17,7 +18,15 @@ from autopilot_bridge.tlog import TelemetryLog
 from companion.boards import ContactReading
 from companion.camera import CameraConfig
 from companion.clock import WallClock
-from companion.runtime import SLOW_WORK_LATENCY_S, Boat, Runner, build_boat
+from companion.runtime import (
+    SLOW_WORK_LATENCY_S,
+    Boat,
+    Runner,
+    attach_camera,
+    build_boat,
+    close_camera,
+)
+from companion.video_stream import StreamBind
 from companion.worker import LockstepWorker, ThreadWorker
 from sim.camera import Camera, CameraSpec, marker_image
 from sim.fleet import ContactSensor
@@ -41,7 +50,8 @@ class Sitl:
                  detector_latency_s: float | None = SLOW_WORK_LATENCY_S,
                  track_latency_s: float = 0.0,
                  gps_outages_per_h: float | None = None,
-                 world_file: WorldFile | None = None) -> None:
+                 world_file: WorldFile | None = None,
+                 camera_stream: StreamBind | None = None) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
@@ -54,7 +64,10 @@ class Sitl:
         run time on a worker thread; tracker reports `track_latency_s` after theirs.
         `gps_outages_per_h` overrides the receivers' random outage rate (0: none).
         `world_file` (`corral sim --world`) places the boats, their boom reels and the
-        spill's oil (`sim.formation`); its origin is the world's."""
+        spill's oil (`sim.formation`); its origin is the world's. `camera_stream` (with
+        `vision`) serves each boat's annotated view as MJPEG and announces it over MAVLink
+        (`companion.runtime.attach_camera`): port 0 lets each boat pick a free port, any
+        other port P puts boat i on P + i - 1."""
         if boats < 1:
             raise ValueError("need at least one boat")
         if world_file is not None and len(world_file.boats) != boats:
@@ -122,6 +135,10 @@ class Sitl:
         self.frame_sources: list[SimFrameSource] = []
         if vision:
             self._start_vision(state_dir, track_latency_s)
+            if camera_stream is not None:
+                for i, boat in enumerate(self.boats):
+                    attach_camera(boat, replace(camera_stream, port=camera_stream.port + i
+                                                if camera_stream.port else 0))
 
     @property
     def speedup(self) -> float:
@@ -176,6 +193,8 @@ class Sitl:
         self.runner.run(duration_s)
 
     def close(self) -> None:
+        for boat in self.boats:
+            close_camera(boat)
         self.runner.worker.close()
         self.router.close()
         if self.can:
