@@ -166,9 +166,10 @@ class VideoStreamServer:
         self.httpd.server_close()
         self._thread.join(timeout=2.0)
 
-    def _client(self, delta: int) -> None:
+    def _client(self, delta: int, dropped: int = 0) -> None:
         with self._count:
             self.clients += delta
+            self.dropped += dropped
 
 
 def _handler_for(server: VideoStreamServer,
@@ -192,7 +193,7 @@ def _handler_for(server: VideoStreamServer,
                 else:
                     self.send_error(HTTPStatus.NOT_FOUND, "no such path")
             except TimeoutError:  # the client stopped reading: dropped
-                server.dropped += 1
+                server._client(0, dropped=1)
                 self.close_connection = True
             except OSError:  # the client went away
                 self.close_connection = True
