@@ -16,6 +16,7 @@
     [camera]                # optional: the vision pipeline (companion.vision)
     device = "0"            # V4L2 index, a path, or a GStreamer pipeline string
     reference = "target.png"
+    stream = "0.0.0.0:8554" # optional: the annotated view as MJPEG (companion.video_stream)
 
 `--check` validates the file and the hardware it names (the CAN bus and the nodes on
 it, the camera device, the links, the directories, the key file) without starting.
@@ -47,8 +48,9 @@ from companion.boards import Boards
 from companion.camera import CameraConfig
 from companion.clock import Clock, WallClock
 from companion.run_logs import start_run
-from companion.runtime import Plant, Runner, build_boat
+from companion.runtime import Plant, Runner, attach_camera, build_boat, close_camera
 from companion.sd_notify import Notifier, Watchdog, watchdog_period_s
+from companion.video_stream import StreamBind, StreamConfigError
 from companion.vision.pipeline import open_vision
 from params import ParamStore
 
@@ -78,7 +80,12 @@ CONFIG_SCHEMA: dict[str, dict[str, tuple[type, str]]] = {
                "api": (str, "VideoCapture backend: any, v4l2, gstreamer, ffmpeg"),
                "reference": (str, "photo of the target's artwork"),
                "detector": (str, "fast+sift (the paper's) or orb"),
-               "scale_table": (str, "scale table file (corral vision calibrate)")},
+               "scale_table": (str, "scale table file (corral vision calibrate)"),
+               "stream": (str, "serve the annotated view as MJPEG over HTTP at HOST:PORT "
+                               "(e.g. \"0.0.0.0:8554\"), announced over MAVLink"),
+               "stream_host": (str, "host name or address the announced stream URI "
+                                    "carries (default: the bind address, or this "
+                                    "host's name for 0.0.0.0)")},
 }
 
 
@@ -134,6 +141,11 @@ def check_config(config: dict[str, Any], path: Path) -> None:
     urls = config.get("links", {}).get("urls", [])
     if not all(isinstance(u, str) for u in urls):
         raise ConfigError(f"{path}: links.urls must be a list of strings")
+    if "stream" in config.get("camera", {}):
+        try:
+            StreamBind.parse(config["camera"]["stream"])
+        except StreamConfigError as e:
+            raise ConfigError(f"{path}: camera.stream: {e}") from None
 
 
 def open_boards(boards_config: dict[str, Any], bus_log: Path | None = None) -> OpenedBoards:
@@ -214,6 +226,16 @@ def main(argv: list[str]) -> int:
             print(f"corral run: {e}", file=sys.stderr)
             return 2
 
+        if "stream" in config["camera"]:
+            try:  # the camera on the network: MJPEG, announced as MAVLink component 100
+                attach_camera(boat, StreamBind.parse(config["camera"]["stream"],
+                                                     config["camera"].get("stream_host")))
+            except StreamConfigError as e:  # the port is taken, the address is not ours
+                shut_down(opened, runner)
+                vision.close()
+                print(f"corral run: {e}", file=sys.stderr)
+                return 2
+
         def tick() -> None:
             watchdog.tick()
             vision.step()
@@ -231,6 +253,7 @@ def main(argv: list[str]) -> int:
     finally:
         notifier.notify("STOPPING=1")
         shut_down(opened, runner)
+        close_camera(boat)
         if boat.autopilot.vision is not None:
             boat.autopilot.vision.close()
     return 0

@@ -110,3 +110,14 @@ def test_the_caption_is_written_in_the_bottom_left_corner() -> None:
     image = caption_image(blank.copy(), 2.46, "A")
     rows, cols = np.nonzero(image.max(axis=2) > 200)
     assert rows.min() > 440 and cols.min() < 20 and cols.max() < 320
+
+
+def test_corral_run_config_names_a_bad_stream_address() -> None:
+    from pathlib import Path
+
+    from companion.service import ConfigError, check_config
+
+    check_config({"camera": {"device": "0", "stream": "0.0.0.0:8554",
+                             "stream_host": "boat1.local"}}, Path("c.toml"))
+    with pytest.raises(ConfigError, match=r"c\.toml: camera\.stream: .*HOST:PORT"):
+        check_config({"camera": {"device": "0", "stream": "8554"}}, Path("c.toml"))
