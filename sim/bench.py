@@ -10,6 +10,8 @@ Rows:
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
 
 `--formation`: the real-time factor with booms and oil (`sim.bench_formation`).
+`--camera-stream`: the loop's tick timing with and without MJPEG clients
+(`sim.bench_camera_stream`).
 
 `--lossy` and `--soak` print their own tables instead: the transfers through a bad radio
 (`sim.bench_lossy`), and the long soak (`sim.soak`).
@@ -175,7 +177,15 @@ def main(argv: list[str]) -> int:
     p.add_argument("--formation", action="store_true",
                    help="only the formation rows (sim.bench_formation): 4 boats with booms "
                         "out and 0/200/500 oil particles, real-time factor")
+    p.add_argument("--camera-stream", action="store_true",
+                   help="only the camera-stream rows (sim.bench_camera_stream): 2 boats with "
+                        "vision, the loop's tick timing with 0 and 1 stream client per boat")
     args = p.parse_args(argv)
+    if args.camera_stream:
+        from sim import bench_camera_stream
+
+        bench_camera_stream.run(min(args.sim_seconds, 20.0))
+        return 0
     if args.formation:
         from sim import bench_formation
 

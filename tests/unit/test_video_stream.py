@@ -121,3 +121,11 @@ def test_corral_run_config_names_a_bad_stream_address() -> None:
                              "stream_host": "boat1.local"}}, Path("c.toml"))
     with pytest.raises(ConfigError, match=r"c\.toml: camera\.stream: .*HOST:PORT"):
         check_config({"camera": {"device": "0", "stream": "8554"}}, Path("c.toml"))
+
+
+def test_corral_sim_refuses_a_bad_camera_stream_before_starting(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from sim.cli import main as sim_main
+
+    assert sim_main(["--vision", "--camera-stream", "localhost", "--duration", "0.1"]) == 2
+    assert "--camera-stream" in capsys.readouterr().err
