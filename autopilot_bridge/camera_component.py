@@ -142,6 +142,8 @@ class CameraComponent:
             # p3 total images: only single shots (1); intervals and sequences are not kept
             if cmd.p(3) != 1:
                 return M.MAV_RESULT_DENIED, []
+            if self.vision.snapshot_dir is None:  # nowhere to keep it (SITL without state)
+                return M.MAV_RESULT_UNSUPPORTED, []
             self.vision.request_snapshot()
             return M.MAV_RESULT_ACCEPTED, []
         return M.MAV_RESULT_UNSUPPORTED, []

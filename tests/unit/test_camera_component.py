@@ -72,3 +72,25 @@ def test_camera_frames_are_signed_and_answer_as_component_100(tmp_path: Path) ->
                         and m.get_srcComponent() != CAMERA_COMPONENT_ID]  # one ACK only
         finally:
             camera.server.close()
+
+
+def test_a_capture_with_nowhere_to_keep_it_is_unsupported_and_a_sequence_denied(
+        tmp_path: Path) -> None:
+    from tests.unit.vehicle_harness import VehicleHarness
+
+    with VehicleHarness() as h:
+        camera = camera_on(h, tmp_path)
+        try:
+            def capture(total: int) -> int:
+                out = h.deliver(M.MAVLink_command_long_message(
+                    1, CAMERA_COMPONENT_ID, M.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 0, total,
+                    0, 0, 0, 0))
+                (ack,) = of_type(out, "COMMAND_ACK")
+                assert ack.get_srcComponent() == CAMERA_COMPONENT_ID
+                return int(ack.result)
+
+            assert capture(3) == M.MAV_RESULT_DENIED
+            camera.vision.snapshot_dir = None
+            assert capture(1) == M.MAV_RESULT_UNSUPPORTED
+        finally:
+            camera.server.close()
