@@ -219,3 +219,56 @@ def test_an_image_capture_is_announced_with_a_url_of_the_same_jpeg(sim) -> None:
             break
     else:
         raise AssertionError("no CAMERA_IMAGE_CAPTURED after the autopilot's capture")
+
+
+def test_the_caption_names_the_active_loop_while_docking() -> None:
+    """In-process SITL: boat 1 docks with boat 2, 3 m ahead, so its outer loop is A
+    (vision); the frame's caption says loop A, not B nor "-"."""
+    import cv2
+
+    from autopilot_bridge.link import free_loopback_port, open_link
+    from companion.video_stream import StreamBind, caption_image, dock_loop_name
+    from sim.bench_vision import column
+    from sim.scenarios import SCENARIOS
+    from sim.sitl import Sitl
+
+    link = open_link(f"udpout:127.0.0.1:{free_loopback_port()}")
+    sitl = Sitl(2, [link], seed=1, speedup=0.0, vision=True, scenario=SCENARIOS["calm"],
+                camera_stream=StreamBind())
+    column(sitl)
+    try:
+        sitl.run(2.0)
+        ap = sitl.boats[0].autopilot
+        assert ap.arm(True).accepted
+        for _ in range(40):  # until boat 2's position report has been heard (wall-clock rate)
+            if ap.dock(2, 60.0).accepted:
+                break
+            sitl.run(0.1)
+        else:
+            raise AssertionError("boat 2 never heard")
+        sitl.run(0.3)
+        assert dock_loop_name(ap) == "A"
+        camera = sitl.boats[0].vehicle.camera
+        assert camera is not None and ap.vision is not None
+        jpeg = fetch(camera.server.base_url + "/frame.jpg")  # the sim is paused: this frame
+        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        strip = slice(HEIGHT_PX - 30, HEIGHT_PX)
+        seen = image[strip].min(axis=2) > 215  # white text; the water is dark blue
+        report = ap.vision.report
+
+        def drawn(loop: str) -> np.ndarray:
+            range_m = report.range_m if report.found else None
+            return caption_image(np.zeros_like(image), range_m, loop)[strip].min(axis=2) > 215
+
+        loops = {loop: drawn(loop) for loop in ("A", "B", "-")}
+        # the columns of the loop's letter: where the three captions differ
+        letter = (loops["A"] != loops["B"]).any(axis=0) | (loops["A"] != loops["-"]).any(axis=0)
+
+        def overlap(loop: str) -> float:
+            want, got = loops[loop][:, letter], seen[:, letter]
+            return (want & got).sum() / max(1, (want | got).sum())
+
+        assert overlap("A") > 0.5, (overlap("A"), overlap("B"), overlap("-"))
+        assert overlap("A") > 2 * max(overlap("B"), overlap("-"))
+    finally:
+        sitl.close()
