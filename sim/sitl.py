@@ -136,9 +136,14 @@ class Sitl:
         if vision:
             self._start_vision(state_dir, track_latency_s)
             if camera_stream is not None:
-                for i, boat in enumerate(self.boats):
-                    attach_camera(boat, replace(camera_stream, port=camera_stream.port + i
-                                                if camera_stream.port else 0))
+                try:
+                    for i, boat in enumerate(self.boats):
+                        attach_camera(boat, replace(camera_stream, port=camera_stream.port + i
+                                                    if camera_stream.port else 0))
+                except ValueError:  # a port taken: no server left behind
+                    for boat in self.boats:
+                        close_camera(boat)
+                    raise
 
     @property
     def speedup(self) -> float:

@@ -129,3 +129,21 @@ def test_corral_sim_refuses_a_bad_camera_stream_before_starting(
 
     assert sim_main(["--vision", "--camera-stream", "localhost", "--duration", "0.1"]) == 2
     assert "--camera-stream" in capsys.readouterr().err
+
+
+def test_corral_sim_names_a_taken_camera_port(tmp_path, capsys: pytest.CaptureFixture[str]) -> None:  # type: ignore[no-untyped-def]
+    from autopilot_bridge.link import free_loopback_port
+    from sim.cli import main as sim_main
+
+    taken = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    try:  # boat 1's port is taken
+        code = sim_main(["--vision", "--boats", "2", "--camera-stream", f"127.0.0.1:{port}",
+                         "--gcs", f"udpout:127.0.0.1:{free_loopback_port(socket.SOCK_DGRAM)}",
+                         "--state-dir", str(tmp_path), "--duration", "0.1"])
+    finally:
+        taken.close()
+    assert code == 2
+    assert f"127.0.0.1:{port}" in capsys.readouterr().err
