@@ -10,6 +10,8 @@ Rows:
   plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
 
 `--formation`: the real-time factor with booms and oil (`sim.bench_formation`).
+`--camera-stream`: the loop's tick timing with and without MJPEG clients
+(`sim.bench_camera_stream`).
 
 `--lossy`, `--soak` and `--chain` print their own tables instead: the transfers through a
 bad radio (`sim.bench_lossy`), the long soak (`sim.soak`), and the chain formation's time
@@ -181,7 +183,15 @@ def main(argv: list[str]) -> int:
                    "and success rate for 4, 8 and 16 boats, station and sim over MAVLink")
     p.add_argument("--chain-runs", type=int_in(1, 100), default=1,
                    help="seeded runs per fleet size for --chain")
+    p.add_argument("--camera-stream", action="store_true",
+                   help="only the camera-stream rows (sim.bench_camera_stream): 2 boats with "
+                        "vision, the loop's tick timing with 0 and 1 stream client per boat")
     args = p.parse_args(argv)
+    if args.camera_stream:
+        from sim import bench_camera_stream
+
+        bench_camera_stream.run(min(args.sim_seconds, 20.0))
+        return 0
     if args.formation:
         from sim import bench_formation
 
