@@ -449,6 +449,13 @@ class Autopilot:
         return ex.chain.start_formation(formation_id, item,
                                         self.mode is Mode.AUTO and self.armed, ex.items)
 
+    def active_dock(self) -> DockLoop | None:
+        """The dock being flown now: DOCK mode's, or a chain step's in AUTO; else None."""
+        for mode, dock in ((Mode.DOCK, self.dock_loop), (Mode.AUTO, self.chain_dock)):
+            if self.mode is mode and dock is not None and dock.end is None:
+                return dock
+        return None
+
     def cancel_dock(self) -> bool:
         """Stop the dock in progress (COMMAND_CANCEL): HOLD. False when there is none."""
         dock = self.dock_loop

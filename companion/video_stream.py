@@ -264,10 +264,8 @@ def pipeline_view(vision: VisionPipeline, loop: Callable[[], str]) -> View:
 
 def dock_loop_name(autopilot: Autopilot) -> str:
     """"A" (vision) or "B" (GPS) while a dock runs, else "-"."""
-    dock = autopilot.dock_loop
-    if dock is None or dock.end is not None:
-        return "-"
-    return dock.switch.loop.value
+    dock = autopilot.active_dock()
+    return "-" if dock is None else dock.switch.loop.value
 
 
 def snapshot_lookup(vision: VisionPipeline) -> Callable[[str], Path | None]:

@@ -137,7 +137,7 @@ def scenario(boats: int, boom_length_m: float, world_file: bool, drift_m_s: floa
     return sc
 
 
-def world_json(sc: Scenario, frame: LocalFrame) -> dict:
+def world_json(sc: Scenario, frame: LocalFrame, oil_at_close: bool = False) -> dict:
     """The formation's world file (`corral sim --world FILE`, docs/world-file.md): the
     boats' starts, each facing the ring's centre, the spill as a circle of particles, one boom
     length for every reel."""
@@ -151,7 +151,8 @@ def world_json(sc: Scenario, frame: LocalFrame) -> dict:
     return {"origin": {"lat_deg": frame.origin_lat_deg, "lon_deg": frame.origin_lon_deg},
             "boom_length_m": sc.boom_length_m, "boats": boats,
             "spill": {"circle": {"lat_deg": lat, "lon_deg": lon, "radius_m": sc.spill_radius_m},
-                      "particles": OIL_PARTICLES}}
+                      "particles": OIL_PARTICLES,
+                      "release": "ring_closed" if oil_at_close else "start"}}
 
 
 @dataclass
@@ -225,7 +226,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         current_toward_deg: float | None = 90.0, drift_toward_deg: float = DRIFT_TOWARD_DEG,
         drift_m_s: float = DRIFT_M_S, lead_s: float = LEAD_S, form_timeout_s: float = 600.0,
         after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
-        quiet: bool = False) -> DemoResult:
+        quiet: bool = False, oil_at_close: bool = False) -> DemoResult:
     """The whole demo into the folder `out`; times in wall seconds except where named."""
     clock = WallClock()
     python = sys.executable
@@ -234,6 +235,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
     out.mkdir(parents=True, exist_ok=True)
     (out / "maps").mkdir(exist_ok=True)
     (out / "tlogs").mkdir(exist_ok=True)
+    if oil_at_close:  # the oil goes in where the ring is planned: nothing to lead
+        lead_s = 0.0
     sc = scenario(boats, boom_length_m, feats.world_file, drift_m_s, drift_toward_deg, lead_s)
     origin = _sim_origin()
     frame = LocalFrame(*origin)
@@ -243,10 +246,11 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
            "--seed", str(seed), "--state-dir", str(out / "state"),
            "--tlog", str(out / "tlogs" / "sim.tlog"), "--gps-outages-per-h", "0"]
     if vision:
-        cmd.append("--vision")
+        cmd += ["--vision", "--vision-on-demand"]  # cameras only on the boats that dock
     record = out / "truth"
     if feats.world_file:
-        (out / "world.json").write_text(json.dumps(world_json(sc, frame), indent=1) + "\n")
+        world = world_json(sc, frame, oil_at_close)
+        (out / "world.json").write_text(json.dumps(world, indent=1) + "\n")
         cmd += ["--world", str(out / "world.json"), "--record", str(record)]
     log_file = open(out / "sim.log", "wb")
     sim = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT)
@@ -493,12 +497,16 @@ def main(argv: list[str]) -> int:
     p.add_argument("--lead", type=finite_float(0.0, 3600.0), default=LEAD_S, metavar="S",
                    help=f"ring the water the oil will reach this many seconds on "
                    f"(default {LEAD_S:g})")
+    p.add_argument("--oil-at-close", action="store_true",
+                   help="put the oil in the water when the ring closes, inside it: tests "
+                        "that the ring holds it, not that the chain forms before it drifts")
     p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
     print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
     r = run(args.out, args.boats, args.seed, args.speedup, args.scenario, not args.no_vision,
             args.boom_length, drift_m_s=args.drift, lead_s=args.lead,
-            form_timeout_s=args.timeout, after_close_s=args.after_close)
+            form_timeout_s=args.timeout, after_close_s=args.after_close,
+            oil_at_close=args.oil_at_close)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
     if r.ring_closed:

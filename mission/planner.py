@@ -607,7 +607,8 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
     with any detour way-points between the first speed and WP P_k. Docks come in over the
     target's stern (its reel, and the marker the sim paints on the transom), and each hold
     turns its stern to the boat docking with it (param4, the bearing docker -> holder).
-    NAV_SEPARATE's speed 0 keeps the approach speed; timeouts are the dialect's defaults
+    NAV_SEPARATE drives at the transit speed (p2): at the approach speed a boat paying out
+    boom upstream against the river's 0.3 m/s stalled; timeouts are the dialect's defaults
     (300 s for docks, none for the waits and holds)."""
     n = len(order)
     g, f = M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_MISSION
@@ -644,19 +645,19 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
             rows += [(g, chain.NAV_HOLD_DOCK_TARGET, order[1], 0, 0, stern_to(0, 1), *at(0)),
                      (g, chain.NAV_HOLD_DOCK_TARGET, last, 0, 0, meet_heading, *meet_at)]
             if n >= 3:
-                rows.append((g, chain.NAV_SEPARATE, boom_length_m, 0, 0, 0, *at(0)))
+                rows.append((g, chain.NAV_SEPARATE, boom_length_m, transit_speed_m_s, 0, 0, *at(0)))
         else:
             rows += [approach,
                      (g, chain.NAV_DOCK, order[k - 1], DOCK_TIMEOUT_S,
                       chain.APPROACH_SIDE_STERN, 0, *at(k - 1)),
-                     (g, chain.NAV_SEPARATE, boom_length_m, 0, 0, 0, *at(k))]
+                     (g, chain.NAV_SEPARATE, boom_length_m, transit_speed_m_s, 0, 0, *at(k))]
             if k < n - 1:
                 rows.append((g, chain.NAV_HOLD_DOCK_TARGET, order[k + 1], 0, 0,
                              stern_to(k, k + 1), *at(k)))
             else:
                 rows += [(g, chain.NAV_CLOSE_RING, order[0], DOCK_TIMEOUT_S,
                           chain.APPROACH_SIDE_STERN, 0, *meet_at),
-                         (g, chain.NAV_SEPARATE, boom_length_m, 0, 0, 0, *at(k))]
+                         (g, chain.NAV_SEPARATE, boom_length_m, transit_speed_m_s, 0, 0, *at(k))]
         rows.append((g, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, math.nan, *at(k)))
         missions[sysid] = [item(seq, frame, cmd, _f32(p1), _f32(p2), _f32(p3), _f32(p4), x, y)
                            for seq, (frame, cmd, p1, p2, p3, p4, x, y) in enumerate(rows)]

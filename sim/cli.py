@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", type=Path, metavar="FILE",
                    help="MAVLink signing key for every boat: 64 hex digits or 'passphrase: "
                    "TEXT' (default: each boat's signing.key in its state directory, if any)")
+    p.add_argument("--vision-on-demand", action="store_true",
+                   help="with --vision: render a boat's camera only while it docks, a "
+                        "snapshot is asked for or a stream client watches (big fleets)")
     p.add_argument("--vision", action="store_true",
                    help="run the companion's vision on each boat's camera (boat i looks "
                         "for boat i + 1, then for each dock's partner); "
@@ -117,7 +120,7 @@ def main(argv: list[str]) -> int:
                     detector_latency_s=None if args.real_latency else (
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
                         else args.detector_latency), world_file=world_file,
-                    camera_stream=camera_stream)
+                    camera_stream=camera_stream, vision_on_demand=args.vision_on_demand)
     except (ParamError, MissionStoreError, SigningKeyError, OSError,
             StreamConfigError) as e:  # names the file
         for link in links:

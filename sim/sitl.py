@@ -56,7 +56,8 @@ class Sitl:
                  track_latency_s: float = 0.0,
                  gps_outages_per_h: float | None = None,
                  world_file: WorldFile | None = None,
-                 camera_stream: StreamBind | None = None) -> None:
+                 camera_stream: StreamBind | None = None,
+                 vision_on_demand: bool = False) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
@@ -73,13 +74,16 @@ class Sitl:
         spill's oil (`sim.formation`); its origin is the world's. `camera_stream` (with
         `vision`) serves each boat's annotated view as MJPEG and announces it over MAVLink
         (`companion.runtime.attach_camera`): port 0 lets each boat pick a free port, any
-        other port P puts boat i on P + i - 1."""
+        other port P puts boat i on P + i - 1. `vision_on_demand` renders a boat's camera
+        only while it docks, a snapshot is asked for or a stream client watches: a fleet
+        whose boats mostly wait costs a few cameras, not one per boat (`_camera_wanted`)."""
         if boats < 1:
             raise ValueError("need at least one boat")
         if world_file is not None and len(world_file.boats) != boats:
             raise ValueError(f"{boats} boats, but the world file places "
                              f"{len(world_file.boats)}")
         self.scenario = scenario
+        self.vision_on_demand = vision_on_demand
         self.world = World(WorldSpec(environment=scenario.environment) if world_file is None
                            else WorldSpec(world_file.origin_lat_deg, world_file.origin_lon_deg,
                                           scenario.environment), seed=seed)
@@ -184,9 +188,24 @@ class Sitl:
                 targets=TargetMarkers(functools.partial(_marker_of, n), FastSiftDetector),
                 aimed_at=target + 1)
 
+    def _camera_wanted(self, i: int) -> bool:
+        """With `vision_on_demand`: boat i docks (DOCK, or a chain step in AUTO), has a
+        snapshot asked for, or a stream client watching (the recorder then records only
+        the frames rendered)."""
+        if not self.vision_on_demand:
+            return True
+        boat = self.boats[i]
+        ap, camera = boat.autopilot, boat.vehicle.camera
+        return (ap.active_dock() is not None
+                or (ap.vision is not None and ap.vision.snapshot_pending)
+                or (camera is not None and camera.server.clients > 0))
+
     def _sense_and_record(self) -> None:
         for i, camera in enumerate(self.cameras):
-            if camera.due():
+            vision = self.boats[i].autopilot.vision
+            snapshot = self.vision_on_demand and vision is not None and vision.snapshot_pending
+            # (A snapshot of a camera rendered on demand is taken now, not of a stale frame.)
+            if (camera.due() or snapshot) and self._camera_wanted(i):
                 frame = camera.render()
                 self.frames_rendered += 1
                 if self.frame_sources:

@@ -244,6 +244,10 @@ class VisionPipeline:
         """Release the camera (its capture thread stops)."""
         self.source.close()
 
+    @property
+    def snapshot_pending(self) -> bool:
+        return self._snapshot_wanted
+
     def request_snapshot(self) -> None:
         """Write the next frame, annotated, as a JPEG in `snapshot_dir`."""
         self._snapshot_wanted = True
