@@ -226,7 +226,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         current_toward_deg: float | None = 90.0, drift_toward_deg: float = DRIFT_TOWARD_DEG,
         drift_m_s: float = DRIFT_M_S, lead_s: float = LEAD_S, form_timeout_s: float = 600.0,
         after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
-        quiet: bool = False, oil_at_close: bool = False) -> DemoResult:
+        quiet: bool = False, oil_at_close: bool = False, web: bool = False) -> DemoResult:
     """The whole demo into the folder `out`; times in wall seconds except where named."""
     clock = WallClock()
     python = sys.executable
@@ -264,6 +264,13 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
             print(line, flush=True)
 
     station = Station(FleetLink(f"udpin:127.0.0.1:{port}"), on_event=on_event)
+    page = None
+    if web:  # the same scenario in the station's page, watching (it sends no commands)
+        from mission.station.web.server import serve_in_background
+
+        page = serve_in_background(station, reference=origin, frames_dir=out / "state",
+                                   truth_dir=record if feats.world_file else None)
+        print(f"corral demo: watch it at {page.url_with_token}", flush=True)
     tracks = Tracks()
     station.tickers.append(lambda: tracks.sample(station))
     plan = None
@@ -293,6 +300,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         result.planned = True
         planning.write_plan_dir(out / "plan", plan, fp)
         snap.plan = plan
+        if page is not None:
+            page.bridge.show_plan(plan)
         d = deploy(station, plan, on_station_timeout_s=form_timeout_s)
         result.identical = d.identical
         result.started = d.started
@@ -327,6 +336,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         if snap is not None:
             station.run_until(lambda: False, 1.0)  # the boats' last word, for the picture
             snap.take("end")
+        if page is not None:
+            page.stop()
         station.close()
         sim.terminate()
         try:
@@ -482,8 +493,12 @@ def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral demo", description=__doc__.splitlines()[0])
     p.add_argument("--boats", type=int_in(2, 50), default=6)
     p.add_argument("--seed", type=int_in(0, 2**31), default=7)
-    p.add_argument("--speedup", type=finite_float(0.0), default=0.0,
-                   help="simulation speed-up (default 0: as fast as the machine goes)")
+    p.add_argument("--speedup", type=finite_float(0.0), default=None,
+                   help="simulation speed-up (default 0: as fast as the machine goes; 2 "
+                        "with --web, to be watched)")
+    p.add_argument("--web", action="store_true",
+                   help="also show it in the station's web page (corral station serve's), "
+                        "on 127.0.0.1; the address with its token is printed")
     p.add_argument("--scenario", default="river")
     p.add_argument("--no-vision", action="store_true", help="no cameras or vision on the boats")
     p.add_argument("--boom-length", type=finite_float(1.0, 100.0), default=BOOM_LENGTH_M)
@@ -497,16 +512,18 @@ def main(argv: list[str]) -> int:
     p.add_argument("--lead", type=finite_float(0.0, 3600.0), default=LEAD_S, metavar="S",
                    help=f"ring the water the oil will reach this many seconds on "
                    f"(default {LEAD_S:g})")
-    p.add_argument("--oil-at-close", action="store_true",
-                   help="put the oil in the water when the ring closes, inside it: tests "
-                        "that the ring holds it, not that the chain forms before it drifts")
+    p.add_argument("--oil-from-start", action="store_true",
+                   help="the oil in the water from the start, drifting (0.23 m/s in river: "
+                        "it passes before the chain closes); by default it goes in inside "
+                        "the ring when it closes, which tests that the ring holds it")
     p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
     print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
-    r = run(args.out, args.boats, args.seed, args.speedup, args.scenario, not args.no_vision,
+    speedup = args.speedup if args.speedup is not None else (2.0 if args.web else 0.0)
+    r = run(args.out, args.boats, args.seed, speedup, args.scenario, not args.no_vision,
             args.boom_length, drift_m_s=args.drift, lead_s=args.lead,
             form_timeout_s=args.timeout, after_close_s=args.after_close,
-            oil_at_close=args.oil_at_close)
+            oil_at_close=not args.oil_from_start, web=args.web)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
     if r.ring_closed:

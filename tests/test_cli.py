@@ -269,3 +269,36 @@ def test_bench_soak_prints_its_table() -> None:
     assert "soak: 1 boats, 0.02 simulated h" in result.stdout
     assert re.search(r"\| resident memory \(MB\) \| [\d.]+ \| [\d.]+ \|", result.stdout)
     assert re.search(r"\| 1 \| \d+ \| [\d.]+ \| [\d.]+ \|", result.stdout)  # heartbeats
+
+
+def test_demo_web_shows_the_same_scenario_in_the_station_page(tmp_path: Path) -> None:
+    """`corral demo --web`: the station's page serves the demo's boats and its plan while
+    it runs (read over HTTP as the page reads it; the browser tests drive the page)."""
+    import json
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([*corral_command(), "demo", "--boats", "2", "--no-vision", "--web",
+                             "--speedup", "1", "--timeout", "60", "--after-close", "5",
+                             "--out", str(tmp_path / "report")],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        url = None
+        for line in proc.stdout:
+            if "watch it at " in line:
+                url = line.split("watch it at ", 1)[1].strip().split("#", 1)[0]
+                break
+        assert url is not None and url.startswith("http://127.0.0.1:")
+        state: dict = {}
+        for _ in range(120):
+            with urllib.request.urlopen(url + "api/state", timeout=5) as r:
+                state = json.loads(r.read())
+            if len(state.get("boats", [])) == 2 and state.get("plan"):
+                break
+            time.sleep(0.5)  # noqa: TID251 - waiting on another process, not timing it
+        assert sorted(b["system_id"] for b in state["boats"]) == [1, 2], state.get("boats")
+        assert state["plan"] is not None
+    finally:
+        proc.terminate()
+        proc.wait(timeout=60)

@@ -50,7 +50,7 @@ def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path)
 
     r = run(tmp_path / "ring", boats=4, seed=11, scenario_name="river", vision=True,
             form_timeout_s=600.0, after_close_s=AFTER_CLOSE_S, snapshot_every_s=60.0,
-            quiet=True)
+            quiet=True, oil_at_close=True)
     summary = (tmp_path / "ring" / "summary.txt").read_text()
     assert r.boats_found == 4 and r.planned, summary
     assert r.identical, summary  # every mission downloaded back as uploaded

@@ -25,7 +25,7 @@ from tests.sitl.sim_process import SimProcess, free_udp_port
 from tests.web.harness import TOKEN, ServeProcess
 
 BOOM_M = 10.0
-SPILL_R_M = 2.0
+SPILL_R_M = 1.2  # inside largest_circle_radius_m(4, 10 m) = 1.58 m, the closing reach
 START_R_M = 7.0
 RING_TIMEOUT_MS = 900_000
 
@@ -43,7 +43,7 @@ def missing_features() -> list[str]:
 
 
 def world(frame: LocalFrame) -> dict:
-    """4 boats 7 m round a 2 m spill at the origin, bows pointing at it (docs/world-file.md)."""
+    """4 boats 7 m round a 1.2 m spill at the origin, bows pointing at it (docs/world-file.md)."""
     boats = []
     for k in range(4):
         a = math.pi / 2 * k
@@ -68,7 +68,8 @@ def test_draw_plan_deploy_and_watch_the_ring_close(browser, artefacts, tmp_path)
     port = free_udp_port()
     state_dir, record = tmp_path / "state", tmp_path / "truth"
     sim = SimProcess(state_dir, port, boats=4, speedup=1.0)
-    sim.args += ["--world", str(tmp_path / "world.json"), "--record", str(record), "--vision"]
+    sim.args += ["--world", str(tmp_path / "world.json"), "--record", str(record), "--vision",
+                 "--vision-on-demand"]
     sim.start()
     serve = ServeProcess(port, artefacts / "serve-ring", "--frames-dir", str(state_dir),
                          "--truth-dir", str(record),
@@ -106,11 +107,12 @@ def test_draw_plan_deploy_and_watch_the_ring_close(browser, artefacts, tmp_path)
         page.locator("#confirm-ok").click()
         page.wait_for_function("window.corral.state.formation.ring_closed_s !== null || "
                                "window.corral.state.formation.failure", timeout=RING_TIMEOUT_MS)
+        f = page.evaluate("window.corral.state.formation")
+        page.screenshot(path=str(artefacts / "11-ring-closed.png"))
+        assert f["failure"] is None and f["ring_closed_s"] is not None, f
         page.wait_for_function("window.corral.truth && window.corral.truth.booms.length === 4",
                                timeout=30000)
-        page.screenshot(path=str(artefacts / "11-ring-closed.png"))
-        f = page.evaluate("window.corral.state.formation")
-        assert f["failure"] is None and f["ring_closed_s"] is not None
+        page.screenshot(path=str(artefacts / "12-ring-booms.png"))
         expect(page.locator("#formation")).to_have_text("RING CLOSED")
         page.close()
     finally:
