@@ -114,8 +114,10 @@ class Sitl:
             self.world, self.contacts, world_file, self.world._spawn_rng())
         for b in self.boats:  # each hull's contact switch, read through the boards seam
             if isinstance(b.autopilot.boards, SimBoards):
-                b.autopilot.boards.contact = ContactSwitch(self.world, self.contacts,
-                                                           b.autopilot.boards.boat.index)
+                index = b.autopilot.boards.boat.index
+                b.autopilot.boards.contact = (
+                    ContactSwitch(self.world, self.contacts, index) if self.formation is None
+                    else LatchSwitch(self.world, self.formation, index))
         self.cameras: list[Camera] = []
         if cameras or vision or record_dir is not None:
             for sim_boat, b in zip(self.world.boats, self.boats, strict=True):
@@ -251,6 +253,31 @@ class ContactSwitch:
         touching = self.contacts.touching_any(self.boat_index, since_s=self._last_read_s)
         self._last_read_s = now
         return ContactReading(now, touching)
+
+
+class LatchSwitch:
+    """With booms in the water (`--world`), what a boat's dock sensor reads is its latch:
+    closed for `HOLD_S` after a latch that made a boom with this boat as docker or target.
+    A bump the latch refused (too fast, a bow already holding a boom, the wrong boat)
+    leaves it open, so the docker does not take a refused contact for a dock."""
+
+    HOLD_S = 0.5  # longer than the slowest reader's period (the 20 Hz servo loop)
+
+    def __init__(self, world: World, formation: Formation, boat_index: int) -> None:
+        self.world = world
+        self.formation = formation
+        self.boat_index = boat_index
+
+    def __call__(self) -> ContactReading:
+        now = self.world.time_s
+        latched = False
+        for latch in reversed(self.formation.latches):
+            if now - latch.time_s > self.HOLD_S:
+                break
+            if latch.giver is not None and self.boat_index in (latch.docker, latch.target):
+                latched = True
+                break
+        return ContactReading(now, latched)
 
 
 def _marker_of(boats: int, system_id: int) -> ReferenceImage | None:

@@ -66,6 +66,30 @@ def test_a_boat_pushed_bow_first_into_another_latches_and_its_autopilot_feels_it
     assert meta["world"]["boats"][2]["heading_deg"] == 90.0
 
 
+def test_a_bump_the_latch_refuses_leaves_the_dock_switch_open() -> None:
+    """Too fast (1.5 m/s against the latch's 1.0 m/s): refused, and the vehicle must not
+    read it as a dock (the switch is the latch's, not the hull's)."""
+    spec = world((0.0, 0.0, 0.0), (-1.3, 0.0, 0.0))
+    sitl = Sitl(2, [open_link(f"udpout:127.0.0.1:{free_udp_port()}")], seed=2, speedup=0.0,
+                scenario=SCENARIOS["calm"], world_file=spec)
+    try:
+        sitl.world.boats[1].hull.body.velocity = (0.0, 1.5)
+        formation = sitl.formation
+        assert formation is not None
+        while not formation.latches:
+            assert sitl.world.time_s < 3.0
+            sitl.step()
+        felt = False
+        for _ in range(20):  # the next reads, for longer than the switch would hold
+            sitl.step()
+            contact = sitl.boats[1].autopilot.contact
+            felt = felt or (contact is not None and contact.touching)
+        assert formation.latches[0].refused and formation.latches[0].giver is None
+        assert not felt
+    finally:
+        sitl.close()
+
+
 def test_corral_sim_runs_a_world_file(tmp_path: Path) -> None:
     path = tmp_path / "w.json"
     path.write_text(world((0.0, 0.0, 0.0), (0.0, 6.0, 0.0), particles=20).to_json())
