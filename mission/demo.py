@@ -226,7 +226,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
         current_toward_deg: float | None = 90.0, drift_toward_deg: float = DRIFT_TOWARD_DEG,
         drift_m_s: float = DRIFT_M_S, lead_s: float = LEAD_S, form_timeout_s: float = 600.0,
         after_close_s: float = 60.0, snapshot_every_s: float = 30.0,
-        quiet: bool = False, oil_at_close: bool = False, web: bool = False) -> DemoResult:
+        quiet: bool = False, oil_at_close: bool = False, web: bool = False,
+        gps: str = "rtk") -> DemoResult:
     """The whole demo into the folder `out`; times in wall seconds except where named."""
     clock = WallClock()
     python = sys.executable
@@ -247,6 +248,8 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
            "--tlog", str(out / "tlogs" / "sim.tlog"), "--gps-outages-per-h", "0"]
     if vision:
         cmd += ["--vision", "--vision-on-demand"]  # cameras only on the boats that dock
+    if gps != "standard":
+        cmd += ["--gps", gps]
     record = out / "truth"
     if feats.world_file:
         world = world_json(sc, frame, oil_at_close)
@@ -496,6 +499,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--speedup", type=finite_float(0.0), default=None,
                    help="simulation speed-up (default 0: as fast as the machine goes; 2 "
                         "with --web, to be watched)")
+    p.add_argument("--gps", choices=("rtk", "standard"), default="rtk",
+                   help="the boats' receivers (default rtk: a ring a few metres across "
+                        "needs centimetres; the standard ±3 m class tears it)")
     p.add_argument("--web", action="store_true",
                    help="also show it in the station's web page (corral station serve's), "
                         "on 127.0.0.1; the address with its token is printed")
@@ -523,7 +529,7 @@ def main(argv: list[str]) -> int:
     r = run(args.out, args.boats, args.seed, speedup, args.scenario, not args.no_vision,
             args.boom_length, drift_m_s=args.drift, lead_s=args.lead,
             form_timeout_s=args.timeout, after_close_s=args.after_close,
-            oil_at_close=not args.oil_from_start, web=args.web)
+            oil_at_close=not args.oil_from_start, web=args.web, gps=args.gps)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
     if r.ring_closed:

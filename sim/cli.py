@@ -15,6 +15,7 @@ from companion.video_stream import StreamBind, StreamConfigError
 from mission.store import MissionStoreError
 from params import ParamError
 from sim.scenarios import SCENARIOS
+from sim.sensors import GPS_CLASSES
 from sim.sitl import Sitl, open_links
 from sim.world_file import WorldFileError, load_world
 
@@ -54,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", type=Path, metavar="FILE",
                    help="MAVLink signing key for every boat: 64 hex digits or 'passphrase: "
                    "TEXT' (default: each boat's signing.key in its state directory, if any)")
+    p.add_argument("--gps", choices=sorted(GPS_CLASSES), default="standard",
+                   help="the boats' GPS receivers: the paper's ±3 m class (default) or RTK (cm)")
     p.add_argument("--vision-on-demand", action="store_true",
                    help="with --vision: render a boat's camera only while it docks, a "
                         "snapshot is asked for or a stream client watches (big fleets)")
@@ -120,7 +123,8 @@ def main(argv: list[str]) -> int:
                     detector_latency_s=None if args.real_latency else (
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
                         else args.detector_latency), world_file=world_file,
-                    camera_stream=camera_stream, vision_on_demand=args.vision_on_demand)
+                    camera_stream=camera_stream, vision_on_demand=args.vision_on_demand,
+                    gps_spec=GPS_CLASSES[args.gps])
     except (ParamError, MissionStoreError, SigningKeyError, OSError,
             StreamConfigError) as e:  # names the file
         for link in links:

@@ -243,3 +243,12 @@ class ImuModel:
                 d_theta * c_phi + d_psi * c_theta * s_phi + bg[1] + sg * ng_y,
                 -d_theta * s_phi + d_psi * c_theta * c_phi + bg[2] + sg * ng_z)
         return ImuSample(truth.time_s, accel, gyro)
+
+
+GPS_CLASSES: dict[str, SensorSpec] = {
+    "standard": SensorSpec(),
+    "rtk": SensorSpec(gps_sigma_m=0.05, gps_white_m=0.02),
+}
+"""`corral sim --gps CLASS`: the paper's ±3 m receiver, or an RTK-class one (cm), which a
+ring of booms a few metres across needs: each boat's standard receiver errs on its own by
+metres, so neighbours' stations disagree by more than the boom's slack."""

@@ -57,7 +57,8 @@ class Sitl:
                  gps_outages_per_h: float | None = None,
                  world_file: WorldFile | None = None,
                  camera_stream: StreamBind | None = None,
-                 vision_on_demand: bool = False) -> None:
+                 vision_on_demand: bool = False,
+                 gps_spec: SensorSpec | None = None) -> None:
         """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
@@ -69,7 +70,8 @@ class Sitl:
         it then looks for. The detector's results come `detector_latency_s` of simulated time after
         its frame (the paper's 1 s, or a current board's 0.3 s), or at None after its real
         run time on a worker thread; tracker reports `track_latency_s` after theirs.
-        `gps_outages_per_h` overrides the receivers' random outage rate (0: none).
+        `gps_outages_per_h` overrides the receivers' random outage rate (0: none);
+        `gps_spec` the sensors (`GPS_CLASSES`: the standard receiver or an RTK one).
         `world_file` (`corral sim --world`) places the boats, their boom reels and the
         spill's oil (`sim.formation`); its origin is the world's. `camera_stream` (with
         `vision`) serves each boat's annotated view as MJPEG and announces it over MAVLink
@@ -95,8 +97,9 @@ class Sitl:
             from sim.can_nodes import SitlCan  # loads the DSDL: only when asked for
 
             self.can = SitlCan(self.world, seed, tlog_path)
-        sensors = SensorSpec() if gps_outages_per_h is None else SensorSpec(
-            gps_outage_rate_per_h=gps_outages_per_h)
+        sensors = gps_spec if gps_spec is not None else SensorSpec()
+        if gps_outages_per_h is not None:
+            sensors = replace(sensors, gps_outage_rate_per_h=gps_outages_per_h)
         for i in range(boats):
             # Boats start in a line abreast, heading north, or where the world file says.
             north, east, heading = ((0.0, i * BOAT_SPACING_M, 0.0) if world_file is None
