@@ -215,3 +215,24 @@ def test_sitl_can_run_without_random_gps_outages() -> None:
     finally:
         quiet.runner.close()
         default.runner.close()
+
+
+def test_corral_sim_gps_rtk_gives_every_boat_a_centimetre_receiver() -> None:
+    """`corral sim --gps rtk`: the receivers' error, by ground truth, is centimetres (the
+    standard class's is metres), and an outage-rate override still applies on top."""
+    import math
+
+    from sim.cli import build_parser
+    from sim.sensors import GPS_CLASSES
+    from sim.sitl import Sitl
+
+    args = build_parser().parse_args(["--gps", "rtk", "--gps-outages-per-h", "0"])
+    rtk = Sitl(2, [], gps_outages_per_h=args.gps_outages_per_h, gps_spec=GPS_CLASSES[args.gps])
+    try:
+        assert all(b.sensor_spec.gps_sigma_m == 0.05 for b in rtk.world.boats)
+        assert all(b.sensor_spec.gps_outage_rate_per_h == 0.0 for b in rtk.world.boats)
+        for _ in range(int(30 / rtk.world.spec.dt_s)):
+            rtk.world.step()
+        assert all(math.hypot(*b.gps.error_ne_m) < 0.25 for b in rtk.world.boats)  # 5 σ
+    finally:
+        rtk.runner.close()
