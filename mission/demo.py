@@ -532,7 +532,7 @@ def main(argv: list[str]) -> int:
             oil_at_close=not args.oil_from_start, web=args.web, gps=args.gps)
     print("\n--- summary\n" + r.summary())
     print(f"--- report: {args.out}/ (summary.txt, maps/, trajectories.png, docking.png, tlogs/)")
-    if r.ring_closed:
-        return 0
-    # Degraded, not broken: a part of the chain is not in this build, and it said so.
-    return 0 if r.features.missing() and r.boats_found == args.boats else 1
+    # The demo's job is to run the scenario and say what happened: a ring that did not
+    # close (a dock lost its target) is a result, told in the summary, not a broken run.
+    # It fails only when the scenario could not run: boats that never came up, or no plan.
+    return 0 if r.boats_found == args.boats and (r.planned or r.features.missing()) else 1

@@ -76,7 +76,8 @@ def test_demo_runs_the_formation_as_far_as_the_build_goes_and_says_so(tmp_path: 
             assert missing in result.stdout
     else:  # everything is there: the station deployed it, and the exit says if it closed
         assert summary["missions_identical"] and summary["started"], summary
-        assert result.returncode == (0 if summary["ring_closed"] else 1)
+        assert result.returncode == 0  # it ran; whether the ring closed is the summary's
+        assert ("ring: CLOSED" in result.stdout) == bool(summary["ring_closed"])
     assert (out / "tlogs" / "sim.tlog").stat().st_size > 0
     assert list((out / "maps").glob("*.png")) and (out / "trajectories.png").exists()
 
