@@ -110,7 +110,7 @@ def spill_radius_m(boats: int, boom_length_m: float) -> float:
         else:
             r = 0.5 * planner.BOOM_FILL * boom_length_m / math.tan(math.pi / boats) \
                 - planner.CLEARANCE_M
-    else:  # CHAIN_CONTRACT.md's BOOM_FILL, a 3 m clearance
+    else:  # chain-contract.md's BOOM_FILL, a 3 m clearance
         r = 0.4 * boom_length_m / math.tan(math.pi / boats) - 3.0
     return max(MIN_SPILL_RADIUS_M, 0.8 * r)
 

@@ -1,6 +1,6 @@
 """A formation's booms in the water: a reel at every boat's stern, a latch at its bow.
 
-The rule is the chain contract's (`CHAIN_CONTRACT.md`): when a docking boat D's bow
+The rule is the chain contract's (`chain-contract.md`): when a docking boat D's bow
 touches a target T, T's boom is latched to D's bow if T's reel is still full, else D's
 own boom to T's bow. The boom then pays out of its reel as the two separate
 (`sim.fleet.Boom`), and holds them once fully out. There is no unlatching in v1.

@@ -28,7 +28,7 @@ MODE_NAMES: dict[int, str] = {  # Rover's custom_mode numbers, as the boats repo
     M.ROVER_MODE_DOCK: "DOCK",
 }
 
-# CORRAL_CHAIN_STATE as CHAIN_CONTRACT.md numbers it; the dialect's own names win when the
+# CORRAL_CHAIN_STATE as chain-contract.md numbers it; the dialect's own names win when the
 # dialect has the enum (chainexec adds it), so this table only names what the contract fixed.
 _CONTRACT_CHAIN_STATES = ("IDLE", "TRANSIT", "WAITING_START", "DOCK_APPROACH", "DOCK_SERVO",
                           "LATCHED", "SEPARATING", "HOLDING_TARGET", "RING_CLOSED", "DONE",

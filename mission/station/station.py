@@ -7,7 +7,7 @@ and appends to `events`. The blocking operations (`upload`, `verify`, `arm`, ...
 `pump` loops until their exchanges end, so a CLI calls them in turn while a web server
 calls `pump` from its own loop and reads `snapshot()` and `events`.
 
-Decisions the issue left open (CHAIN_CONTRACT.md "Starting the formation"):
+Decisions the issue left open (chain-contract.md "Starting the formation"):
 - The start goes once to everybody (target_system 0); a boat that has not acked it within
   `COMMAND_TIMEOUT_S` gets it addressed to it, up to `COMMAND_RETRIES` times. The first
   answer of each boat counts; a DENIED after the boat has left its wait item (its

@@ -3,7 +3,7 @@ through the monitoring station over MAVLink; every boat's mission downloads back
 identical; >= 95 % of the oil particles are inside the ring, by the simulator's ground
 truth, 10 minutes after it closes.
 
-It needs all four branches of the chain (CHAIN_CONTRACT.md): the planner
+It needs all four branches of the chain (chain-contract.md): the planner
 (`mission.planner`), the boats' executor of the chain steps (CORRAL_CHAIN_STATUS in the
 dialect), and the simulator's booms and oil (`corral sim --world`, `sim.containment`). It
 is skipped, saying which is missing, until they are all in the build, and runs as soon

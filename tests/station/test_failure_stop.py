@@ -2,7 +2,7 @@
 
 The boats' executor of the chain steps (which says "Chain: ..." on a failure) is another
 branch; here the failing boat is a scripted MAVLink peer on the same UDP link beside real
-`corral sim` boats, saying what CHAIN_CONTRACT.md says a failing boat says."""
+`corral sim` boats, saying what chain-contract.md says a failing boat says."""
 
 from __future__ import annotations
 
