@@ -148,6 +148,8 @@ class DisturbanceEstimator:
         limits (full speed, the largest heading offset)."""
         self.time_jumps = 0
         """Samples earlier than the last one (a boards clock that went back)."""
+        self.imu_gaps = 0
+        """Samples that came after the IMU had been silent longer than IMU_STALE_S."""
 
     def _new_reference(self) -> GyroBiasReference:
         p = self.params
@@ -188,6 +190,19 @@ class DisturbanceEstimator:
                 self.gravity.add(f)
             if self.gravity.done:
                 self._start()
+            return
+        if last is not None and sample.time_s - last > IMU_STALE_S:
+            # The IMU was silent (health said STALE): step from here, not across the gap,
+            # and let the compass and rest references start afresh. One step over seconds
+            # of no samples, and a gyro-bias reference integrated across them, read as a
+            # diverging filter for seconds after the IMU came back.
+            self.imu_gaps += 1
+            self._step_s = sample.time_s
+            self.bias_reference.start(sample.time_s)
+            self._window = [0.0] * 9
+            self._window_saturated = False
+            self.nis_mean = 0.0
+            self._diverging = False
             return
         if last is None or sample.time_s <= last:
             if last is not None and sample.time_s < last:

@@ -28,7 +28,7 @@ def sim(state_dir: Path, port: int) -> Iterator[SimProcess]:
 @pytest.fixture
 def gcs(sim: SimProcess, port: int) -> Iterator[Gcs]:
     g = Gcs(port)
-    assert g.heartbeat(15.0) is not None, sim.log()
+    assert g.heartbeat(40.0) is not None, sim.log()  # its start-up, on a loaded machine
     assert g.wait_ready(), sim.log()
     yield g
     g.close()
