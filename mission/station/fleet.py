@@ -112,8 +112,12 @@ class BoatState:
     chain: ChainStatus | None = None
     lost: bool = False
     frames: int = 0
+    components: set[int] = field(default_factory=set)
+    """Other components heard on this system (a camera, 100): their heartbeats are not
+    the boat's, and say nothing of its mode or arming."""
     _quality: float = 1.0
-    _last_seq: int | None = None
+    _last_seq: dict[int, int] = field(default_factory=dict)
+    """Each component's last sequence number: MAVLink counts them per component."""
 
     @property
     def mode(self) -> str:
@@ -126,16 +130,17 @@ class BoatState:
         """Share of this boat's frames that arrived, 0..1 (recent frames count most)."""
         return self._quality
 
-    def count_frame(self, seq: int) -> None:
-        if self._last_seq is not None:
-            missed = (seq - self._last_seq - 1) % 256
+    def count_frame(self, seq: int, component_id: int = 1) -> None:
+        last = self._last_seq.get(component_id)
+        if last is not None:
+            missed = (seq - last - 1) % 256
             if missed > 128:  # a duplicate or a frame overtaken: no loss to count
                 missed = 0
             a = 1.0 / LINK_WINDOW_FRAMES
             for _ in range(missed):  # Exponential average of "arrived" over frames sent.
                 self._quality *= 1.0 - a
             self._quality = (1.0 - a) * self._quality + a
-        self._last_seq = seq
+        self._last_seq[component_id] = seq
         self.frames += 1
 
     def to_dict(self) -> dict:
@@ -171,13 +176,22 @@ class Fleet:
             return []
         events: list[Event] = []
         boat = self.boats.get(sid)
+        # A heartbeat of MAV_AUTOPILOT_INVALID is a component beside the autopilot (the
+        # boat's camera): as QGroundControl does, it is not the vehicle's own.
+        component = kind == "HEARTBEAT" and \
+            msg.autopilot == M.MAV_AUTOPILOT_INVALID  # type: ignore[attr-defined]
         if boat is None:
-            if kind != "HEARTBEAT" or msg.type == M.MAV_TYPE_GCS:  # type: ignore[attr-defined]
+            if kind != "HEARTBEAT" or component or \
+                    msg.type == M.MAV_TYPE_GCS:  # type: ignore[attr-defined]
                 return []  # a boat is found by its heartbeat; another GCS is not a boat
             boat = self.boats[sid] = BoatState(sid, now_s, now_s)
             events.append(Event(now_s, sid, "discovered", f"boat {sid} discovered"))
         boat.last_heard_s = now_s
-        boat.count_frame(msg.get_seq())  # type: ignore[attr-defined]
+        comp = msg.get_srcComponent()  # type: ignore[attr-defined]
+        boat.count_frame(msg.get_seq(), comp)  # type: ignore[attr-defined]
+        if component:
+            boat.components.add(comp)
+            return events
         handler = getattr(self, "_" + kind.lower(), None)
         if handler is not None:
             handler(boat, msg, now_s, events)

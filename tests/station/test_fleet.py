@@ -8,9 +8,9 @@ from autopilot_bridge.dialect import mavlink as M
 from mission.station.fleet import LINK_LOST_S, Fleet
 
 
-def boat(sid: int):  # type: ignore[no-untyped-def]
+def boat(sid: int, component: int = 1):  # type: ignore[no-untyped-def]
     """A boat's packer: each frame with the next sequence number, as `MAVLink.send` does."""
-    mav = mavlink_module.MAVLink(None, srcSystem=sid, srcComponent=1)
+    mav = mavlink_module.MAVLink(None, srcSystem=sid, srcComponent=component)
 
     def send(msg):  # type: ignore[no-untyped-def]
         frame = msg.pack(mav)
@@ -69,3 +69,23 @@ def test_a_silent_boat_is_lost_and_comes_back() -> None:
     assert lost.kind == "lost" and fleet.boats[5].lost
     kinds = [e.kind for e in fleet.handle(send(heartbeat()), LINK_LOST_S + 1.0)]
     assert kinds == ["back"] and not fleet.boats[5].lost
+
+
+def test_the_boats_camera_heartbeat_is_not_the_boats_own() -> None:
+    """The camera component (100) beats with MAV_AUTOPILOT_INVALID and base_mode 0; the
+    demo's log once showed a docking boat "disarmed" and "armed" every second from it."""
+    fleet = Fleet()
+    _, send = boat(3)
+    _, send_camera = boat(3, component=100)
+    camera = M.MAVLink_heartbeat_message(M.MAV_TYPE_CAMERA, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         M.MAV_STATE_ACTIVE, 3)
+    assert fleet.handle(send_camera(camera), 0.0) == [] and 3 not in fleet.boats
+    fleet.handle(send(heartbeat(M.ROVER_MODE_AUTO, True)), 0.1)
+    kinds = []
+    for i in range(200):  # the two components interleaved, each with its own sequence
+        kinds += [e.kind for e in fleet.handle(send_camera(camera), 0.2 + i)]
+        kinds += [e.kind for e in fleet.handle(send(heartbeat(M.ROVER_MODE_AUTO, True)),
+                                               0.7 + i)]
+    b = fleet.boats[3]
+    assert kinds == [] and b.armed and b.mode == "AUTO" and b.components == {100}
+    assert b.link_quality == 1.0  # no frame lost: per-component sequences are not gaps
