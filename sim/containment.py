@@ -23,7 +23,7 @@ from sim.fleet import Boom, inside
 
 try:  # shapely when installed (the planner's dependency); the even-odd rule otherwise
     import shapely
-    from shapely.geometry import Polygon
+    from shapely.geometry import LineString
 except ImportError:  # pragma: no cover - shapely is a dependency
     shapely = None
 
@@ -93,19 +93,31 @@ def ring_polygon(booms: Sequence[BoomLine]) -> list[tuple[float, float]] | None:
 
 def fraction_inside(polygon: Sequence[tuple[float, float]] | None,
                     points_en_m: np.ndarray) -> float:
-    """Share of the points (an n × 2 array, east, north) inside the polygon; 0 without one.
+    """Share of the points (an n × 2 array, east, north) the ring's line encloses; 0 without
+    one.
 
-    A sagging boom can cross itself or its neighbour; shapely's `make_valid` then splits
-    the outline into the parts it encloses, as the even-odd rule would count them."""
+    Oil is held when it cannot reach open water without crossing a boom or a hull, so a
+    point counts when it lies in any bounded face of the outline. A boom that loops
+    round its own reel, or sags across its neighbour, wraps some water twice: the
+    even-odd rule calls that water outside, though the oil in it is trapped (the river
+    run showed 95 % of a held slick in such a pocket by a boat's stern)."""
     pts = np.asarray(points_en_m, float).reshape(-1, 2)
     if polygon is None or len(polygon) < 3 or len(pts) == 0:
         return 0.0
-    if shapely is None:
+    area = enclosed_area(polygon)
+    if area is None:
         return float(inside(pts, list(polygon)).mean())
-    area = Polygon(polygon)
-    if not area.is_valid:
-        area = shapely.make_valid(area)
     return float(shapely.contains_xy(area, pts[:, 0], pts[:, 1]).mean())
+
+
+def enclosed_area(polygon: Sequence[tuple[float, float]]):  # type: ignore[no-untyped-def]
+    """The water the closed outline walls in: the union of the bounded faces its line
+    makes once noded at every crossing (shapely), or None without shapely."""
+    if shapely is None:  # pragma: no cover - shapely is a dependency
+        return None
+    outline = LineString([*polygon, polygon[0]])
+    faces = shapely.get_parts(shapely.polygonize([shapely.unary_union(outline)]))
+    return shapely.unary_union(faces)
 
 
 @dataclass(frozen=True)

@@ -201,7 +201,25 @@ def test_fraction_inside_counts_a_square_by_hand() -> None:
     pts = np.array([[1.0, 1.0], [0.5, 1.5], [3.0, 1.0], [-1.0, -1.0]])
     assert fraction_inside(square, pts) == 0.5
     assert fraction_inside(None, pts) == 0.0
-    # A bow-tie (a boom crossing its neighbour): the two lobes count, as even-odd says.
+    # A bow-tie (a boom crossing its neighbour): the two lobes are walled in, the water
+    # above and below the crossing is open.
     bow_tie = [(0.0, 0.0), (2.0, 2.0), (2.0, 0.0), (0.0, 2.0)]
-    lobes = np.array([[1.0, 0.5], [1.0, 1.5], [0.2, 1.0], [1.8, 1.0]])
-    assert fraction_inside(bow_tie, lobes) == float(inside(lobes, bow_tie).mean())
+    lobes = np.array([[0.2, 1.0], [1.8, 1.0]])
+    open_water = np.array([[1.0, 0.5], [1.0, 1.5]])
+    assert fraction_inside(bow_tie, lobes) == 1.0
+    assert fraction_inside(bow_tie, open_water) == 0.0
+
+
+def test_oil_in_a_pocket_the_boom_wraps_twice_is_contained() -> None:
+    """The river run's case: a boom leaves its reel, loops back across its neighbour's end
+    and on round the ring, so a pocket by the stern is walled in twice. Even-odd calls the
+    pocket outside; the oil there cannot reach open water, so it is held."""
+    # A 10 m square ring whose top side curls: back west along y = 10 to x = 5, down,
+    # east, and up across itself at (7, 10), then west along y = 11 to the corner.
+    ring = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (5.0, 10.0), (5.0, 8.0), (7.0, 8.0),
+            (7.0, 11.0), (0.0, 11.0)]
+    pocket = np.array([[6.0, 9.0]])  # inside the curl and the square: wrapped twice
+    assert not inside(pocket, ring).all()  # what the even-odd rule said
+    assert fraction_inside(ring, pocket) == 1.0
+    assert fraction_inside(ring, np.array([[6.0, 10.5], [2.0, 10.5], [5.0, 5.0]])) == 1.0
+    assert fraction_inside(ring, np.array([[9.0, 10.5], [11.0, 5.0], [5.0, 12.0]])) == 0.0
