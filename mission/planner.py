@@ -16,8 +16,14 @@ How the ring is laid out (decisions the issue leaves open, each with its reason)
   ring is the lens the two slack booms make (each a circular arc of length L over the
   chord, its widest shape): the margin grows until that lens holds the region with its
   clearance, and the separating legs necessarily cross the region's middle.
-  The boom's own sag is not added inward: the current pushes booms downstream, and the
-  oil, drifting with it, leaves the upstream booms that bow in.
+* **The sag (`allow_for_sag`, with a known current).** In a current every boom bows
+  downstream: the upstream one into the ring, the downstream one out of it, so the water
+  the ring holds is the stations' polygon carried downstream by about the sag d of one
+  boom over its chord (`boom_sag_m`; the river run of seed 11 showed 2.9 m on 6.5 m
+  chords of 10 m booms, and its upstream boom lay across the spill). The stations are
+  therefore moved upstream by d of the mean chord: the sagged ring, not the straight
+  chords, stands `clearance_m` off the region. The clearance, the spacing and the closing
+  reach are worked out before the move, which leaves them unchanged.
 * **The spacing.** The N stations divide the outline's length equally (section 3: "dividing
   its circumference"), so every chord is at most L_outline/N; the plan fails when a chord
   would exceed `fill` × L. Stations closer than `MIN_SPACING_M` (or a quarter boom) would
@@ -132,6 +138,8 @@ class FormationPlan:
     """(lat, lon) where s_0 waits for the ring's closing dock (N >= 3; None for N = 2)."""
     close_reach_m: float = 0.0
     """The longer of the two tethers at the meeting point (m); at most L − CLOSE_SLACK_M."""
+    sag_shift_m: float = 0.0
+    """How far upstream the stations were moved for the booms' sag (0: not moved)."""
 
     def plan_files(self) -> dict[int, PlanFile]:
         """Each boat's mission as a QGroundControl .plan (`mission.plan_file.write_plan`),
@@ -172,13 +180,15 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
                    boom_count: int, *, formation_id: int = 1,
                    current_toward_rad: float | None = None, transit_speed_m_s: float = 1.0,
                    approach_speed_m_s: float = 0.4, fill: float = BOOM_FILL,
-                   clearance_m: float = CLEARANCE_M) -> FormationPlan:
+                   clearance_m: float = CLEARANCE_M,
+                   allow_for_sag: bool = True) -> FormationPlan:
     """Stations, chain order and missions for `boats` round `region`.
 
     boom_length_m: L, each boat's boom (m); boom_count: booms on hand (>= N, one a boat);
     current_toward_rad: where the current flows to, clockwise from north (rad), or None;
-    speeds in m/s; fill: most chord / L; clearance_m: least chord-to-spill distance (m).
-    Raises PlanError.
+    speeds in m/s; fill: most chord / L; clearance_m: least chord-to-spill distance (m);
+    allow_for_sag: with a current, move the stations upstream by the booms' sag (see the
+    module docstring). Raises PlanError.
     """
     _check_inputs(region, boats, boom_length_m, boom_count, formation_id, current_toward_rad,
                   transit_speed_m_s, approach_speed_m_s, fill, clearance_m)
@@ -203,6 +213,13 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         raise PlanError(f"region {region.name!r}: {what} cannot keep {clearance_m:g} m clear "
                         f"of it with {n} booms of {boom_length_m:g} m (it comes "
                         f"{ring.clearance_m:.1f} m off); use more boats or longer booms")
+
+    sag_m = 0.0
+    if allow_for_sag and current_toward_rad is not None and n >= 3:
+        sag_m = boom_sag_m(float(np.mean(ring.chords_m)), boom_length_m)
+        ue, un = math.sin(current_toward_rad), math.cos(current_toward_rad)
+        ring.points = [(e - sag_m * ue, nn - sag_m * un) for e, nn in ring.points]
+        meet_en = (meet_en[0] - sag_m * ue, meet_en[1] - sag_m * un)
 
     # Assignment (Hungarian) on route lengths round the spill.
     router = _Router(local, ring.outline, clearance_m)
@@ -236,7 +253,16 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         region=region, perimeter_m=ring.outline.length_m, margin_m=ring.margin_m,
         spacing_m=ring.outline.length_m / n, chords_m=tuple(ring.chords_m),
         clearance_m=ring.clearance_m, routes=routes, current_toward_rad=current_toward_rad,
-        meeting_point=meet, close_reach_m=reach_m)
+        meeting_point=meet, close_reach_m=reach_m, sag_shift_m=sag_m)
+
+
+def boom_sag_m(chord_m: float, boom_length_m: float) -> float:
+    """How far a boom of length L bows over chord c under an even load across it (m): a
+    shallow parabola of depth d is c + 8d²/(3c) long, so d = √(3c(L − c)/8); at most c/2
+    (more slack folds the boom rather than bowing it further). 0 for a taut boom."""
+    if chord_m <= 0 or boom_length_m <= chord_m:
+        return 0.0
+    return min(chord_m / 2, math.sqrt(3 * chord_m * (boom_length_m - chord_m) / 8))
 
 
 def largest_circle_radius_m(n: int, boom_length_m: float, fill: float = BOOM_FILL,

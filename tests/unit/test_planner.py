@@ -13,6 +13,7 @@ import pymap3d
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from shapely import affinity
 from shapely.geometry import LineString, Point, Polygon
 
 from autopilot_bridge.dialect import mavlink as M
@@ -24,6 +25,7 @@ from mission.planner import (
     BoatStart,
     FormationPlan,
     PlanError,
+    boom_sag_m,
     largest_circle_radius_m,
     plan_formation,
 )
@@ -88,7 +90,7 @@ def test_square_stations_sit_mid_corner_with_the_gap_on_the_upstream_side() -> N
     # arc, so the stations are the corners pushed out diagonally by m: (±(20 + m/√2), ±...).
     # The chords run parallel to the sides, m/√2 off them: m = 2√2 = 2.828 m, chords 44 m.
     plan = plan_formation(square(20.0), boats_at([(-60.0, 5.0 * i) for i in range(4)]),
-                          60.0, 4, current_toward_rad=0.0)
+                          60.0, 4, current_toward_rad=0.0, allow_for_sag=False)
     assert plan.margin_m == pytest.approx(2 * math.sqrt(2), abs=0.01)
     assert plan.perimeter_m == pytest.approx(160 + 2 * math.pi * 2 * math.sqrt(2), abs=0.05)
     assert plan.chords_m == pytest.approx([44.0] * 4, abs=0.01)
@@ -105,12 +107,45 @@ def test_last_gap_is_centred_on_the_upstream_point_of_a_circle(toward_deg: float
     # that bearing from the centre, R' cos(π/N) out.
     plan = plan_formation(Region.from_circle(LAT0, LON0, 15.0),
                           boats_at([(40.0, 4.0 * i) for i in range(8)]), 30.0, 8,
-                          current_toward_rad=math.radians(toward_deg))
+                          current_toward_rad=math.radians(toward_deg), allow_for_sag=False)
     mid = chords_en(plan)[-1].interpolate(0.5, normalized=True)
     up = math.radians(toward_deg + 180.0)
     r_mid = 17.0  # R + clearance, by construction of R'
     assert (mid.x, mid.y) == pytest.approx((r_mid * math.sin(up), r_mid * math.cos(up)),
                                            abs=1e-3)
+
+
+def test_a_booms_sag_by_hand() -> None:
+    # A shallow parabola of depth d over chord c is c + 8d²/(3c) long: 10 m over 6.5 m
+    # gives d² = 3·6.5·3.5/8 = 8.53125, d = 2.9208 m (the river run showed about 2.9 m).
+    assert boom_sag_m(6.5, 10.0) == pytest.approx(2.9208, abs=1e-4)
+    assert boom_sag_m(10.0, 10.0) == 0.0 and boom_sag_m(12.0, 10.0) == 0.0
+    assert boom_sag_m(1.0, 10.0) == 0.5  # folds rather than bows deeper than half the chord
+
+
+@pytest.mark.parametrize("toward_deg", [90.0, 200.0])
+def test_with_a_current_the_stations_move_upstream_by_the_sag(toward_deg: float) -> None:
+    # 4 boats, 10 m booms round a 1.26 m spill (the demo's): the straight ring's chords are
+    # 2(R + 2) tan(π/4) = 6.52 m, so every station moves upstream by boom_sag_m(6.52, 10).
+    region = Region.from_circle(LAT0, LON0, 1.26)
+    boats = boats_at([(-20.0, 3.0 * i) for i in range(4)])
+    toward = math.radians(toward_deg)
+    straight = plan_formation(region, boats, 10.0, 4, current_toward_rad=toward,
+                              allow_for_sag=False)
+    sagged = plan_formation(region, boats, 10.0, 4, current_toward_rad=toward)
+    chord = 2 * (1.26 + CLEAR) * math.tan(math.pi / 4)
+    assert straight.chords_m == pytest.approx([chord] * 4, abs=1e-3)
+    d = boom_sag_m(chord, 10.0)
+    assert sagged.sag_shift_m == pytest.approx(d, abs=1e-6) and straight.sag_shift_m == 0.0
+    up = (-d * math.sin(toward), -d * math.cos(toward))
+    # Station k of the one is station k of the other moved (who goes where may change).
+    for (e0, n0), (e1, n1) in zip(stations_en(straight), stations_en(sagged), strict=True):
+        assert (e1 - e0, n1 - n0) == pytest.approx(up, abs=0.01)
+    (e0, n0), (e1, n1) = en(*straight.meeting_point), en(*sagged.meeting_point)
+    assert (e1 - e0, n1 - n0) == pytest.approx(up, abs=0.01)
+    # Without a current nothing is known to sag one way: the ring stays centred.
+    still = plan_formation(region, boats, 10.0, 4)
+    assert still.sag_shift_m == 0.0
 
 
 def test_a_region_too_large_says_how_much_boom_is_missing() -> None:
@@ -345,12 +380,16 @@ def test_properties_of_every_plan(shape: tuple[Region, Polygon], n: int, boom_m:
     # Every boat gets exactly one station, and the stations are distinct.
     assert sorted(plan.order) == sorted(b.system_id for b in boats)
     assert len({plan.stations[s] for s in plan.order}) == n
-    # Every chord within fill × L; every chord and station clear of the spill.
+    # Every chord within fill × L; every chord and station clear of the spill, once carried
+    # back downstream by the sag the stations were moved upstream for.
+    sag = plan.sag_shift_m
+    down = (0.0, 0.0) if current is None else (sag * math.sin(current), sag * math.cos(current))
+    held = affinity.translate(spill, -down[0], -down[1])
     for line in chords_en(plan):
         assert line.length <= fill * boom_m + 1e-6
-        assert line.distance(spill) >= CLEAR - 0.02
+        assert line.distance(held) >= CLEAR - 0.02
     for e, nn in stations_en(plan):
-        assert Point(e, nn).distance(spill) >= plan.margin_m - 0.02
+        assert Point(e, nn).distance(held) >= plan.margin_m - 0.02
     # The last gap is the most upstream chord (to within a chord's wobble on a polygon).
     if current is not None:
         u = (math.sin(current), math.cos(current))
