@@ -7,7 +7,11 @@ differential hull cannot push sideways, so the point is held along the bow only:
 * on station: heading ψ_h, the one to hold; surge u_d = k_x · x_b, ahead or astern,
   with x_b how far the point lies ahead of the bow;
 * off station (carried beyond `OFF_STATION` radii, or not there yet): face the point and
-  drive back as `station_keeping` does, until within the radius, then turn to ψ_h again.
+  drive back as `station_keeping` does, until within `ON_STATION` radii, then turn to ψ_h
+  again. A boom on her stern in a current pulls her sideways, which the held heading
+  cannot resist: with 2 radii to drift the ring's first boat, holding at the meeting
+  point, was carried 3.5 m into the ring (river, seed 11) and the closer could not pull
+  two booms back upstream after the dock; she now drives back after one radius.
 
 The radius is the hold's (WP_RADIUS by default), not LOIT_RADIUS: a docker's camera is
 served better by a steady side a few metres off than by a target that turns to chase
@@ -23,7 +27,8 @@ from companion.navigation import BodyState
 from companion.setpoints import HeadingSpeed
 from companion.station_keeping import APPROACH_GAIN_1_S, LOITER_SPEED_M_S
 
-OFF_STATION = 2.0  # radii from the point beyond which she turns to drive back
+OFF_STATION = 1.0  # radii from the point beyond which she turns to drive back
+ON_STATION = 0.5  # radii from the point within which she turns to the held heading again
 ASTERN_SHARE = 0.5  # of the station-keeping speed, the most she backs onto the point
 
 
@@ -42,7 +47,7 @@ class SteadyHeadingKeeping:
         bearing = math.atan2(to_e, to_n)
         if distance > OFF_STATION * self.radius_m:
             self.on_station = False
-        elif distance <= self.radius_m:
+        elif distance <= ON_STATION * self.radius_m:
             self.on_station = True
         ahead_m = distance * math.cos(bearing - nav.heading_rad)  # x_b
         top = min(LOITER_SPEED_M_S, self.cruise_m_s())

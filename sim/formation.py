@@ -124,11 +124,24 @@ class Formation:
         return formation
 
     def release_oil_when_closed(self, points_en_m: np.ndarray) -> None:
-        """Put the oil in the water only when the ring first closes (the world file's
-        `"release": "ring_closed"`): in a current faster than the chain forms (the river's
-        0.3 m/s carries oil 18 m a minute), oil there from the start is gone long before
-        the last boom latches, and what is measured then is the ring, not the race."""
+        """Put the oil in the water only once the ring is closed and every boom in it is
+        paid out (the world file's `"release": "ring_closed"`): in a current faster than
+        the chain forms (the river's 0.3 m/s carries oil 18 m a minute), oil there from
+        the start is gone long before the last boom latches, and what is measured then is
+        the ring, not the race. Not at the latch itself: the two boats that close it meet
+        inside the ring they will make, so the booms on their bows run across the middle
+        until they have separated (river, seed 11: 29 % of the oil laid at the latch was
+        on the wrong side of one) and the ring the plan drew is there only when the last
+        boom is out."""
         self._oil_at_closing = np.asarray(points_en_m, float).reshape(-1, 2)
+
+    def _release_oil_if_formed(self) -> None:
+        if self._oil_at_closing is None or not self.booms \
+                or not all(b.fully_deployed for b in self.booms):
+            return
+        if ring_order(boom_lines(self.booms)):
+            self.oil = OilSlick.at(self.world, self._oil_at_closing)
+            self._oil_at_closing = None
 
     # ------------------------------------------------------------------ the latch
     def reel_full(self, boat: int) -> bool:
@@ -171,9 +184,7 @@ class Formation:
         self.booms.append(boom)
         self._reel_full[giver] = False
         self._bow_free[receiver] = False
-        if self._oil_at_closing is not None and ring_order(boom_lines(self.booms)):
-            self.oil = OilSlick.at(self.world, self._oil_at_closing)
-            self._oil_at_closing = None
+        self._release_oil_if_formed()
         return self._log(Latch(self.world.time_s, docker, target, giver, receiver,
                                closing_speed_m_s))
 
@@ -182,6 +193,7 @@ class Formation:
         return latch
 
     def _latch_new_contacts(self, dt_s: float) -> None:
+        self._release_oil_if_formed()
         events = self.contacts.events
         if len(events) == self._events_seen:
             return

@@ -65,8 +65,8 @@ class Spill:
     radius_m: float | None
     particles: int
     release: str = "start"
-    """"start": in the water from the first step; "ring_closed": laid when the ring of
-    booms first closes (`Formation.release_oil_when_closed`)."""
+    """"start": in the water from the first step; "ring_closed": laid once the ring of
+    booms is closed with every boom paid out (`Formation.release_oil_when_closed`)."""
 
     @classmethod
     def circle(cls, lat_deg: float, lon_deg: float, radius_m: float, particles: int,
