@@ -7,11 +7,11 @@ differential hull cannot push sideways, so the point is held along the bow only:
 * on station: heading ψ_h, the one to hold; surge u_d = k_x · x_b, ahead or astern,
   with x_b how far the point lies ahead of the bow;
 * off station (carried beyond `OFF_STATION` radii, or not there yet): face the point and
-  drive back as `station_keeping` does, until within `ON_STATION` radii, then turn to ψ_h
-  again. A boom on her stern in a current pulls her sideways, which the held heading
-  cannot resist: with 2 radii to drift the ring's first boat, holding at the meeting
-  point, was carried 3.5 m into the ring (river, seed 11) and the closer could not pull
-  two booms back upstream after the dock; she now drives back after one radius.
+  drive back as `station_keeping` does, until within the radius, then turn to ψ_h again.
+  Two radii, not one: a boom on her stern in a current pulls her sideways, which the held
+  heading cannot resist, and turning back after one radius (tried) swung the ring's first
+  boat at the meeting point between 210° and 295° every 9 s, so the closer lost her
+  transom marker (4 of 7 river seeds failed the closing dock that way).
 
 The radius is the hold's (WP_RADIUS by default), not LOIT_RADIUS: a docker's camera is
 served better by a steady side a few metres off than by a target that turns to chase
@@ -27,8 +27,7 @@ from companion.navigation import BodyState
 from companion.setpoints import HeadingSpeed
 from companion.station_keeping import APPROACH_GAIN_1_S, LOITER_SPEED_M_S
 
-OFF_STATION = 1.0  # radii from the point beyond which she turns to drive back
-ON_STATION = 0.5  # radii from the point within which she turns to the held heading again
+OFF_STATION = 2.0  # radii from the point beyond which she turns to drive back
 ASTERN_SHARE = 0.5  # of the station-keeping speed, the most she backs onto the point
 
 
@@ -47,7 +46,7 @@ class SteadyHeadingKeeping:
         bearing = math.atan2(to_e, to_n)
         if distance > OFF_STATION * self.radius_m:
             self.on_station = False
-        elif distance <= ON_STATION * self.radius_m:
+        elif distance <= self.radius_m:
             self.on_station = True
         ahead_m = distance * math.cos(bearing - nav.heading_rad)  # x_b
         top = min(LOITER_SPEED_M_S, self.cruise_m_s())

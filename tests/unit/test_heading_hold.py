@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from companion.heading_hold import ASTERN_SHARE, OFF_STATION, ON_STATION, SteadyHeadingKeeping
+from companion.heading_hold import ASTERN_SHARE, OFF_STATION, SteadyHeadingKeeping
 from companion.navigation import BodyState, SensorAges
 from companion.station_keeping import APPROACH_GAIN_1_S, LOITER_SPEED_M_S
 
@@ -47,18 +47,7 @@ def test_carried_off_station_she_faces_the_point_then_turns_back_to_the_heading(
     sp = k.update(at(off_m, 0.0, math.pi))  # north of it, bow south: the point ahead
     assert sp.heading_rad == pytest.approx(math.pi)
     assert sp.surge_m_s == pytest.approx(min(LOITER_SPEED_M_S, APPROACH_GAIN_1_S * off_m))
-    back_m = ON_STATION * RADIUS_M
-    sp = k.update(at(back_m + 0.2, 0.0, math.pi))  # not yet back within ON_STATION radii
+    sp = k.update(at(RADIUS_M + 0.5, 0.0, math.pi))  # not yet back within the radius
     assert sp.heading_rad == pytest.approx(math.pi)
-    sp = k.update(at(back_m - 0.2, 0.0, math.pi))
+    sp = k.update(at(RADIUS_M - 0.5, 0.0, math.pi))
     assert sp.heading_rad == pytest.approx(HOLD_RAD)
-
-
-def test_a_sideways_drift_of_one_radius_is_driven_back() -> None:
-    # Bow east, carried 2.5 m north of the point (abeam: nothing to close along the bow):
-    # beyond one radius (2 m) she faces the point, south, and drives back.
-    k = keeper()
-    k.on_station = True
-    assert OFF_STATION * RADIUS_M < 2.5
-    sp = k.update(at(2.5, 0.0, HOLD_RAD))
-    assert sp.heading_rad == pytest.approx(math.pi)
