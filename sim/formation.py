@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.containment import boom_lines, ring_order
+from sim.containment import boom_lines, fraction_inside, ring_order, ring_polygon
 from sim.fleet import (
     Boom,
     Contact,
@@ -56,6 +56,10 @@ BOW_ZONE = 0.25
 on its bow: the forward quarter (0.25 m on the 1 m hull)."""
 MAX_CLOSING_M_S = 1.0
 """Fastest closing speed a latch takes (m/s)."""
+RELEASE_INSIDE = 0.95
+"""Share of the oil's places the closed ring must wall in before oil laid "ring_closed"
+goes in: the issue's 95 %, so what is measured afterwards is whether the ring holds it."""
+RELEASE_CHECK_S = 1.0  # how often (simulated s) a closed ring is checked for that
 
 
 def start_pose(world: World, boat: BoatStart) -> tuple[float, float, float]:
@@ -96,6 +100,7 @@ class Formation:
         self.latches: list[Latch] = []
         self.oil: OilSlick | None = None
         self._oil_at_closing: np.ndarray | None = None
+        self._next_release_check_s = 0.0
         self.spill_en_m: list[tuple[float, float]] | None = None
         self._reel_full = [True] * len(world.boats)
         self._bow_free = [True] * len(world.boats)
@@ -124,22 +129,30 @@ class Formation:
         return formation
 
     def release_oil_when_closed(self, points_en_m: np.ndarray) -> None:
-        """Put the oil in the water only once the ring is closed and every boom in it is
-        paid out (the world file's `"release": "ring_closed"`): in a current faster than
-        the chain forms (the river's 0.3 m/s carries oil 18 m a minute), oil there from
-        the start is gone long before the last boom latches, and what is measured then is
-        the ring, not the race. Not at the latch itself: the two boats that close it meet
-        inside the ring they will make, so the booms on their bows run across the middle
-        until they have separated (river, seed 11: 29 % of the oil laid at the latch was
-        on the wrong side of one) and the ring the plan drew is there only when the last
-        boom is out."""
+        """Put the oil in the water only once the closed ring of booms walls in
+        `RELEASE_INSIDE` of the places it goes (the world file's `"release":
+        "ring_closed"`): in a current faster than the chain forms (the river's 0.3 m/s
+        carries oil 18 m a minute), oil there from the start is gone long before the last
+        boom latches, and what is measured then is the race, not whether the ring holds.
+        Not at the latch that closes it, nor when the last boom is out: the two boats that
+        close it meet inside the ring they will make, and until they are back on station
+        the booms on their bows run across the middle (river, seeds 3 and 11: 29 % and
+        98 % of the oil laid then lay in a pocket open to the river). A ring that never
+        walls in the spill's water gets no oil, and the containment is not measured."""
         self._oil_at_closing = np.asarray(points_en_m, float).reshape(-1, 2)
 
-    def _release_oil_if_formed(self) -> None:
-        if self._oil_at_closing is None or not self.booms \
-                or not all(b.fully_deployed for b in self.booms):
+    def _release_oil_if_formed(self, now_too: bool = False) -> None:
+        """Checked at most every RELEASE_CHECK_S (every sub-step calls it), and on each
+        latch (`now_too`)."""
+        if self._oil_at_closing is None or len(self.booms) < 2:
             return
-        if ring_order(boom_lines(self.booms)):
+        now = self.world.time_s
+        if now < self._next_release_check_s and not now_too:
+            return
+        self._next_release_check_s = now + RELEASE_CHECK_S
+        lines = boom_lines(self.booms)
+        if ring_order(lines) and fraction_inside(ring_polygon(lines),
+                                                 self._oil_at_closing) >= RELEASE_INSIDE:
             self.oil = OilSlick.at(self.world, self._oil_at_closing)
             self._oil_at_closing = None
 
@@ -184,7 +197,7 @@ class Formation:
         self.booms.append(boom)
         self._reel_full[giver] = False
         self._bow_free[receiver] = False
-        self._release_oil_if_formed()
+        self._release_oil_if_formed(now_too=True)
         return self._log(Latch(self.world.time_s, docker, target, giver, receiver,
                                closing_speed_m_s))
 

@@ -25,7 +25,7 @@ from sim.fleet import (
     sample_disc,
     stern_anchor,
 )
-from sim.formation import Formation, Latch
+from sim.formation import RELEASE_INSIDE, Formation, Latch
 from sim.scenarios import SCENARIOS
 from sim.world import SimBoat, World, WorldSpec
 
@@ -33,16 +33,14 @@ RING_RADIUS_M = 6.0
 BOOM_M = 10.0
 
 
-def moored_ring(world: World, boats: int, moorings: list[Mooring] | None = None) -> Formation:
+def moored_ring(world: World, boats: int) -> Formation:
     """Boats on a circle, each heading anticlockwise: boat k's stern faces boat k + 1's bow
-    (clockwise), where boom k will run. Their moorings go in `moorings` if given."""
+    (clockwise), where boom k will run."""
     for i in range(boats):
         a = 2 * math.pi * i / boats  # bearing from the centre, clockwise from north
         boat = world.add_boat(RING_RADIUS_M * math.cos(a), RING_RADIUS_M * math.sin(a),
                               a - math.pi / 2)
-        mooring = Mooring(world, boat)
-        if moorings is not None:
-            moorings.append(mooring)
+        Mooring(world, boat)
     return Formation(world, ContactSensor(world), [BOOM_M] * boats)
 
 
@@ -186,31 +184,24 @@ def test_oil_released_at_closing_goes_in_the_water_with_the_last_boom() -> None:
     assert measure(w.time_s, formation.booms, formation.oil.positions_en_m()).fraction_inside == 1
 
 
-def test_oil_waits_for_the_closing_boom_to_be_paid_out() -> None:
-    # The closing latch leaves the last boom partly on its reel (as when the two closing
-    # boats meet inside the ring): the ring is closed, but the oil goes in only once the
-    # closer has backed off and that boom is all out.
-    w = World(WorldSpec(environment=SCENARIOS["calm"].environment), seed=3)
-    moorings: list[Mooring] = []
-    formation = moored_ring(w, 4, moorings)
-    formation.release_oil_when_closed(
-        sample_disc((0.0, 0.0), 2.0, 50, np.random.default_rng(1)))
-    for docker, target in ((1, 0), (2, 1), (3, 2)):
-        formation.latch(docker, target, deployed=True)
-    closing = formation.latch(3, 0)
-    last = formation.booms[-1]
-    assert closing.giver == 3 and ring_order(boom_lines(formation.booms))
-    assert not last.fully_deployed
-    w.step()
-    assert formation.oil is None
-    # Boat 3 (the giver, its stern to boat 0) is towed ahead, away: the reel pays out.
-    body = w.boats[3].hull.body
-    ahead = body.position + body.rotation_vector * 4.0
-    Tow(w, w.boats[3], moorings[3]).go((ahead.x, ahead.y), 0.3,
-                                       until=lambda: last.fully_deployed)
-    assert last.fully_deployed
-    w.step()
-    assert formation.oil is not None and len(formation.oil.particles) == 50
+def test_oil_waits_until_the_closed_ring_walls_in_its_place() -> None:
+    # The same closed moored ring (radius 6 m) twice. Oil whose place straddles a boom
+    # (a disc of 2 m centred on boat 0, 6 m north: about half of it inside) is not
+    # laid though the ring is closed, however long it stays so; oil at the centre is
+    # laid at the closing latch.
+    for centre, laid in (((0.0, 6.0), False), ((0.0, 0.0), True)):
+        w = World(WorldSpec(environment=SCENARIOS["calm"].environment), seed=3)
+        formation = moored_ring(w, 4)
+        points = sample_disc(centre, 2.0, 200, np.random.default_rng(1))
+        formation.release_oil_when_closed(points)
+        for docker, target in ((1, 0), (2, 1), (3, 2), (3, 0)):
+            formation.latch(docker, target, deployed=True)
+        assert ring_order(boom_lines(formation.booms))
+        for _ in range(round(3.0 / w.spec.dt_s)):
+            w.step()
+        inside = fraction_inside(ring_polygon(boom_lines(formation.booms)), points)
+        assert (formation.oil is not None) is laid, inside
+        assert (inside >= RELEASE_INSIDE) is laid
 
 
 def test_a_chain_is_open_until_it_closes_on_itself() -> None:
