@@ -6,7 +6,8 @@ GLOBAL_POSITION_INT, and loop A, the visual servo on the vision report (IBVS, Eq
 the PID baseline, or SARSA(λ) learning on line, `sarsa_servo`; `DOCK_LAW`). The inner
 loop is the cascade's, unchanged. The dock
 ends in contact (the hull's contact reading, through the boards seam) or aborts on
-`DOCK_TIMEOUT` or on the target unseen for `DOCK_ABORT_S` once it had been acquired;
+`DOCK_TIMEOUT` or on the target unseen for `DOCK_ABORT_S` once it had been acquired and
+its position reports stale as well (while they are fresh loop B flies on them);
 the mode then goes to HOLD and the reason is said (`Autopilot._on_dock_end`).
 
 Speed in loop A is the servo's depth law, u = λ (Z − Z_d) (DOCK_IBVS_GAIN), but never
@@ -56,7 +57,9 @@ PARAMS = (
     ParamDef("DOCK_TIMEOUT", ParamType.REAL32, 60.0, 1.0, 600.0, "s",
              "Docking: abort to HOLD when no contact this long after the dock command."),
     ParamDef("DOCK_ABORT_S", ParamType.REAL32, 5.0, 0.5, 60.0, "s",
-             "Docking: abort to HOLD when the acquired target is unseen this long."),
+             "Docking: abort to HOLD when the acquired target is unseen this long and its "
+             "own position reports are stale too (DOCK_GPS_STALE); while they are fresh, "
+             "loop B steers on them."),
     ParamDef("DOCK_LAW", ParamType.INT32, 0, 0, 2, "",
              "Docking: the visual servo of loop A.",
              values=((0, "IBVS"), (1, "PID"), (2, "SARSA"))),
@@ -149,13 +152,22 @@ class DockLoop:
         if loop is Loop.VISION:
             self.acquired = True
         if self.acquired and (self._last_seen_s is None
-                              or now - self._last_seen_s > self.params.get("DOCK_ABORT_S")):
+                              or now - self._last_seen_s > self.params.get("DOCK_ABORT_S")) \
+                and not self._partner_reported(now):
+            # Unseen, and its own reports stale: nothing left to steer by. While they are
+            # fresh loop B flies on them: at the ring's closing dock the holder, pulled
+            # about by her boom, kept turning her transom away, and the closer, 1-2 m off,
+            # aborted on the camera alone (4 of 7 river seeds failed the ring so).
             return self._finish(False, f"Dock: target {self.partner} lost", now)
         if loop is Loop.VISION:
             return self._servo(report, state)
         if self.sarsa is not None and self.acquired:
             self.sarsa.lost()  # loop A handed back to B: a break for the learner
         return self._approach(state)
+
+    def _partner_reported(self, now_s: float) -> bool:
+        fix = self.partners.position(self.partner)
+        return fix is not None and fix.age_s(now_s) <= self.params.get("DOCK_GPS_STALE")
 
     def _approach(self, state: BodyState) -> Setpoint:
         fix = self.partners.position(self.partner)
