@@ -263,7 +263,7 @@ class Autopilot:
                     demand = STOP
                     self._inner.reset()  # resume from rest, not from an outage-long dt
                 else:
-                    demand = self._inner.update(self._compensated(demand, now), state,
+                    demand = self._inner.update(self._compensated(demand, now, state), state,
                                                 self._gains())
             left, right = mixer.mix_differential(demand.surge, demand.yaw, limit)
         if not (self.armed and isinstance(self.setpoint, HeadingSpeed)):
@@ -271,7 +271,7 @@ class Autopilot:
         self.thrust = (left, right)
         self.boards.command_thrusters(left, right)
 
-    def _compensated(self, target: HeadingSpeed, now: float) -> HeadingSpeed:
+    def _compensated(self, target: HeadingSpeed, now: float, state: BodyState) -> HeadingSpeed:
         """Alg. 2's inner controller on the outer loop's setpoint, while the IMU filter
         is healthy and DIST_ENABLE is on; the outer loop's own setpoint otherwise."""
         health = self.disturbance.health(now)
@@ -287,7 +287,8 @@ class Autopilot:
         if health is not Health.OK or not gains.enabled:
             self.compensator.reset()
             return target
-        return self.compensator.adjust(target, self.disturbance.disturbance_m_s2, now, gains)
+        return self.compensator.adjust(target, self.disturbance.disturbance_m_s2, now, gains,
+                                       state.heading_rad)
 
     def _gains(self) -> HeadingSpeedGains:
         return HeadingSpeedGains.from_params(self.params)

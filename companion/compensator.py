@@ -74,6 +74,7 @@ import math
 from dataclasses import dataclass
 
 from companion.geo import wrap_pi
+from companion.hull_model import DATA_SHEET, HullModel
 from companion.limits import SPEED_MAX_M_S
 from companion.setpoints import HeadingSpeed
 from params import ParamDef, ParamStore, ParamType
@@ -91,12 +92,22 @@ PARAMS = (
     ParamDef("DIST_TC", ParamType.REAL32, 1.0, 0.0, 30.0, "s",
              "Time constant of the low-pass on the disturbance before the compensator "
              "acts on it (0: none)."),
+    ParamDef("DIST_LAW", ParamType.INT32, 0, 0, 1, "",
+             "Compensator law: the paper's Alg. 2 (heading and speed offsets), or the "
+             "force-domain law (the thrust the disturbance asks for, fed forward along "
+             "the bow, the heading turned so the thrust also meets its sideways part).",
+             values=((0, "Alg. 2"), (1, "Force"))),
     ParamDef("DIST_HP_TC", ParamType.REAL32, 5.0, 0.0, 600.0, "s",
              "Time constant of the high-pass on the disturbance: what stays steady longer "
              "is left to the outer loops' integrals (0: none)."),
 )
 
 HEADING_OFFSET_MAX_RAD = 1.0  # Alg. 2: g_x D normalised to −1..+1 rad
+FORCE_LAW_NOMINAL_G_X = 0.4
+"""The g_x the force law's hull figures give at cruise: DIST_GAIN_X / this scales it."""
+FORCE_LAW_MIN_N = 0.5
+"""The least force along the bow α is worked out against (N): keeps atan2 off its
+branch cut when the disturbance pushes her ahead and nothing else is asked of her."""
 
 
 @dataclass(frozen=True)
@@ -106,11 +117,14 @@ class CompensatorGains:
     g_y: float
     tc_s: float
     hp_tc_s: float = 0.0
+    force_law: bool = False
+    """DIST_LAW = 1: `Compensator.adjust` runs the force-domain law, not Alg. 2."""
 
     @staticmethod
     def from_params(p: ParamStore) -> CompensatorGains:
         return CompensatorGains(bool(p.get("DIST_ENABLE")), p.get("DIST_GAIN_X"),
-                                p.get("DIST_GAIN_Y"), p.get("DIST_TC"), p.get("DIST_HP_TC"))
+                                p.get("DIST_GAIN_Y"), p.get("DIST_TC"), p.get("DIST_HP_TC"),
+                                p.get("DIST_LAW") == 1)
 
 
 class Compensator:
@@ -128,10 +142,15 @@ class Compensator:
         self._last_s = None
 
     def adjust(self, target: HeadingSpeed, d_m_s2: tuple[float, float], now_s: float,
-               gains: CompensatorGains) -> HeadingSpeed:
+               gains: CompensatorGains, heading_rad: float | None = None) -> HeadingSpeed:
         """θ_d and ẋ_d from the outer loop's θ_t and ṡ and D_m (along the bow, to
-        starboard, m/s²) measured at `now_s`."""
+        starboard, m/s²) measured at `now_s` with the bow at `heading_rad` (the force
+        law needs it; Alg. 2 does not)."""
         d_fwd, d_stbd = self._band_passed(d_m_s2, now_s, gains)
+        if gains.force_law:
+            if heading_rad is None:
+                raise ValueError("the force-domain law needs the bow's heading")
+            return force_law(target, (d_fwd, d_stbd), heading_rad, gains)
         offset = max(-HEADING_OFFSET_MAX_RAD, min(HEADING_OFFSET_MAX_RAD, gains.g_x * d_stbd))
         theta_d = wrap_pi(target.heading_rad - offset) % (2 * math.pi)   # Alg. 2
         x_d = target.surge_m_s - gains.g_y * d_fwd                      # Alg. 2
@@ -152,6 +171,35 @@ class Compensator:
                                         gains.hp_tc_s)
         return (self.d_lf_m_s2[0] - self.d_slow_m_s2[0],
                 self.d_lf_m_s2[1] - self.d_slow_m_s2[1])
+
+
+def force_law(target: HeadingSpeed, d_m_s2: tuple[float, float], heading_rad: float,
+              gains: CompensatorGains, hull: HullModel = DATA_SHEET) -> HeadingSpeed:
+    """The force-domain law (DIST_LAW = 1): a departure from Alg. 2, see the module's notes.
+
+    F = −M D is the force that cancels the disturbance (body frame, M = diag(m₁₁, m₂₂)).
+    Seen from the outer loop's heading θ_t it has a part along it, F_a, and one to its
+    starboard, F_s. The hull makes force along its bow only, T_a = T₀(ṡ) + F_a, with
+    T₀ the still-water drag at the speed asked for; turned by α from θ_t it puts
+    T_a sin α across, and at speed u the crab adds the hulls' lift Y_δ(u) α,
+    Y_δ = (Y_v + Y_|u|v u) u, so α = atan2(F_s, T_a + Y_δ), capped at ±1 rad. At cruise
+    that is Alg. 2's g_x ≈ 0.4 rad per m/s²; at rest (ṡ = 0, T₀ = 0) it turns the bow
+    into the disturbance, the one way a two-thruster hull can meet a push from the side.
+    The part of F along the bow is handed to the speed loop as a thrust g_y-free
+    feed-forward (`HeadingSpeed.thrust_ff_n`), scaled by g_x / 0.4 with the turn."""
+    scale = gains.g_x / FORCE_LAW_NOMINAL_G_X
+    f_fwd, f_stbd = -(hull.mass_kg + hull.added_mass_surge_kg) * d_m_s2[0], \
+        -(hull.mass_kg + hull.added_mass_sway_kg) * d_m_s2[1]
+    rel = heading_rad - target.heading_rad  # the bow from θ_t, clockwise
+    f_a = f_fwd * math.cos(rel) - f_stbd * math.sin(rel)
+    f_s = f_fwd * math.sin(rel) + f_stbd * math.cos(rel)
+    u = abs(target.surge_m_s)
+    t_0 = hull.surge_lin * u + hull.surge_quad * u * u
+    y_delta = (hull.sway_lin + hull.sway_lift * u) * u
+    alpha = math.atan2(scale * f_s, max(FORCE_LAW_MIN_N, t_0 + scale * f_a + y_delta))
+    alpha = max(-HEADING_OFFSET_MAX_RAD, min(HEADING_OFFSET_MAX_RAD, alpha))
+    theta_d = (target.heading_rad + alpha) % (2 * math.pi)
+    return HeadingSpeed(theta_d, target.surge_m_s, scale * f_fwd)
 
 
 def _first_order(state: tuple[float, float] | None, d: tuple[float, float], dt_s: float,

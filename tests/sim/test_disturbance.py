@@ -10,8 +10,14 @@ import pytest
 
 from companion.autopilot import StatusText
 from companion.boards import SensorFrame
-from companion.compensator import Compensator, CompensatorGains
+from companion.compensator import (
+    HEADING_OFFSET_MAX_RAD,
+    Compensator,
+    CompensatorGains,
+    force_law,
+)
 from companion.disturbance import Health
+from companion.geo import wrap_pi
 from companion.hull_model import DATA_SHEET
 from companion.modes import Mode
 from companion.setpoints import HeadingSpeed
@@ -110,6 +116,56 @@ def test_inner_controller_is_algorithm_2() -> None:
     assert out.surge_m_s == pytest.approx(0.9)
     out = Compensator().adjust(HeadingSpeed(0.5, 1.0), (0.0, -3.0), 0.0, gains)
     assert out.heading_rad == pytest.approx(1.5)  # offset held at 1 rad
+
+
+FORCE = CompensatorGains(True, g_x=0.4, g_y=0.0, tc_s=0.0, force_law=True)
+M_11 = DATA_SHEET.mass_kg + DATA_SHEET.added_mass_surge_kg  # 16.5 kg
+M_22 = DATA_SHEET.mass_kg + DATA_SHEET.added_mass_sway_kg  # 37.5 kg
+
+
+def _push_d_m_s2(east_n: float, heading_rad: float) -> tuple[float, float]:
+    """D in the body frame (fwd, stbd) of a steady force `east_n` (N) setting east on a
+    hull whose bow is at `heading_rad`: its part along each axis over that axis's mass."""
+    return east_n * math.sin(heading_rad) / M_11, east_n * math.cos(heading_rad) / M_22
+
+
+def test_force_law_at_rest_turns_the_bow_into_a_push_from_the_side() -> None:
+    """At rest, bow north, a 7.5 N push setting east: D = (0, 0.2) m/s², F = −M D = 7.5 N
+    to port. Nothing ahead to lean on (T₀ = 0, Y_δ = 0): α = atan2(−7.5, 0.5 N floor)
+    = −1.50 rad, held at −1 rad, so the bow turns to port, up into the push; the push
+    has no part along the bow yet, so nothing is fed to the thrusters."""
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
+    assert out.surge_m_s == 0.0
+    assert out.thrust_ff_n == pytest.approx(0.0, abs=1e-12)
+    # Turned to −1 rad, the same push: D = (7.5 sin(−1) / 16.5, 7.5 cos(−1) / 37.5),
+    # F = (6.31 N ahead, 4.05 N to port). Seen from θ_t (north) it is still 7.5 N
+    # across and 0 along, so she holds the turn and thrusts 7.5 sin 1 = 6.31 N ahead.
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, -1.0), -1.0, FORCE)
+    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
+    assert out.thrust_ff_n == pytest.approx(7.5 * math.sin(1.0))
+
+
+def test_force_law_at_cruise_leans_as_much_as_algorithm_2() -> None:
+    """At 1 m/s the hull's drag T₀ = 6 + 14 = 20 N and the crab's lift Y_δ = (25 + 50)
+    = 75 N per rad: a 0.1 m/s² push to starboard (F_s = −3.75 N) turns her by
+    atan2(−3.75, 95) = −0.0394 rad, Alg. 2's −g_x D = −0.04 within 2 %; a push from
+    astern (D ahead 0.1 m/s²) is met by 1.65 N of thrust astern, not by a slower speed."""
+    out = force_law(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0, FORCE)
+    assert wrap_pi(out.heading_rad) == pytest.approx(math.atan2(-3.75, 95.0))
+    alg2 = Compensator().adjust(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0,
+                                CompensatorGains(True, 0.4, 0.0, 0.0))
+    assert wrap_pi(out.heading_rad) == pytest.approx(wrap_pi(alg2.heading_rad), rel=0.02)
+    out = force_law(HeadingSpeed(0.0, 1.0), (0.1, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(0.0)
+    assert out.surge_m_s == 1.0 and out.thrust_ff_n == pytest.approx(-1.65)
+
+
+def test_force_law_needs_the_bow_and_is_chosen_by_dist_law() -> None:
+    with pytest.raises(ValueError, match="heading"):
+        Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE)
+    out = Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE, 0.0)
+    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
 
 
 class FaultyBoards:
