@@ -59,6 +59,19 @@ same runs with the simulator's true disturbance put in place of the estimate, "o
   g_y = 0.5-1 s without the high-pass and the speed adjustment in the speed loop's
   feed-forward were each worse at station keeping (1.0-2.1 m against 0.67-0.93 m).
 
+* The force-domain law (DIST_LAW = 1, `force_law`): the heading turned by
+  atan2(F_s, T_a + Y_δ) for F = −M D, so that at cruise it leans as Alg. 2 does and at
+  rest, where Alg. 2's cruise gain is all it has, it leans by the force balance.
+  Screened in the river, seeds 0-7, station keeping 300 s with a perfect position
+  (p95, off 0.762 m) and the leg with RTK GPS (RMS, off 0.185 m), ratios on/off,
+  estimate / oracle: Alg. 2 1.04× / 0.97× and 0.77× / 0.72×; the force law as first
+  written (0.5 N floor, F's part along the bow fed forward to the speed loop as a
+  thrust) 3.6× / 17× and 0.78× / 0.73×, its bow flipping between ±1 rad at rest;
+  20 N floor with the thrust 1.11× / 0.99×; 20 N floor without it (this law)
+  0.94× / 0.92× and 0.77× / 0.72×. The thrust at rest is rectified: the brake lets
+  no astern thrust through while she is not surely moving ahead, so a push's
+  zero-mean swing nets thrust ahead. No law reaches 0.6× at station keeping.
+
 So it stays off by default (DIST_ENABLE = 0): it helps on a leg and not at station
 keeping, where with RTK it is worse. (With it on, the at-sea, disturbance, docking,
 pymavlink-GCS and chain-mission SITL tests all pass.) The ≤ 0.6× the issue aims at is
@@ -94,8 +107,8 @@ PARAMS = (
              "acts on it (0: none)."),
     ParamDef("DIST_LAW", ParamType.INT32, 0, 0, 1, "",
              "Compensator law: the paper's Alg. 2 (heading and speed offsets), or the "
-             "force-domain law (the thrust the disturbance asks for, fed forward along "
-             "the bow, the heading turned so the thrust also meets its sideways part).",
+             "force-domain law (the heading turned so the thrust along the bow also "
+             "meets the sideways part of the force the disturbance asks for).",
              values=((0, "Alg. 2"), (1, "Force"))),
     ParamDef("DIST_HP_TC", ParamType.REAL32, 5.0, 0.0, 600.0, "s",
              "Time constant of the high-pass on the disturbance: what stays steady longer "
@@ -105,9 +118,12 @@ PARAMS = (
 HEADING_OFFSET_MAX_RAD = 1.0  # Alg. 2: g_x D normalised to −1..+1 rad
 FORCE_LAW_NOMINAL_G_X = 0.4
 """The g_x the force law's hull figures give at cruise: DIST_GAIN_X / this scales it."""
-FORCE_LAW_MIN_N = 0.5
-"""The least force along the bow α is worked out against (N): keeps atan2 off its
-branch cut when the disturbance pushes her ahead and nothing else is asked of her."""
+FORCE_LAW_MIN_N = 20.0
+"""The least force along the bow α is worked out against (N), the hull's drag at
+1 m/s. At rest nothing else is there (T₀ = Y_δ = 0): with 0.5 N, what it first was,
+any sideways push over 0.8 N held the bow at ±1 rad, flipping with the push's sign
+(43 % of the ticks at station keeping), and she held station 3.6× worse than off;
+with 20 N the lean at rest is F_s / 20 N, 1.9 rad per m/s², 0.94× (module notes)."""
 
 
 @dataclass(frozen=True)
@@ -182,24 +198,24 @@ def force_law(target: HeadingSpeed, d_m_s2: tuple[float, float], heading_rad: fl
     starboard, F_s. The hull makes force along its bow only, T_a = T₀(ṡ) + F_a, with
     T₀ the still-water drag at the speed asked for; turned by α from θ_t it puts
     T_a sin α across, and at speed u the crab adds the hulls' lift Y_δ(u) α,
-    Y_δ = (Y_v + Y_|u|v u) u, so α = atan2(F_s, T_a + Y_δ), capped at ±1 rad. At cruise
-    that is Alg. 2's g_x ≈ 0.4 rad per m/s²; at rest (ṡ = 0, T₀ = 0) it turns the bow
-    into the disturbance, the one way a two-thruster hull can meet a push from the side.
-    The part of F along the bow is handed to the speed loop as a thrust g_y-free
-    feed-forward (`HeadingSpeed.thrust_ff_n`), scaled by g_x / 0.4 with the turn."""
+    Y_δ = (Y_v + Y_|u|v u) u, so α = atan2(F_s, T_a + Y_δ), the denominator at least
+    `FORCE_LAW_MIN_N`, α capped at ±1 rad. At cruise that is Alg. 2's g_x ≈ 0.4 rad per
+    m/s²; at rest (ṡ = 0, T₀ = 0) it turns the bow further into a push from the side,
+    the one way a two-thruster hull can meet it. F_s and F_a are scaled by g_x / 0.4.
+    The speed is the outer loop's: F's part along the bow is left to the speed PI (fed
+    forward as a thrust it made station keeping worse, see the module's notes)."""
     scale = gains.g_x / FORCE_LAW_NOMINAL_G_X
-    f_fwd, f_stbd = -(hull.mass_kg + hull.added_mass_surge_kg) * d_m_s2[0], \
-        -(hull.mass_kg + hull.added_mass_sway_kg) * d_m_s2[1]
+    f_fwd = -(hull.mass_kg + hull.added_mass_surge_kg) * d_m_s2[0]   # F = −M D
+    f_stbd = -(hull.mass_kg + hull.added_mass_sway_kg) * d_m_s2[1]
     rel = heading_rad - target.heading_rad  # the bow from θ_t, clockwise
-    f_a = f_fwd * math.cos(rel) - f_stbd * math.sin(rel)
+    f_a = f_fwd * math.cos(rel) - f_stbd * math.sin(rel)  # F in θ_t's frame
     f_s = f_fwd * math.sin(rel) + f_stbd * math.cos(rel)
     u = abs(target.surge_m_s)
     t_0 = hull.surge_lin * u + hull.surge_quad * u * u
     y_delta = (hull.sway_lin + hull.sway_lift * u) * u
     alpha = math.atan2(scale * f_s, max(FORCE_LAW_MIN_N, t_0 + scale * f_a + y_delta))
     alpha = max(-HEADING_OFFSET_MAX_RAD, min(HEADING_OFFSET_MAX_RAD, alpha))
-    theta_d = (target.heading_rad + alpha) % (2 * math.pi)
-    return HeadingSpeed(theta_d, target.surge_m_s, scale * f_fwd)
+    return HeadingSpeed((target.heading_rad + alpha) % (2 * math.pi), target.surge_m_s)
 
 
 def _first_order(state: tuple[float, float] | None, d: tuple[float, float], dt_s: float,

@@ -22,8 +22,7 @@ more than stops her within one inner-loop period T:
 with a_full the deceleration of full astern thrust, so the surge predicted after the
 period, u_lo - a_full |τ_u| T, stays ≥ 0. While she moves astern towards a setpoint
 ahead, reverse thrust would only speed her astern.
-The disturbance compensator (`companion.compensator`) leans the setpoint's heading and
-speed; its force-domain law also hands a thrust to add, which goes in as a force.
+The disturbance compensator of the paper's Alg. 2 joins this loop in a later issue.
 """
 
 from __future__ import annotations
@@ -32,7 +31,6 @@ import math
 from dataclasses import dataclass
 
 from companion.geo import wrap_pi
-from companion.hull_model import DATA_SHEET, HullModel
 from companion.loop_rates import INNER_LOOP
 from companion.navigation import BodyState
 from companion.setpoints import HeadingSpeed, SurgeYaw
@@ -113,8 +111,6 @@ class HeadingSpeedController:
         lo, hi = self.INTEGRAL_LIMITS
         integral = min(hi, max(lo, self.speed_integral + gains.speed_i * e_u * dt))
         surge = gains.speed_ff * u_d + gains.speed_p * e_u + integral
-        if sp.thrust_ff_n:
-            surge = with_thrust_added(surge, sp.thrust_ff_n)
         clipped = False
         if u_d >= 0 and surge < 0:
             most = brake_limit(u, nav.surge_sigma_m_s)
@@ -139,15 +135,6 @@ class HeadingSpeedController:
         else:
             self._surge_lf_m_s += dt / (tau_s + dt) * (u - self._surge_lf_m_s)
         return self._surge_lf_m_s
-
-
-def with_thrust_added(demand: float, thrust_n: float, hull: HullModel = DATA_SHEET) -> float:
-    """The surge demand whose two thrusters' force is the force of `demand` plus
-    `thrust_n` (N): added as a force, because thrust grows as the square of the demand."""
-    total_n = 2.0 * hull.thrust_n(demand) + thrust_n
-    each_n = total_n / 2.0
-    top_n = hull.max_thrust_ahead_n if each_n >= 0 else hull.max_thrust_astern_n
-    return math.copysign(math.sqrt(min(1.0, abs(each_n) / top_n)), each_n)
 
 
 def brake_limit(surge_m_s: float, sigma_m_s: float,

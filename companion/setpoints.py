@@ -21,9 +21,6 @@ class HeadingSpeed:
     """ψ_d, clockwise from north."""
     surge_m_s: float
     """u_d over ground along the bow; negative asks to go astern."""
-    thrust_ff_n: float = 0.0
-    """Force (N, ahead) the inner loop adds to its speed loop's thrust: the disturbance
-    compensator's feed-forward (`companion.compensator`), 0 from every outer loop."""
 
 
 @dataclass(frozen=True)

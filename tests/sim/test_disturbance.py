@@ -11,6 +11,7 @@ import pytest
 from companion.autopilot import StatusText
 from companion.boards import SensorFrame
 from companion.compensator import (
+    FORCE_LAW_MIN_N,
     HEADING_OFFSET_MAX_RAD,
     Compensator,
     CompensatorGains,
@@ -131,26 +132,40 @@ def _push_d_m_s2(east_n: float, heading_rad: float) -> tuple[float, float]:
 
 def test_force_law_at_rest_turns_the_bow_into_a_push_from_the_side() -> None:
     """At rest, bow north, a 7.5 N push setting east: D = (0, 0.2) m/s², F = −M D = 7.5 N
-    to port. Nothing ahead to lean on (T₀ = 0, Y_δ = 0): α = atan2(−7.5, 0.5 N floor)
-    = −1.50 rad, held at −1 rad, so the bow turns to port, up into the push; the push
-    has no part along the bow yet, so nothing is fed to the thrusters."""
+    to port. Nothing ahead to lean on (T₀ = 0, Y_δ = 0), so α = atan2(−7.5, 20 N floor)
+    = −0.359 rad: the bow turns to port, up into the push, and the speed stays the
+    outer loop's."""
+    alpha = math.atan2(-7.5, FORCE_LAW_MIN_N)
     out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, 0.0), 0.0, FORCE)
-    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
+    assert out.heading_rad == pytest.approx(2 * math.pi + alpha)
     assert out.surge_m_s == 0.0
-    assert out.thrust_ff_n == pytest.approx(0.0, abs=1e-12)
-    # Turned to −1 rad, the same push: D = (7.5 sin(−1) / 16.5, 7.5 cos(−1) / 37.5),
-    # F = (6.31 N ahead, 4.05 N to port). Seen from θ_t (north) it is still 7.5 N
-    # across and 0 along, so she holds the turn and thrusts 7.5 sin 1 = 6.31 N ahead.
-    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, -1.0), -1.0, FORCE)
-    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
-    assert out.thrust_ff_n == pytest.approx(7.5 * math.sin(1.0))
+    # Turned, the same push reads differently in the body frame, D = (7.5 sin α / 16.5,
+    # 7.5 cos α / 37.5), but seen from θ_t (north) it is still 7.5 N across and none
+    # along: she holds the same turn.
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, alpha), alpha, FORCE)
+    assert out.heading_rad == pytest.approx(2 * math.pi + alpha)
+    # Turned the other way by the outer loop (θ_t = 0.5 rad, bow still north), the turn
+    # is worked out from θ_t: the push is 7.5 cos 0.5 across and 7.5 sin 0.5 against.
+    out = force_law(HeadingSpeed(0.5, 0.0), _push_d_m_s2(7.5, 0.0), 0.0, FORCE)
+    f_a, f_s = -7.5 * math.sin(0.5), -7.5 * math.cos(0.5)
+    assert out.heading_rad == pytest.approx(0.5 + math.atan2(f_s, max(20.0, f_a)))
+
+
+def test_force_law_at_rest_leans_in_proportion_to_a_small_push() -> None:
+    """0.75 N from the side at rest: α = atan2(−0.75, 20) = −0.0375 rad. (With the first
+    0.5 N floor it was −0.98 rad: every small push flung the bow a radian, and the sign
+    of a zero-mean swing flipped it from side to side.) A push held at 1 rad."""
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(0.75, 0.0), 0.0, FORCE)
+    assert wrap_pi(out.heading_rad) == pytest.approx(math.atan2(-0.75, 20.0))
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(-60.0, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(HEADING_OFFSET_MAX_RAD)
 
 
 def test_force_law_at_cruise_leans_as_much_as_algorithm_2() -> None:
     """At 1 m/s the hull's drag T₀ = 6 + 14 = 20 N and the crab's lift Y_δ = (25 + 50)
     = 75 N per rad: a 0.1 m/s² push to starboard (F_s = −3.75 N) turns her by
-    atan2(−3.75, 95) = −0.0394 rad, Alg. 2's −g_x D = −0.04 within 2 %; a push from
-    astern (D ahead 0.1 m/s²) is met by 1.65 N of thrust astern, not by a slower speed."""
+    atan2(−3.75, 95) = −0.0394 rad, Alg. 2's −g_x D = −0.04 within 2 %; a push along
+    the bow does not turn her, and the speed is left to the speed PI."""
     out = force_law(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0, FORCE)
     assert wrap_pi(out.heading_rad) == pytest.approx(math.atan2(-3.75, 95.0))
     alg2 = Compensator().adjust(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0,
@@ -158,14 +173,14 @@ def test_force_law_at_cruise_leans_as_much_as_algorithm_2() -> None:
     assert wrap_pi(out.heading_rad) == pytest.approx(wrap_pi(alg2.heading_rad), rel=0.02)
     out = force_law(HeadingSpeed(0.0, 1.0), (0.1, 0.0), 0.0, FORCE)
     assert out.heading_rad == pytest.approx(0.0)
-    assert out.surge_m_s == 1.0 and out.thrust_ff_n == pytest.approx(-1.65)
+    assert out.surge_m_s == 1.0
 
 
 def test_force_law_needs_the_bow_and_is_chosen_by_dist_law() -> None:
     with pytest.raises(ValueError, match="heading"):
         Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE)
     out = Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE, 0.0)
-    assert out.heading_rad == pytest.approx(2 * math.pi - HEADING_OFFSET_MAX_RAD)
+    assert out.heading_rad == pytest.approx(2 * math.pi + math.atan2(-7.5, 20.0))
 
 
 class FaultyBoards:

@@ -13,9 +13,7 @@ from companion.heading_speed import (
     HeadingSpeedController,
     HeadingSpeedGains,
     brake_limit,
-    with_thrust_added,
 )
-from companion.hull_model import DATA_SHEET
 from companion.limits import SPEED_MAX_M_S
 from companion.loop_rates import GUIDANCE, INNER_LOOP, Schedule
 from companion.manual import ManualLoop, Sticks
@@ -145,28 +143,6 @@ def test_the_speed_pi_acts_on_the_wave_filtered_surge() -> None:
     stop = HeadingSpeed(0.0, 0.0)
     pi.update(stop, state(0.0, surge_m_s=0.5), gains)
     assert pi.update(stop, state(0.05, surge_m_s=-0.05), gains).surge >= 0.0
-
-
-def test_thrust_is_added_as_a_force_not_as_demand() -> None:
-    """Thrust is 12 N c|c| ahead, 8.4 N astern, per thruster. Demand 0.5 makes 2 × 3 N;
-    6 N more is 6 N each, demand √(6 / 12) = 0.707 (not 0.5 plus a linear share);
-    12 N astern leaves 3 N astern each, −√(3 / 8.4); more than the thrusters have is
-    full demand, and adding nothing changes nothing."""
-    assert with_thrust_added(0.5, 6.0) == pytest.approx(math.sqrt(0.5))
-    assert with_thrust_added(0.5, -12.0) == pytest.approx(-math.sqrt(3.0 / 8.4))
-    assert with_thrust_added(0.5, 100.0) == 1.0
-    assert with_thrust_added(-0.3, -100.0) == -1.0
-    assert with_thrust_added(0.5, 0.0) == pytest.approx(0.5)
-    assert with_thrust_added(-0.4, 0.0) == pytest.approx(-0.4)
-    assert 2 * DATA_SHEET.thrust_n(with_thrust_added(0.2, 3.0)) == pytest.approx(
-        2 * DATA_SHEET.thrust_n(0.2) + 3.0)
-
-
-def test_the_speed_loop_adds_the_setpoints_thrust_feed_forward() -> None:
-    """At rest with nothing asked (τ = 0) a 6 N feed-forward ahead is 3 N a thruster,
-    demand 0.5; astern at rest it is held by the brake (she is not surely moving)."""
-    assert one_step(HeadingSpeed(0.0, 0.0, 6.0), state()).surge == pytest.approx(0.5)
-    assert one_step(HeadingSpeed(0.0, 0.0, -6.0), state()).surge == 0.0
 
 
 def test_speed_tapers_near_the_waypoint() -> None:
