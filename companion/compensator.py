@@ -70,7 +70,14 @@ same runs with the simulator's true disturbance put in place of the estimate, "o
   20 N floor with the thrust 1.11× / 0.99×; 20 N floor without it (this law)
   0.94× / 0.92× and 0.77× / 0.72×. The thrust at rest is rectified: the brake lets
   no astern thrust through while she is not surely moving ahead, so a push's
-  zero-mean swing nets thrust ahead. No law reaches 0.6× at station keeping.
+  zero-mean swing nets thrust ahead. At the bench's size (same seeds, on/off, this
+  law with the estimate): station keeping 10 min, seeds 0-9, perfect position 0.93×
+  (0.681 against 0.735 m, 9 seeds of 10 better; Alg. 2 on the same seeds 0.98×),
+  RTK 0.90× (0.697 / 0.776 m, 7 of 10; Alg. 2 1.10×), standard GPS 0.99× (4.13 /
+  4.17 m); the leg, seeds 0-19, RTK 0.88× (0.136 / 0.154 m, 14 of 20 better, one
+  2.5× worse; Alg. 2 the same to ±0.05× seed by seed: at cruise the two are one
+  law), standard GPS 1.01×. Better than Alg. 2 at station keeping, but far from
+  0.6× and not better on every case, so DIST_LAW stays 0.
 
 So it stays off by default (DIST_ENABLE = 0): it helps on a leg and not at station
 keeping, where with RTK it is worse. (With it on, the at-sea, disturbance, docking,

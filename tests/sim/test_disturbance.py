@@ -183,6 +183,37 @@ def test_force_law_needs_the_bow_and_is_chosen_by_dist_law() -> None:
     assert out.heading_rad == pytest.approx(2 * math.pi + math.atan2(-7.5, 20.0))
 
 
+def test_autopilot_runs_the_force_law_on_the_bow_the_navigation_gives() -> None:
+    """DIST_LAW = 1 in the river, no low- or high-pass: the autopilot's compensated
+    setpoint is `force_law` of the filter's D at the navigation's heading (the bow, not
+    the setpoint's), and Alg. 2's with DIST_LAW = 0."""
+    sea = AtSea(SCENARIOS["river"].environment, seed=1)
+    ap = sea.ap
+    for name, value in (("DIST_ENABLE", 1), ("DIST_LAW", 1), ("DIST_TC", 0.0),
+                        ("DIST_HP_TC", 0.0)):
+        ap.params.set(name, value)
+    sea.run(4.0)
+    assert ap.arm().accepted and ap.set_mode(Mode.LOITER).accepted
+    sea.run(20.0)
+    now = sea.world.time_s
+    state = ap.nav.state(now)
+    assert state is not None and ap.disturbance.health(now) is Health.OK
+    target = HeadingSpeed((state.heading_rad + 0.5) % (2 * math.pi), 0.0)
+    gains = CompensatorGains.from_params(ap.params)
+    assert gains.force_law
+    ap.compensator.reset()
+    got = ap._compensated(target, now, state)
+    want = force_law(target, ap.disturbance.disturbance_m_s2, state.heading_rad, gains)
+    assert got == want
+    assert got != force_law(target, ap.disturbance.disturbance_m_s2, target.heading_rad,
+                            gains)
+    ap.params.set("DIST_LAW", 0)
+    ap.compensator.reset()
+    alg2 = Compensator().adjust(target, ap.disturbance.disturbance_m_s2, now,
+                                CompensatorGains.from_params(ap.params))
+    assert ap._compensated(target, now, state) == alg2
+
+
 class FaultyBoards:
     """The simulator's boards with a fault injected into what they deliver."""
 
