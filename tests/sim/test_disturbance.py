@@ -10,8 +10,15 @@ import pytest
 
 from companion.autopilot import StatusText
 from companion.boards import SensorFrame
-from companion.compensator import Compensator, CompensatorGains
+from companion.compensator import (
+    FORCE_LAW_MIN_N,
+    HEADING_OFFSET_MAX_RAD,
+    Compensator,
+    CompensatorGains,
+    force_law,
+)
 from companion.disturbance import Health
+from companion.geo import wrap_pi
 from companion.hull_model import DATA_SHEET
 from companion.modes import Mode
 from companion.setpoints import HeadingSpeed
@@ -110,6 +117,101 @@ def test_inner_controller_is_algorithm_2() -> None:
     assert out.surge_m_s == pytest.approx(0.9)
     out = Compensator().adjust(HeadingSpeed(0.5, 1.0), (0.0, -3.0), 0.0, gains)
     assert out.heading_rad == pytest.approx(1.5)  # offset held at 1 rad
+
+
+FORCE = CompensatorGains(True, g_x=0.4, g_y=0.0, tc_s=0.0, force_law=True)
+M_11 = DATA_SHEET.mass_kg + DATA_SHEET.added_mass_surge_kg  # 16.5 kg
+M_22 = DATA_SHEET.mass_kg + DATA_SHEET.added_mass_sway_kg  # 37.5 kg
+
+
+def _push_d_m_s2(east_n: float, heading_rad: float) -> tuple[float, float]:
+    """D in the body frame (fwd, stbd) of a steady force `east_n` (N) setting east on a
+    hull whose bow is at `heading_rad`: its part along each axis over that axis's mass."""
+    return east_n * math.sin(heading_rad) / M_11, east_n * math.cos(heading_rad) / M_22
+
+
+def test_force_law_at_rest_turns_the_bow_into_a_push_from_the_side() -> None:
+    """At rest, bow north, a 7.5 N push setting east: D = (0, 0.2) m/s², F = −M D = 7.5 N
+    to port. Nothing ahead to lean on (T₀ = 0, Y_δ = 0), so α = atan2(−7.5, 20 N floor)
+    = −0.359 rad: the bow turns to port, up into the push, and the speed stays the
+    outer loop's."""
+    alpha = math.atan2(-7.5, FORCE_LAW_MIN_N)
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(2 * math.pi + alpha)
+    assert out.surge_m_s == 0.0
+    # Turned, the same push reads differently in the body frame, D = (7.5 sin α / 16.5,
+    # 7.5 cos α / 37.5), but seen from θ_t (north) it is still 7.5 N across and none
+    # along: she holds the same turn.
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(7.5, alpha), alpha, FORCE)
+    assert out.heading_rad == pytest.approx(2 * math.pi + alpha)
+    # Turned the other way by the outer loop (θ_t = 0.5 rad, bow still north), the turn
+    # is worked out from θ_t: the push is 7.5 cos 0.5 across and 7.5 sin 0.5 against.
+    out = force_law(HeadingSpeed(0.5, 0.0), _push_d_m_s2(7.5, 0.0), 0.0, FORCE)
+    f_a, f_s = -7.5 * math.sin(0.5), -7.5 * math.cos(0.5)
+    assert out.heading_rad == pytest.approx(0.5 + math.atan2(f_s, max(20.0, f_a)))
+
+
+def test_force_law_at_rest_leans_in_proportion_to_a_small_push() -> None:
+    """0.75 N from the side at rest: α = atan2(−0.75, 20) = −0.0375 rad. (With the first
+    0.5 N floor it was −0.98 rad: every small push flung the bow a radian, and the sign
+    of a zero-mean swing flipped it from side to side.) A push held at 1 rad."""
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(0.75, 0.0), 0.0, FORCE)
+    assert wrap_pi(out.heading_rad) == pytest.approx(math.atan2(-0.75, 20.0))
+    out = force_law(HeadingSpeed(0.0, 0.0), _push_d_m_s2(-60.0, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(HEADING_OFFSET_MAX_RAD)
+
+
+def test_force_law_at_cruise_leans_as_much_as_algorithm_2() -> None:
+    """At 1 m/s the hull's drag T₀ = 6 + 14 = 20 N and the crab's lift Y_δ = (25 + 50)
+    = 75 N per rad: a 0.1 m/s² push to starboard (F_s = −3.75 N) turns her by
+    atan2(−3.75, 95) = −0.0394 rad, Alg. 2's −g_x D = −0.04 within 2 %; a push along
+    the bow does not turn her, and the speed is left to the speed PI."""
+    out = force_law(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0, FORCE)
+    assert wrap_pi(out.heading_rad) == pytest.approx(math.atan2(-3.75, 95.0))
+    alg2 = Compensator().adjust(HeadingSpeed(0.0, 1.0), (0.0, 0.1), 0.0,
+                                CompensatorGains(True, 0.4, 0.0, 0.0))
+    assert wrap_pi(out.heading_rad) == pytest.approx(wrap_pi(alg2.heading_rad), rel=0.02)
+    out = force_law(HeadingSpeed(0.0, 1.0), (0.1, 0.0), 0.0, FORCE)
+    assert out.heading_rad == pytest.approx(0.0)
+    assert out.surge_m_s == 1.0
+
+
+def test_force_law_needs_the_bow_and_is_chosen_by_dist_law() -> None:
+    with pytest.raises(ValueError, match="heading"):
+        Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE)
+    out = Compensator().adjust(HeadingSpeed(0.0, 0.0), (0.0, 0.2), 0.0, FORCE, 0.0)
+    assert out.heading_rad == pytest.approx(2 * math.pi + math.atan2(-7.5, 20.0))
+
+
+def test_autopilot_runs_the_force_law_on_the_bow_the_navigation_gives() -> None:
+    """DIST_LAW = 1 in the river, no low- or high-pass: the autopilot's compensated
+    setpoint is `force_law` of the filter's D at the navigation's heading (the bow, not
+    the setpoint's), and Alg. 2's with DIST_LAW = 0."""
+    sea = AtSea(SCENARIOS["river"].environment, seed=1)
+    ap = sea.ap
+    for name, value in (("DIST_ENABLE", 1), ("DIST_LAW", 1), ("DIST_TC", 0.0),
+                        ("DIST_HP_TC", 0.0)):
+        ap.params.set(name, value)
+    sea.run(4.0)
+    assert ap.arm().accepted and ap.set_mode(Mode.LOITER).accepted
+    sea.run(20.0)
+    now = sea.world.time_s
+    state = ap.nav.state(now)
+    assert state is not None and ap.disturbance.health(now) is Health.OK
+    target = HeadingSpeed((state.heading_rad + 0.5) % (2 * math.pi), 0.0)
+    gains = CompensatorGains.from_params(ap.params)
+    assert gains.force_law
+    ap.compensator.reset()
+    got = ap._compensated(target, now, state)
+    want = force_law(target, ap.disturbance.disturbance_m_s2, state.heading_rad, gains)
+    assert got == want
+    assert got != force_law(target, ap.disturbance.disturbance_m_s2, target.heading_rad,
+                            gains)
+    ap.params.set("DIST_LAW", 0)
+    ap.compensator.reset()
+    alg2 = Compensator().adjust(target, ap.disturbance.disturbance_m_s2, now,
+                                CompensatorGains.from_params(ap.params))
+    assert ap._compensated(target, now, state) == alg2
 
 
 class FaultyBoards:
