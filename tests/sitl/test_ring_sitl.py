@@ -43,9 +43,11 @@ AFTER_CLOSE_S = 600.0
 
 
 @pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
-@pytest.mark.xfail(reason="issue 11 is open: the ring closes over MAVLink (4/4 docks), but "
-                   "the closer's last NAV_SEPARATE stalls and the formation stops, and the "
-                   "collapsed ring holds far less than 95 % of the oil", strict=False)
+@pytest.mark.xfail(reason="issue 11 is open: over river seeds 1-8 the ring closed on 7 and "
+                   "each closed ring held 95-98 % of the oil 120 s on; a run fails when a "
+                   "separating boat finds a neighbour in its way (seed 3), or when the "
+                   "closer's last separation stalls short and the ring never walls in the "
+                   "spill, so no oil is laid (seed 11, the one run here)", strict=False)
 @pytest.mark.timeout(2400)  # about 15 simulated minutes with vision: 15-25 wall here
 def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
     from mission.demo import run
