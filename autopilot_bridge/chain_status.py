@@ -41,12 +41,11 @@ def chain_fields(ap: Autopilot) -> tuple[int, int, int, int, int, int]:
     """(formation_id, seq, command, state, partner, progress) of this boat's step."""
     ex = ap.executor
     items = ex.items
-    formation = next((int(i.param1) for i in items
-                      if i.command == chain.WAIT_FORMATION_START), 0)
+    formation, last_chain = ex.chain_summary
     running_item = ex.has_items and ex.current < len(items)
     seq = ex.current if running_item else NO_ITEM
     command = items[ex.current].command if running_item else 0
-    has_chain = any(i.command in chain.CHAIN_COMMANDS for i in items)
+    has_chain = last_chain >= 0
     partner = progress = 0
     if ex.failed is not None:
         state = ChainState.FAILED
@@ -68,7 +67,7 @@ def chain_fields(ap: Autopilot) -> tuple[int, int, int, int, int, int]:
                 else ChainState.HOLDING_TARGET
         else:
             state, partner, progress = report.state, report.partner, report.progress
-    elif any(i.command in chain.CHAIN_COMMANDS for i in items[ex.current:]):
+    elif ex.current <= last_chain:  # a chain item still to come
         state = ChainState.TRANSIT
     else:
         state = ChainState.DONE

@@ -14,7 +14,7 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 from companion.geo import distance_bearing
-from mission.chain import CHAIN_COMMANDS
+from mission.chain import CHAIN_COMMANDS, WAIT_FORMATION_START
 from mission.items import (
     DO_CHANGE_SPEED,
     DO_JUMP,
@@ -94,8 +94,14 @@ class MissionExecutor:
     def __init__(self, items: list[MissionItem], first_seq: int = 0,
                  chain: ChainSteps | None = None) -> None:
         """`first_seq` is 1 under ArduPilot's convention that item 0 is home. Without
-        `chain` a chain-formation item keeps station where it found her, never done."""
-        self.items = items
+        `chain` a chain-formation item keeps station where it found her, never done.
+        `items` is this executor's for its whole life: a new mission is a new executor
+        (`Autopilot.mission_replaced`), which is what lets `chain_summary` be read once."""
+        self._items = items
+        self.chain_summary = _chain_summary(items)
+        """(formation id of the first formation start or 0, seq of the last chain item
+        or -1): what CORRAL_CHAIN_STATUS reads off the whole list on every turn of the
+        I/O loop, here found once per mission."""
         self.chain = chain
         self.failed: str | None = None
         """Why the mission stopped on the current item (a chain step failed), or None."""
@@ -108,8 +114,14 @@ class MissionExecutor:
         self._held_at: NavTarget | None = None
 
     @property
+    def items(self) -> list[MissionItem]:
+        """The mission, read-only: assigning another list would leave `chain_summary`
+        describing the old one."""
+        return self._items
+
+    @property
     def has_items(self) -> bool:
-        return len(self.items) > self.first_seq
+        return len(self._items) > self.first_seq
 
     def set_current(self, seq: int) -> None:
         self.current = seq
@@ -129,15 +141,15 @@ class MissionExecutor:
         events: list[MissionEvent] = []
         if self.failed is not None:
             return self._held_at, events
-        for _ in range(len(self.items) + 1):  # bounded: DO items chain without time passing
-            if self.finished or self.current >= len(self.items):
+        for _ in range(len(self._items) + 1):  # bounded: DO items chain without time passing
+            if self.finished or self.current >= len(self._items):
                 if not self.finished:
                     self.finished = True
                     if self._final_target is None:  # no way-point at all: stay where she is
                         self._final_target = NavTarget(lat_deg, lon_deg, default_radius_m, True)
                     events.append(MissionFinished())
                 return self._final_target, events
-            item = self.items[self.current]
+            item = self._items[self.current]
             target, status = self._run(item, now_s, lat_deg, lon_deg, home, default_radius_m,
                                        events)
             if status is ItemStatus.JUMPED:
@@ -167,7 +179,7 @@ class MissionExecutor:
         self.current = self.current + 1 if to is None else to
         self._arrived_at_s = None
         self._held_at = None
-        if self.current < len(self.items):
+        if self.current < len(self._items):
             events.append(CurrentChanged(self.current))
 
     def _run(
@@ -220,3 +232,9 @@ class MissionExecutor:
         if now_s - self._arrived_at_s < hold_s:
             return NavTarget(t_lat, t_lon, radius, loiter=True), ItemStatus.RUNNING
         return target, ItemStatus.DONE
+
+
+def _chain_summary(items: list[MissionItem]) -> tuple[int, int]:
+    formation = next((int(i.param1) for i in items if i.command == WAIT_FORMATION_START), 0)
+    last = max((s for s, i in enumerate(items) if i.command in CHAIN_COMMANDS), default=-1)
+    return formation, last

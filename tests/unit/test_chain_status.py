@@ -9,12 +9,14 @@ from __future__ import annotations
 import glob
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pymavlink
 import pytest
 from pymavlink.dialects.v20 import all as stock_all
 
+from autopilot_bridge.chain_status import chain_fields
 from autopilot_bridge.dialect import mavlink as M
 from companion.chain_steps import ChainState, PeerStatus
 from companion.docking.dock_mode import DockEnd
@@ -204,3 +206,15 @@ def test_a_new_mission_docks_afresh_not_on_the_last_missions_ended_dock() -> Non
         assert ap.executor.failed is None
         assert ap.chain_dock is not None and ap.chain_dock is not first
         assert ap.chain_dock.end is None
+
+
+def test_a_chain_mission_replaced_by_a_plain_one_says_no_formation_and_idle() -> None:
+    with VehicleHarness() as h:
+        load(h, wait_mission(formation=4))
+        assert chain_fields(h.autopilot)[0] == 4
+        load(h, [replace(wait_mission()[1], seq=0)])
+        formation, seq, command, state, _, _ = chain_fields(h.autopilot)
+        assert (formation, seq, command, state) == (0, 0, M.MAV_CMD_NAV_LOITER_UNLIM,
+                                                    ChainState.IDLE)
+        load(h, wait_mission(formation=9))  # and back: the new list's formation
+        assert chain_fields(h.autopilot)[:3] == (9, 0, START)

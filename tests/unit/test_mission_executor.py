@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from companion.geo import LocalFrame
 from companion.mission_executor import (
     CurrentChanged,
@@ -10,6 +12,7 @@ from companion.mission_executor import (
     MissionFinished,
     SpeedChanged,
 )
+from mission import chain
 from mission.items import (
     DO_CHANGE_SPEED,
     DO_JUMP,
@@ -84,3 +87,12 @@ def test_ardupilot_convention_starts_after_home_item() -> None:
     ex = MissionExecutor([wp(0, 0, 0), wp(1, 10, 0)], first_seq=1)
     _, events = ex.step(0.0, *at(0, 0), HOME, 2.0)
     assert events == [] and ex.current == 1
+
+
+def test_the_chain_summary_is_the_missions_and_its_list_cannot_be_swapped_under_it() -> None:
+    ex = MissionExecutor([wp(0, 5, 0), do(1, chain.WAIT_FORMATION_START, 7),
+                          do(2, chain.NAV_DOCK, 3), wp(3, 10, 0)])
+    assert ex.chain_summary == (7, 2)  # formation 7; the last chain item is seq 2
+    assert MissionExecutor([wp(0, 5, 0)]).chain_summary == (0, -1)
+    with pytest.raises(AttributeError):  # a new mission is a new executor
+        ex.items = [wp(0, 1, 1)]  # type: ignore[misc]
