@@ -66,6 +66,8 @@ class Router:
         self.clock = clock
         self.tlog = tlog
         self._tlog_said = False
+        self._synced: list[tuple[object, int]] | None = None
+        """What `_sync_selector` last registered, when every part of it took."""
         self._sync_selector()
 
     @property
@@ -221,6 +223,11 @@ class Router:
             for fileobj in state.link.writing():
                 _, events = wanted.get(fileobj, (state, 0))
                 wanted[fileobj] = (state, events | selectors.EVENT_WRITE)
+        # Called after every poll: the same wish as last time, all of it registered, is
+        # the usual case, and is left as it is (the selector's map is not walked).
+        signature = [(fileobj, events) for fileobj, (_, events) in wanted.items()]
+        if signature == self._synced:
+            return
         for fileobj, (_, events) in list(self._registered.items()):
             if fileobj not in wanted:
                 self._unregister(fileobj)
@@ -233,6 +240,7 @@ class Router:
                 except (ValueError, OSError):  # closed under us: the link notices next time
                     continue
         self._registered = {f: e for f, e in wanted.items() if _is_registered(self._selector, f)}
+        self._synced = signature if len(self._registered) == len(wanted) else None
 
     def _unregister(self, fileobj: object) -> None:
         # A link may have closed it already (a closed pyserial port cannot even say its

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import socket
+from collections.abc import Callable
 
 from autopilot_bridge.dialect import mavlink as M
 from autopilot_bridge.link import free_loopback_port, open_link
@@ -108,3 +109,43 @@ def test_a_telemetry_log_on_a_full_disk_stops_logging_says_so_once_and_the_frame
     assert gcs.recv(512) == frame  # the link still carries every frame
     router.close()
     gcs.close()
+
+
+def test_an_unchanged_set_of_sockets_is_left_registered_and_a_new_client_is_added() -> None:
+    """Every poll asks the links what to wait on; the same answer as last time leaves the
+    selector alone (walking its map cost ~4 µs a turn of the loop, in every round trip)."""
+    port = free_loopback_port(socket.SOCK_STREAM)
+    router = Router([open_link(f"tcpin:127.0.0.1:{port}")], SimClock())
+    selector = router._selector
+    calls: list[str] = []
+
+    def spy(name: str) -> Callable[..., object]:
+        original = getattr(selector, name)
+
+        def call(*args: object) -> object:
+            calls.append(name)
+            return original(*args)
+        return call
+
+    for name in ("register", "modify", "unregister", "get_map"):
+        setattr(selector, name, spy(name))
+    seen: list[str] = []
+    router.subscribe(lambda msg, link: seen.append(msg.get_type()))
+    try:
+        for _ in range(5):
+            router.poll(0.0)
+        assert calls == []
+        with socket.create_connection(("127.0.0.1", port)) as client:
+            for _ in range(5):
+                router.poll(0.01)
+            assert "register" in calls
+            settled = len(calls)
+            client.sendall(heartbeat())
+            for _ in range(5):
+                router.poll(0.01)
+            assert seen == ["HEARTBEAT"] and len(calls) == settled
+        for _ in range(5):
+            router.poll(0.01)
+        assert "unregister" in calls and len(router.links[0].fileobjs()) == 1
+    finally:
+        router.close()
