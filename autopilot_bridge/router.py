@@ -22,6 +22,7 @@ from autopilot_bridge.link import Link
 from autopilot_bridge.tlog import TelemetryLog
 from companion.clock import Clock
 
+V2_MIN_FRAME = mavlink.HEADER_LEN_V2 + 2  # header and checksum, empty payload, unsigned
 Handler = Callable[[object, int], None]
 NoticeHandler = Callable[[str], None]
 LocalHandler = Callable[[object], None]
@@ -173,7 +174,9 @@ class Router:
         if parser is None:
             parser = state.parsers[peer] = new_parser()
         try:
-            msgs = parser.parse_buffer(data) or []
+            msgs = _one_whole_frame(parser, data)
+            if msgs is None:
+                msgs = parser.parse_buffer(data) or []
         except Exception:
             # pymavlink raises for some malformed frames even when robust: the bytes so far
             # are lost, and a fresh parser resynchronises on the next magic byte.
@@ -256,6 +259,33 @@ class Router:
         self._selector.close()
         if self.tlog:
             self.tlog.close()
+
+
+def _one_whole_frame(parser: mavlink.MAVLink, data: bytes) -> list | None:
+    """The one MAVLink 2 frame `data` is, exactly, decoded as `parse_buffer` would, or None.
+
+    A UDP datagram is one whole frame in the usual case, and pymavlink's byte-stream state
+    machine costs about 3 µs of each round trip of a transfer on top of the decode itself;
+    anything else (several frames, part of one, MAVLink 1, junk, or bytes the parser holds
+    from before) is None, left to `parse_buffer`.
+    """
+    if (len(data) < V2_MIN_FRAME or data[0] != mavlink.PROTOCOL_MARKER_V2
+            or parser.buf_len() != 0):
+        return None
+    flags = data[2]
+    if flags & ~mavlink.MAVLINK_IFLAG_SIGNED:
+        return None  # unknown incompatibility flags: parse_buffer's BAD_DATA
+    signature = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if flags & mavlink.MAVLINK_IFLAG_SIGNED else 0
+    if len(data) != V2_MIN_FRAME + data[1] + signature:
+        return None
+    frame = bytearray(data)
+    parser.total_bytes_received += len(frame)
+    parser.total_packets_received += 1  # as parse_char counts, BAD_DATA included
+    try:
+        return [parser.decode(frame)]
+    except mavlink.MAVError as e:  # what robust parsing makes of it
+        parser.total_receive_errors += 1
+        return [mavlink.MAVLink_bad_data(frame, e.message)]
 
 
 def _is_registered(selector: selectors.BaseSelector, fileobj: object) -> bool:

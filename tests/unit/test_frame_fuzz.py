@@ -154,3 +154,37 @@ def test_truncated_frames_and_junk_lose_data_but_never_invent_it(
     for frame in sink.frames:
         assert frame in legit or frame in wire  # a frame inside the junk is a real frame too
     assert sink.frames[:k] == originals[:k]  # what came before the damage is all there
+
+
+@FUZZ
+@given(frame=frames(), signed=st.booleans(),
+       garble=st.lists(st.tuples(st.integers(0, 300), st.integers(1, 255)), max_size=2))
+@example(frame=(bytes(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(
+    M.MAVLink(None, 255, 190))), HEADER_V2), signed=False, garble=[(2, 0x02)])  # unknown flag
+def test_a_datagram_of_one_frame_is_read_as_pymavlinks_parser_reads_it(
+        router: Router, frame: tuple[bytes, int], signed: bool,
+        garble: list[tuple[int, int]]) -> None:
+    """The router decodes a datagram that is exactly one MAVLink 2 frame without the byte
+    stream parser: garbled anywhere or not, signed or not, it gives what that parser gives."""
+    data, header = frame
+    if signed and header == HEADER_V2:
+        mav = M.MAVLink(None, srcSystem=data[5], srcComponent=data[6])
+        mav.signing.secret_key, mav.signing.sign_outgoing = bytes(range(32)), True
+        mav.signing.timestamp = 1
+        (msg,) = M.MAVLink(None).parse_buffer(data) or [None]
+        data = bytes(msg.pack(mav))
+    wire = bytearray(data)
+    for offset, xor in garble:
+        wire[offset % len(wire)] ^= xor
+    reference = M.MAVLink(None)
+    reference.robust_parsing = True
+    read = reference.parse_buffer(bytes(wire)) or []
+    want = [(m.get_type(), bytes(m.get_msgbuf())) for m in read if m.get_type() != "BAD_DATA"]
+    sink = Sink(router)
+    got: list[tuple[str, bytes]] = []
+    router._handlers[:] = [lambda m, link: got.append((m.get_type(), bytes(m.get_msgbuf())))]
+    before = sink.stats
+    router.feed(0, "one frame", bytes(wire))
+    assert got == want
+    assert sink.stats.received - before.received == len(want)
+    assert sink.stats.dropped - before.dropped == len(read) - len(want)

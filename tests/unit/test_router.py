@@ -149,3 +149,24 @@ def test_an_unchanged_set_of_sockets_is_left_registered_and_a_new_client_is_adde
         assert "unregister" in calls and len(router.links[0].fileobjs()) == 1
     finally:
         router.close()
+
+
+def test_a_datagram_of_one_whole_frame_skips_the_byte_stream_parser() -> None:
+    """~3 µs of every round trip of a transfer: the frame is decoded in one step."""
+    router = Router([open_link(f"udpout:127.0.0.1:{free_loopback_port()}")], SimClock())
+    seen: list[str] = []
+    router.subscribe(lambda msg, link: seen.append(msg.get_type()))
+    try:
+        router.feed(0, "gcs", heartbeat())  # the peer's parser is made
+        parser = router._links[0].parsers["gcs"]
+        streamed = parser.parse_buffer
+
+        def refuse(data: bytes) -> object:
+            raise AssertionError("byte-stream parsed")
+        parser.parse_buffer = refuse  # type: ignore[method-assign]
+        router.feed(0, "gcs", heartbeat())
+        parser.parse_buffer = streamed  # type: ignore[method-assign]
+        router.feed(0, "gcs", heartbeat() + heartbeat())  # two frames: the stream parser
+        assert seen == ["HEARTBEAT"] * 4 and router.totals().dropped == 0
+    finally:
+        router.close()
