@@ -7,7 +7,14 @@ Rows:
 * mission upload and download of 100 items over loopback UDP, and a full parameter
   download, each by the same MAVSDK client against `corral sim` (real time, as a
   boat runs) and against a reference vehicle built from MAVSDK's own C++ server
-  plugins (`sim.reference_vehicle`) in the same run, with the ratio between them.
+  plugins (`sim.reference_vehicle`) in the same run, with the ratio between them. The two
+  vehicles take turns (`--rounds`, each a fresh process and `--reps` transfers): a row
+  gives the median of the rounds' medians, and the ratio is the median of the ratios
+  within each round, so a machine whose load changes mid-run skews neither side;
+* the durable write of a 100-item mission, as Corral's upload does it before its ACK
+  (the reference keeps the mission in memory only).
+
+`--transfers`: only the transfer rows.
 
 `--formation`: the real-time factor with booms and oil (`sim.bench_formation`).
 `--camera-stream`: the loop's tick timing with and without MJPEG clients
@@ -121,6 +128,42 @@ def transfer_times(cmd: list[str], port: int, reps: int) -> dict[str, float]:
         proc.wait(timeout=10)
 
 
+def alternating_transfer_times(rounds: int, reps: int) -> tuple[dict[str, float],
+                                                                dict[str, float],
+                                                                dict[str, float]]:
+    """Corral and the reference in turns, `rounds` times: (Corral's, the reference's,
+    ratios), each the median over the rounds (ratios within a round, then their median)."""
+    ours: list[dict[str, float]] = []
+    theirs: list[dict[str, float]] = []
+    for _ in range(rounds):
+        with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
+            port = free_loopback_port()
+            ours.append(transfer_times(corral_command(port, Path(tmp)), port, reps))
+        port = free_loopback_port()
+        theirs.append(transfer_times(reference_command(port), port, reps))
+    keys = ours[0].keys()
+    return ({k: statistics.median(o[k] for o in ours) for k in keys},
+            {k: statistics.median(t[k] for t in theirs) for k in keys},
+            {k: statistics.median(o[k] / t[k] for o, t in zip(ours, theirs, strict=True))
+             for k in keys})
+
+
+def mission_write_ms(reps: int) -> float:
+    """Median time of the durable write (synced, with its backup) of a 100-item mission,
+    as the store does it before an upload's ACK, in a temporary folder."""
+    import math
+
+    from mission.items import MissionItem, MissionType
+    from mission.store import MissionStore
+
+    items = [MissionItem(i, 6, 16, 1 if i == 0 else 0, 1, 0.0, 0.0, 0.0, math.nan,
+                         306190000 + 300 * i, -963390000 + 200 * (i % 2), 0.0)
+             for i in range(MISSION_ITEMS)]
+    with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
+        store = MissionStore(Path(tmp) / "missions.json")
+        return _median_ms(lambda: store.replace(MissionType.MISSION, items), reps)
+
+
 def _quiet_mavsdk() -> None:
     from mavsdk import log_subscribe
 
@@ -145,6 +188,10 @@ def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral bench", description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int_in(1, 10_000), default=20,
                    help="repetitions per transfer row")
+    p.add_argument("--rounds", type=int_in(1, 100), default=3,
+                   help="turns of Corral and the reference for the transfer rows")
+    p.add_argument("--transfers", action="store_true",
+                   help="only the transfer rows: mission upload and download, parameters")
     p.add_argument("--sim-seconds", type=finite_float(0.0, low_inclusive=False), default=120.0,
                    help="simulated time for the real-time-factor row")
     p.add_argument("--lossy", action="store_true",
@@ -233,32 +280,35 @@ def main(argv: list[str]) -> int:
         bench_lossy.run(args.tries, radios, losses=losses, jobs=args.jobs)
         return 0
 
-    # The simulator rows first: MAVSDK's log subscription keeps a thread of its own busy
-    # that took about 30 % off the 1-boat real-time factor when it ran beside it.
-    rtf = sim_real_time_factor(1, args.sim_seconds)
-    camera_rtf = {n: sim_real_time_factor(n, args.sim_seconds / (4 if n > 4 else 1),
-                                          cameras=True, scenario="river")
-                  for n in (1, 4, 16)}
-    render_ms = frame_render_ms()
+    rows: list[str] = []
+    if not args.transfers:
+        # The simulator rows first: MAVSDK's log subscription keeps a thread of its own busy
+        # that took about 30 % off the 1-boat real-time factor when it ran beside it.
+        rtf = sim_real_time_factor(1, args.sim_seconds)
+        camera_rtf = {n: sim_real_time_factor(n, args.sim_seconds / (4 if n > 4 else 1),
+                                              cameras=True, scenario="river")
+                      for n in (1, 4, 16)}
+        render_ms = frame_render_ms()
+        rows.append(f"| sim real-time factor, 1 boat, companion in the loop | {rtf:.1f}× | — "
+                    "| — |")
+        for n, value in camera_rtf.items():
+            rows.append(f"| sim real-time factor, {n} boat{'s' if n > 1 else ''}, cameras at "
+                        f"10 Hz, river | {value:.1f}× | — | — |")
+        rows.append(f"| camera frame render, 640×480, 4 boats in view (median ms) | "
+                    f"{render_ms:.2f} | — | — |")
     _quiet_mavsdk()
-    with tempfile.TemporaryDirectory(prefix="corral-bench-") as tmp:
-        port = free_loopback_port()
-        ours = transfer_times(corral_command(port, Path(tmp)), port, args.reps)
-    port = free_loopback_port()
-    reference = transfer_times(reference_command(port), port, args.reps)
+    ours, reference, ratios = alternating_transfer_times(args.rounds, args.reps)
+    write_ms = mission_write_ms(args.reps)
 
     print("| row | Corral | reference (MAVSDK C++ servers) | ratio |")
     print("|---|---|---|---|")
-    print(f"| sim real-time factor, 1 boat, companion in the loop | {rtf:.1f}× | — | — |")
-    for n, value in camera_rtf.items():
-        print(f"| sim real-time factor, {n} boat{'s' if n > 1 else ''}, cameras at 10 Hz, river "
-              f"| {value:.1f}× | — | — |")
-    print(f"| camera frame render, 640×480, 4 boats in view (median ms) | {render_ms:.2f} "
-          "| — | — |")
+    for row in rows:
+        print(row)
     labels = {"upload": f"mission upload, {MISSION_ITEMS} items (median ms)",
               "download": f"mission download, {MISSION_ITEMS} items (median ms)",
               "params": "full parameter download (median ms)"}
     for key, label in labels.items():
-        ratio = ours[key] / reference[key]
-        print(f"| {label} | {ours[key]:.2f} | {reference[key]:.2f} | {ratio:.2f}× |")
+        print(f"| {label} | {ours[key]:.2f} | {reference[key]:.2f} | {ratios[key]:.2f}× |")
+    print(f"| of Corral's upload: the durable mission write, {MISSION_ITEMS} items (median ms) "
+          f"| {write_ms:.2f} | — (kept in memory) | — |")
     return 0

@@ -59,6 +59,17 @@ def test_bench_prints_every_row_with_figures() -> None:
         assert re.search(re.escape(row) + r".*\| [\d.]+ \| [\d.]+ \| [\d.]+× \|", out), out
 
 
+def test_bench_transfers_alone_take_turns_and_show_the_mission_write() -> None:
+    result = corral("bench", "--transfers", "--reps", "2", "--rounds", "2", timeout=300)
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert "real-time factor" not in out and "frame render" not in out
+    for row in ("mission upload, 100 items", "mission download, 100 items",
+                "full parameter download"):
+        assert re.search(re.escape(row) + r".*\| [\d.]+ \| [\d.]+ \| [\d.]+× \|", out), out
+    assert re.search(r"durable mission write, 100 items.*\| [\d.]+ \|", out), out
+
+
 def test_demo_runs_the_formation_as_far_as_the_build_goes_and_says_so(tmp_path: Path) -> None:
     """A CI-sized demo: two boats, no cameras, a minute to form. The full-sized ring is
     tests/sitl/test_ring_sitl.py."""
