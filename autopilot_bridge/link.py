@@ -20,6 +20,7 @@ import errno
 import select
 import socket
 from collections import OrderedDict
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -105,8 +106,9 @@ class Link(Protocol):
         """What a selector should wait on to be writable: pending output or a connect."""
         ...
 
-    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
-        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing."""
+    def receive(self, fileobj: object, now_s: float) -> Iterable[tuple[bytes, object]]:
+        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing; the
+        caller takes it all before it waits again (a UDP link reads it as it is taken)."""
         ...
 
     def writable(self, fileobj: object, now_s: float) -> None:
@@ -173,13 +175,13 @@ class UdpInLink(_LinkBase):
     def fileobjs(self) -> list[object]:
         return [self.sock]
 
-    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
-        out = []
+    def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
+        # Lazily, as UdpOutLink: each datagram is handled before the next is asked for.
         while True:
             try:
                 data, addr = self.sock.recvfrom(UDP_MAX)
             except (BlockingIOError, InterruptedError):
-                return out
+                return
             except ConnectionRefusedError:
                 continue
             if addr in self.peers:
@@ -195,7 +197,7 @@ class UdpInLink(_LinkBase):
                     self.notices.append(f"{self.spec}: {MAX_PEERS} peers, ignoring {addr[0]}")
                 continue
             self.peers[addr] = now_s
-            out.append((data, addr))
+            yield data, addr
 
     def send(self, data: bytes) -> None:
         for addr in self.peers:
@@ -232,19 +234,22 @@ class UdpOutLink(_LinkBase):
     def fileobjs(self) -> list[object]:
         return [self.sock]
 
-    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
-        out: list[tuple[bytes, object]] = []
+    def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
+        """Lazily: the router handles a datagram (and sends its reply) before the socket
+        is asked for the next, so the read that finds nothing more is not in the round
+        trip (on this 2-core VM a recv that raises BlockingIOError costs ~5 µs)."""
         while True:
             try:
-                out.append((self.sock.recv(UDP_MAX), "peer"))
-                self._network_back()
+                data = self.sock.recv(UDP_MAX)
             except (BlockingIOError, InterruptedError):
-                return out
+                return
             except ConnectionRefusedError:  # nobody listening yet: normal for udpout
                 continue
             except OSError as e:  # ICMP unreachable: the GCS's network went away
                 self._network_lost(e)
-                return out
+                return
+            self._network_back()
+            yield data, "peer"
 
     def send(self, data: bytes) -> None:
         try:

@@ -170,3 +170,50 @@ def test_a_datagram_of_one_whole_frame_skips_the_byte_stream_parser() -> None:
         assert seen == ["HEARTBEAT"] * 4 and router.totals().dropped == 0
     finally:
         router.close()
+
+
+class RecordingSocket:
+    """A link's socket that notes each read, for the order of reads and replies."""
+
+    def __init__(self, sock: socket.socket, log: list[str]) -> None:
+        self.sock, self.log = sock, log
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def recv(self, size: int) -> bytes:
+        try:
+            data = self.sock.recv(size)
+        except BlockingIOError:
+            self.log.append("read: nothing")
+            raise
+        self.log.append("read")
+        return data
+
+    def send(self, data: bytes) -> int:
+        self.log.append("reply")
+        return self.sock.send(data)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_a_reply_leaves_before_the_socket_is_read_again() -> None:
+    """The read that finds nothing more (~5 µs here) comes after the reply, not before it."""
+    gcs = listener()
+    link = open_link(f"udpout:127.0.0.1:{gcs.getsockname()[1]}")
+    log: list[str] = []
+    link.sock = RecordingSocket(link.sock, log)  # type: ignore[attr-defined]
+    router = Router([link], SimClock())
+    router.subscribe(lambda msg, index: router.send(heartbeat(), index))
+    try:
+        gcs.connect(link.sock.sock.getsockname())  # type: ignore[attr-defined]
+        gcs.send(heartbeat())
+        for _ in range(20):
+            if router.poll(0.05):
+                break
+        assert log == ["read", "reply", "read: nothing"]
+        assert gcs.recv(100) == heartbeat()
+    finally:
+        router.close()
+        gcs.close()
