@@ -26,9 +26,6 @@ from typing import Protocol
 
 DEFAULT_BAUD = 57600
 UDP_MAX = 65535
-MAX_READ_DATAGRAMS = 16
-"""Datagrams a UDP link hands on per `receive`: the loop's other work (the control tick's
-due time, telemetry) is looked at between batches, ~1 ms of a transfer apart."""
 MAX_PEERS = 16  # UDP peers or TCP clients served at once on one link
 PEER_IDLE_S = 10.0  # ten missed GCS heartbeats: the peer is gone
 REOPEN_S = 1.0  # between attempts to reopen a serial device or reconnect a TCP client
@@ -110,9 +107,8 @@ class Link(Protocol):
         ...
 
     def receive(self, fileobj: object, now_s: float) -> Iterable[tuple[bytes, object]]:
-        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing. A
-        UDP link reads as the caller takes, at most `MAX_READ_DATAGRAMS` a call: what is
-        left is there at the next wait, which returns at once."""
+        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing; the
+        caller takes it all before it waits again (a UDP link reads it as it is taken)."""
         ...
 
     def writable(self, fileobj: object, now_s: float) -> None:
@@ -180,10 +176,8 @@ class UdpInLink(_LinkBase):
         return [self.sock]
 
     def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
-        # Lazily and bounded, as UdpOutLink's; a refused datagram costs only its read and
-        # does not count, so a flood of forged peers is still drained in one call.
-        taken = 0
-        while taken < MAX_READ_DATAGRAMS:
+        # Lazily, as UdpOutLink: each datagram is handled before the next is asked for.
+        while True:
             try:
                 data, addr = self.sock.recvfrom(UDP_MAX)
             except (BlockingIOError, InterruptedError):
@@ -203,7 +197,6 @@ class UdpInLink(_LinkBase):
                     self.notices.append(f"{self.spec}: {MAX_PEERS} peers, ignoring {addr[0]}")
                 continue
             self.peers[addr] = now_s
-            taken += 1
             yield data, addr
 
     def send(self, data: bytes) -> None:
@@ -244,11 +237,8 @@ class UdpOutLink(_LinkBase):
     def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
         """Lazily: the router handles a datagram (and sends its reply) before the socket
         is asked for the next, so the read that finds nothing more is not in the round
-        trip (on this 2-core VM a recv that raises BlockingIOError costs ~5 µs). Bounded:
-        a GCS answering as fast as we reply (a transfer) or a flood would otherwise keep
-        the loop here, past its control ticks."""
-        taken = 0
-        while taken < MAX_READ_DATAGRAMS:
+        trip (on this 2-core VM a recv that raises BlockingIOError costs ~5 µs)."""
+        while True:
             try:
                 data = self.sock.recv(UDP_MAX)
             except (BlockingIOError, InterruptedError):
@@ -259,7 +249,6 @@ class UdpOutLink(_LinkBase):
                 self._network_lost(e)
                 return
             self._network_back()
-            taken += 1
             yield data, "peer"
 
     def send(self, data: bytes) -> None:

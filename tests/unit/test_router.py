@@ -217,22 +217,3 @@ def test_a_reply_leaves_before_the_socket_is_read_again() -> None:
     finally:
         router.close()
         gcs.close()
-
-
-def test_a_peer_that_never_pauses_cannot_hold_the_loop_in_one_poll() -> None:
-    """A GCS that answers each reply at once (a mission transfer) or a flood: each poll
-    reads at most MAX_READ_DATAGRAMS, so the loop gets back to its control ticks."""
-    from autopilot_bridge.link import MAX_READ_DATAGRAMS
-
-    port = free_loopback_port()
-    router = Router([open_link(f"udpin:127.0.0.1:{port}")], SimClock())
-    gcs = listener()
-    try:
-        sent = 2 * MAX_READ_DATAGRAMS + 3
-        for _ in range(sent):
-            gcs.sendto(heartbeat(), ("127.0.0.1", port))
-        per_poll = [router.poll(0.05) for _ in range(4)]
-        assert per_poll == [MAX_READ_DATAGRAMS, MAX_READ_DATAGRAMS, 3, 0]
-    finally:
-        router.close()
-        gcs.close()
