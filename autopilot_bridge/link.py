@@ -20,7 +20,6 @@ import errno
 import select
 import socket
 from collections import OrderedDict
-from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -106,9 +105,8 @@ class Link(Protocol):
         """What a selector should wait on to be writable: pending output or a connect."""
         ...
 
-    def receive(self, fileobj: object, now_s: float) -> Iterable[tuple[bytes, object]]:
-        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing; the
-        caller takes it all before it waits again (a UDP link reads it as it is taken)."""
+    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
+        """Data ready on `fileobj`, each with an opaque peer key for per-peer parsing."""
         ...
 
     def writable(self, fileobj: object, now_s: float) -> None:
@@ -175,13 +173,13 @@ class UdpInLink(_LinkBase):
     def fileobjs(self) -> list[object]:
         return [self.sock]
 
-    def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
-        # Lazily, as UdpOutLink: each datagram is handled before the next is asked for.
+    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
+        out = []
         while True:
             try:
                 data, addr = self.sock.recvfrom(UDP_MAX)
             except (BlockingIOError, InterruptedError):
-                return
+                return out
             except ConnectionRefusedError:
                 continue
             if addr in self.peers:
@@ -197,7 +195,7 @@ class UdpInLink(_LinkBase):
                     self.notices.append(f"{self.spec}: {MAX_PEERS} peers, ignoring {addr[0]}")
                 continue
             self.peers[addr] = now_s
-            yield data, addr
+            out.append((data, addr))
 
     def send(self, data: bytes) -> None:
         for addr in self.peers:
@@ -234,22 +232,19 @@ class UdpOutLink(_LinkBase):
     def fileobjs(self) -> list[object]:
         return [self.sock]
 
-    def receive(self, fileobj: object, now_s: float) -> Iterator[tuple[bytes, object]]:
-        """Lazily: the router handles a datagram (and sends its reply) before the socket
-        is asked for the next, so the read that finds nothing more is not in the round
-        trip (on this 2-core VM a recv that raises BlockingIOError costs ~5 µs)."""
+    def receive(self, fileobj: object, now_s: float) -> list[tuple[bytes, object]]:
+        out: list[tuple[bytes, object]] = []
         while True:
             try:
-                data = self.sock.recv(UDP_MAX)
+                out.append((self.sock.recv(UDP_MAX), "peer"))
+                self._network_back()
             except (BlockingIOError, InterruptedError):
-                return
+                return out
             except ConnectionRefusedError:  # nobody listening yet: normal for udpout
                 continue
             except OSError as e:  # ICMP unreachable: the GCS's network went away
                 self._network_lost(e)
-                return
-            self._network_back()
-            yield data, "peer"
+                return out
 
     def send(self, data: bytes) -> None:
         try:
