@@ -22,6 +22,7 @@ from autopilot_bridge.link import Link
 from autopilot_bridge.tlog import TelemetryLog
 from companion.clock import Clock
 
+V2_MIN_FRAME = mavlink.HEADER_LEN_V2 + 2  # header and checksum, empty payload, unsigned
 Handler = Callable[[object, int], None]
 NoticeHandler = Callable[[str], None]
 LocalHandler = Callable[[object], None]
@@ -66,6 +67,8 @@ class Router:
         self.clock = clock
         self.tlog = tlog
         self._tlog_said = False
+        self._synced: list[tuple[object, int]] | None = None
+        """What `_sync_selector` last registered, when every part of it took."""
         self._sync_selector()
 
     @property
@@ -171,7 +174,9 @@ class Router:
         if parser is None:
             parser = state.parsers[peer] = new_parser()
         try:
-            msgs = parser.parse_buffer(data) or []
+            msgs = _one_whole_frame(parser, data)
+            if msgs is None:
+                msgs = parser.parse_buffer(data) or []
         except Exception:
             # pymavlink raises for some malformed frames even when robust: the bytes so far
             # are lost, and a fresh parser resynchronises on the next magic byte.
@@ -221,6 +226,11 @@ class Router:
             for fileobj in state.link.writing():
                 _, events = wanted.get(fileobj, (state, 0))
                 wanted[fileobj] = (state, events | selectors.EVENT_WRITE)
+        # Called after every poll: the same wish as last time, all of it registered, is
+        # the usual case, and is left as it is (the selector's map is not walked).
+        signature = [(fileobj, events) for fileobj, (_, events) in wanted.items()]
+        if signature == self._synced:
+            return
         for fileobj, (_, events) in list(self._registered.items()):
             if fileobj not in wanted:
                 self._unregister(fileobj)
@@ -233,6 +243,7 @@ class Router:
                 except (ValueError, OSError):  # closed under us: the link notices next time
                     continue
         self._registered = {f: e for f, e in wanted.items() if _is_registered(self._selector, f)}
+        self._synced = signature if len(self._registered) == len(wanted) else None
 
     def _unregister(self, fileobj: object) -> None:
         # A link may have closed it already (a closed pyserial port cannot even say its
@@ -248,6 +259,33 @@ class Router:
         self._selector.close()
         if self.tlog:
             self.tlog.close()
+
+
+def _one_whole_frame(parser: mavlink.MAVLink, data: bytes) -> list | None:
+    """The one MAVLink 2 frame `data` is, exactly, decoded as `parse_buffer` would, or None.
+
+    A UDP datagram is one whole frame in the usual case, and pymavlink's byte-stream state
+    machine costs about 3 µs of each round trip of a transfer on top of the decode itself;
+    anything else (several frames, part of one, MAVLink 1, junk, or bytes the parser holds
+    from before) is None, left to `parse_buffer`.
+    """
+    if (len(data) < V2_MIN_FRAME or data[0] != mavlink.PROTOCOL_MARKER_V2
+            or parser.buf_len() != 0):
+        return None
+    flags = data[2]
+    if flags & ~mavlink.MAVLINK_IFLAG_SIGNED:
+        return None  # unknown incompatibility flags: parse_buffer's BAD_DATA
+    signature = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if flags & mavlink.MAVLINK_IFLAG_SIGNED else 0
+    if len(data) != V2_MIN_FRAME + data[1] + signature:
+        return None
+    frame = bytearray(data)
+    parser.total_bytes_received += len(frame)
+    parser.total_packets_received += 1  # as parse_char counts, BAD_DATA included
+    try:
+        return [parser.decode(frame)]
+    except mavlink.MAVError as e:  # what robust parsing makes of it
+        parser.total_receive_errors += 1
+        return [mavlink.MAVLink_bad_data(frame, e.message)]
 
 
 def _is_registered(selector: selectors.BaseSelector, fileobj: object) -> bool:
