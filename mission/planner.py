@@ -260,7 +260,7 @@ def boom_sag_m(chord_m: float, boom_length_m: float) -> float:
     """How far a boom of length L bows over chord c under an even load across it (m): a
     shallow parabola of depth d is c + 8d²/(3c) long, so d = √(3c(L − c)/8); at most c/2
     (more slack folds the boom rather than bowing it further). 0 for a taut boom."""
-    if chord_m <= 0 or boom_length_m <= chord_m:
+    if not 0 < chord_m < boom_length_m:  # also NaN: no sag a station could move by
         return 0.0
     return min(chord_m / 2, math.sqrt(3 * chord_m * (boom_length_m - chord_m) / 8))
 

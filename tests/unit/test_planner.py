@@ -121,6 +121,8 @@ def test_a_booms_sag_by_hand() -> None:
     assert boom_sag_m(6.5, 10.0) == pytest.approx(2.9208, abs=1e-4)
     assert boom_sag_m(10.0, 10.0) == 0.0 and boom_sag_m(12.0, 10.0) == 0.0
     assert boom_sag_m(1.0, 10.0) == 0.5  # folds rather than bows deeper than half the chord
+    assert boom_sag_m(math.nan, 10.0) == 0.0 and boom_sag_m(6.5, math.nan) == 0.0
+    assert boom_sag_m(6.5, math.inf) == 3.25  # endless slack: capped at half the chord
 
 
 @pytest.mark.parametrize("toward_deg", [90.0, 200.0])
