@@ -136,7 +136,7 @@ class Formation:
         boom latches, and what is measured then is the race, not whether the ring holds.
         Not at the latch that closes it, nor when the last boom is out: the two boats that
         close it meet inside the ring they will make, and until they are back on station
-        the booms on their bows run across the middle (river, seeds 3 and 11: 29 % and
+        the booms on their bows run across the middle (river, seeds 11 and 3: 29 % and
         98 % of the oil laid then lay in a pocket open to the river). A ring that never
         walls in the spill's water gets no oil, and the containment is not measured."""
         self._oil_at_closing = np.asarray(points_en_m, float).reshape(-1, 2)
