@@ -171,7 +171,7 @@ class DockLoop:
 
     def _approach(self, state: BodyState) -> Setpoint:
         fix = self.partners.position(self.partner)
-        if fix is None or fix.age_s(state.time_s) > self.params.get("DOCK_GPS_STALE"):
+        if fix is None or not self._partner_reported(state.time_s):
             self._last = STOP
             return STOP  # nothing fresh to steer to: wait (the timeout bounds the wait)
         end = self.nav.to_ne_m(fix.lat_deg, fix.lon_deg)
