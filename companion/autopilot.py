@@ -60,6 +60,7 @@ from companion.mission_executor import (
     MissionFailed,
     MissionFinished,
     SpeedChanged,
+    StepNotice,
 )
 from companion.mode_manager import ModeManager
 from companion.modes import Mode
@@ -539,6 +540,8 @@ class Autopilot:
             self.say(Severity.INFO, "Mission complete: keeping station")
         elif isinstance(ev, MissionFailed):
             self.say(Severity.WARNING, f"Chain: {ev.reason}")
+        elif isinstance(ev, StepNotice):
+            self.say(Severity.NOTICE, f"Chain: {ev.text}")  # not a failure (station.py)
 
     def _on_param_change(self, name: str, value: float) -> None:
         if name == "WP_SPEED":

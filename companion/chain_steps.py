@@ -13,8 +13,9 @@ Each item runs until / fails when:
   station clear of it), the dock makes contact, and LATCHED (RING_CLOSED) has been said
   for CHAIN_LATCH_S / p2 s without contact, or CHAIN_DOCK_TRIES docks aborted (target
   lost; each abort before that starts a new dock from loop B).
-- NAV_SEPARATE: within its accept radius of the point, driven at p2 / the boom is out,
-  measured as: less than CHAIN_STALL_M closed on the point in CHAIN_STALL_S.
+- NAV_SEPARATE: within its accept radius of the point, driven at p2, or held back by
+  the water within CHAIN_HELD_M of it / the boom is out; both measured as: less than
+  CHAIN_STALL_M closed on the point in CHAIN_STALL_S.
 - NAV_HOLD_DOCK_TARGET: its partner reports LATCHED or RING_CLOSED with partner = us /
   p2 s without it. Each such report (system, seq) ends one hold only: for N = 2 the
   first boat holds twice for the same docker, once for its dock and once for the ring.
@@ -60,8 +61,18 @@ PARAMS = (
              "CHAIN_STALL_M on its point."),
     ParamDef("CHAIN_STALL_M", ParamType.REAL32, 1.0, 0.1, 20.0, "m",
              "Chain: the progress NAV_SEPARATE must make every CHAIN_STALL_S."),
+    ParamDef("CHAIN_HELD_M", ParamType.REAL32, 4.0, 0.0, 50.0, "m",
+             "Chain: a NAV_SEPARATE that stalls this near its point while the boom is not "
+             "out (the partner nearer than 0.9 of it) is held back by the water on the "
+             "booms: it is done, with a warning, and she keeps pushing for the point. "
+             "0: every stall fails."),
 )
 
+BOOM_OUT_SHARE = 0.9
+"""A separating boat this share of the boom's length (NAV_SEPARATE p1) or more from the
+partner she left, centre to centre, may have run the boom out. Whole booms in a current
+bow and so span less than their length: 10 m bowed 1.5 m at its middle spans 9.4 m
+(a shallow parabola, L ≈ c + 8 d² / 3c). Nearer than this the boom is not what stops her."""
 RETRY_MIN_S = 1.0
 """A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
@@ -88,12 +99,14 @@ class ChainConfig:
     dock_tries: int
     stall_s: float
     stall_m: float
+    held_m: float = 4.0
 
     @classmethod
     def from_params(cls, params: ParamStore) -> ChainConfig:
         g = params.get
         return cls(g("CHAIN_STALE_S"), g("CHAIN_CLEAR_M"), g("CHAIN_LATCH_S"),
-                   int(g("CHAIN_DOCK_TRIES")), g("CHAIN_STALL_S"), g("CHAIN_STALL_M"))
+                   int(g("CHAIN_DOCK_TRIES")), g("CHAIN_STALL_S"), g("CHAIN_STALL_M"),
+                   g("CHAIN_HELD_M"))
 
 
 DEFAULT_CONFIG = ChainConfig(*(int(d.default) if d.type is ParamType.INT32 else d.default
@@ -214,6 +227,9 @@ class ChainSteps:
         self.ctx = context
         self.reason: str | None = None
         """Why the last step failed (said as STATUSTEXT "Chain: ...")."""
+        self.notice: str | None = None
+        """A notice from the last step that did not fail it (said once as a NOTICE STATUSTEXT
+        "Chain: ...", then cleared by whoever said it)."""
         self.report = ChainReport(ChainState.IDLE)
         self._step: _Step | None = None
         self._orders = 0
@@ -391,8 +407,14 @@ class ChainSteps:
     def _separate(self, item: MissionItem, step: _Step, lat: float, lon: float,
                   default_radius_m: float,
                   cfg: ChainConfig) -> tuple[NavTarget, StepStatus]:
-        """Drive to the point at p2; the boom is out when she stops closing on it:
-        less than CHAIN_STALL_M nearer in CHAIN_STALL_S of flown time."""
+        """Drive to the point at p2 until within p3 of it, or until she stops closing on
+        it (less than CHAIN_STALL_M nearer in CHAIN_STALL_S of flown time). A stall is
+        the boom running out, and fails, unless the partner's own reports put her well
+        inside a boom of it: then the water holds her back (in a current the booms' drag
+        can match the thrust: 9 N a 10 m boom at 0.3 m/s against about 20 N), and within
+        CHAIN_HELD_M of the point that is as near as this water lets her, so the step
+        is done and the next item goes on pushing for the point. Where she stops
+        without knowing where the partner is, it fails as before: it cannot tell."""
         radius = item.param3 if item.param3 > 0 else default_radius_m
         speed = item.param2 if item.param2 > 0 else None
         target = NavTarget(item.lat_deg, item.lon_deg, radius, loiter=False, speed_m_s=speed)
@@ -402,11 +424,28 @@ class ChainSteps:
             return target, StepStatus.DONE
         if distance_m <= step.best_m - cfg.stall_m or math.isinf(step.best_m):
             step.best_m, step.best_at_s = distance_m, step.active_s
-        if step.active_s - step.best_at_s >= cfg.stall_s:
+        if step.active_s - step.best_at_s < cfg.stall_s:
+            return target, StepStatus.RUNNING
+        if self._boom_not_out(item, lat, lon):
+            if distance_m <= cfg.held_m:
+                self.notice = (f"held back {distance_m:.1f} m short of the separation "
+                               "point, boom not out: going on")
+                return target, StepStatus.DONE
             step.keep_at = (lat, lon)
-            return self._fail(step, f"boom out: stuck {distance_m:.1f} m short of the "
+            return self._fail(step, f"held back {distance_m:.1f} m short of the "
                                     "separation point", default_radius_m)
-        return target, StepStatus.RUNNING
+        step.keep_at = (lat, lon)
+        return self._fail(step, f"boom out: stuck {distance_m:.1f} m short of the "
+                                "separation point", default_radius_m)
+
+    def _boom_not_out(self, item: MissionItem, lat: float, lon: float) -> bool:
+        """The partner she separates from reports a position well inside the boom's
+        length (p1) of her: the boom is surely not what stops her."""
+        fix = self.ctx.partners.position(self.last_partner) if self.last_partner else None
+        if fix is None or not item.param1 > 0:
+            return False
+        apart_m, _ = distance_bearing(lat, lon, fix.lat_deg, fix.lon_deg)
+        return apart_m < BOOM_OUT_SHARE * item.param1
 
     def _hold(self, item: MissionItem, step: _Step, now_s: float, radius_m: float,
               cfg: ChainConfig) -> tuple[NavTarget, StepStatus]:
@@ -427,6 +466,7 @@ class ChainSteps:
             if key in self._releases_used:
                 continue  # the dock that ended an earlier hold (N = 2: the same docker)
             self._releases_used.add(key)
+            self.last_partner = peer.system_id  # the boat her next NAV_SEPARATE leaves
             return target, StepStatus.DONE
         if self._timed_out(item.param2, step):
             step.keep_at = (item.lat_deg, item.lon_deg)

@@ -86,8 +86,16 @@ class MissionFailed:
     reason: str
 
 
+@dataclass(frozen=True)
+class StepNotice:
+    """A chain step warns of something that does not fail it (held back short of a point)."""
+
+    seq: int
+    text: str
+
+
 MissionEvent = (ItemReached | CurrentChanged | SpeedChanged | HomeRequested | MissionFinished
-                | MissionFailed)
+                | MissionFailed | StepNotice)
 
 
 class MissionExecutor:
@@ -188,7 +196,11 @@ class MissionExecutor:
     ) -> tuple[NavTarget | DockOrder | None, ItemStatus]:
         cmd = item.command
         if cmd in CHAIN_COMMANDS and self.chain is not None:
-            return self.chain.run(item, now_s, lat, lon, default_radius_m)
+            out = self.chain.run(item, now_s, lat, lon, default_radius_m)
+            if self.chain.notice is not None:
+                events.append(StepNotice(item.seq, self.chain.notice))
+                self.chain.notice = None
+            return out
         if cmd in CHAIN_COMMANDS:
             # No chain steps here: keep station where the item found her and never
             # complete it, rather than sail onto a docking target's planned position.

@@ -31,6 +31,7 @@ from companion.mission_executor import (
     MissionExecutor,
     MissionFailed,
     NavTarget,
+    StepNotice,
 )
 from mission import chain
 from mission.items import NAV_LOITER_UNLIM, MissionItem
@@ -297,6 +298,72 @@ def test_separation_ends_at_the_point_and_fails_when_the_boom_stops_her() -> Non
     # Her last metre's progress came at most 1 m / 0.05 m/s = 20 s before she stopped at
     # 100 s: so the fail is due at 100 + 30 s at the latest, 100 + 30 - 20 s at the soonest.
     assert 100 + stall_s - 20 - 0.5 <= t_fail <= 100 + stall_s + 0.5
+
+
+def stall_separation(fleet: Fleet, items: list[MissionItem], stop_north: float,
+                     partner_north: float | None) -> tuple[float, list]:
+    """Fly `items` (a NAV_SEPARATE first) north at 0.3 m/s until she stops dead at
+    `stop_north`; the partner she left reports itself at `partner_north` (None: never).
+    Returns when the executor first says something after the stop, with what it said."""
+    if partner_north is not None:
+        fleet.partners.heard(TARGET, *at(partner_north, 0), 0.0)
+    fleet.steps.last_partner = TARGET
+    ex = fleet.executor(items)
+    t = 0.0
+    while True:
+        if partner_north is not None:
+            fleet.partners.heard(TARGET, *at(partner_north, 0), t)
+        events = run(ex, t, min(0.3 * t, stop_north))[1]
+        if events and 0.3 * t >= stop_north:
+            return t, events
+        t += 0.5
+        assert t < 300
+
+
+def test_a_separation_held_back_by_the_current_near_its_point_is_done_with_a_notice() -> None:
+    """The closer of the river ring (seed 11): her two booms' drag stopped her 2.8 m short
+    of her station while the boat she left was 4.5 m off, well inside a 10 m boom."""
+    fleet = Fleet()
+    items = [chain_item(0, chain.NAV_SEPARATE, 20, 0.3, 1.5, north=20),
+             chain_item(1, NAV_LOITER_UNLIM, north=20)]
+    t, events = stall_separation(fleet, items, 17.0, partner_north=0.0)  # 17 m < 0.9 x 20
+    # Her last metre's progress was at most 1 m / 0.3 m/s before she stopped.
+    stop_s, stall_s = 17.0 / 0.3, DEFAULT_CONFIG.stall_s
+    assert stop_s - 1 / 0.3 + stall_s - 0.5 <= t <= stop_s + stall_s + 0.5
+    assert not failures(events)
+    assert StepNotice(0, "held back 3.0 m short of the separation point, boom not out: "
+                         "going on") in events
+    assert ItemReached(0) in events and CurrentChanged(1) in events
+
+
+def test_a_separation_held_back_far_from_its_point_fails_saying_so() -> None:
+    fleet = Fleet()
+    items = [chain_item(0, chain.NAV_SEPARATE, 20, 0.3, 1.5, north=20)]
+    _, events = stall_separation(fleet, items, 10.0, partner_north=0.0)
+    assert failures(events) == [MissionFailed(0, "held back 10.0 m short of the separation "
+                                                 "point")]
+
+
+@pytest.mark.parametrize("partner_north", [0.0, None])
+def test_a_stall_with_the_boom_maybe_out_fails_as_boom_out(partner_north) -> None:
+    """19 m from the partner on a 20 m boom may be the boom run out; a partner never
+    heard from cannot say it is not: both fail, however near the point."""
+    fleet = Fleet()
+    items = [chain_item(0, chain.NAV_SEPARATE, 20, 0.3, 1.5, north=22)]
+    _, events = stall_separation(fleet, items, 19.0, partner_north=partner_north)
+    assert failures(events) == [MissionFailed(0, "boom out: stuck 3.0 m short of the "
+                                                 "separation point")]
+
+
+def test_the_hold_docker_is_the_partner_her_next_separation_leaves() -> None:
+    fleet = Fleet()
+    ex = fleet.executor([chain_item(0, chain.NAV_HOLD_DOCK_TARGET, DOCKER, north=5),
+                         chain_item(1, chain.NAV_SEPARATE, 20, 0.3, 1.5, north=20)])
+    run(ex, 0.0, 5)
+    fleet.says(DOCKER, ChainState.RING_CLOSED, ME, 0.5)
+    run(ex, 0.5, 5)
+    assert ex.current == 1 and fleet.steps.report.state == ChainState.SEPARATING
+    assert fleet.steps.report.partner == DOCKER
 
 
 # ----------------------------------------------------------------------- hold
