@@ -73,6 +73,11 @@ BOOM_OUT_SHARE = 0.9
 partner she left, centre to centre, may have run the boom out. Whole booms in a current
 bow and so span less than their length: 10 m bowed 1.5 m at its middle spans 9.4 m
 (a shallow parabola, L ≈ c + 8 d² / 3c). Nearer than this the boom is not what stops her."""
+PASS_CLEAR_M = 2.0
+"""A separating boat whose way to her point runs nearer than this to the partner's
+centre goes round her, by a point this far to her side: two 1 m hulls and a margin for
+the GPS and the swing of the partner's heading."""
+DETOUR_REACHED_M = 0.75
 RETRY_MIN_S = 1.0
 """A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
@@ -219,6 +224,10 @@ class _Step:
     """Docks of this item that ended without contact."""
     best_m: float = math.inf
     best_at_s: float = 0.0
+    detour: tuple[float, float] | None = None
+    """A NAV_SEPARATE's point beside the partner, when the way to its point runs
+    through her; None once passed (or never needed)."""
+    detour_checked: bool = False
     report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
 
 
@@ -296,7 +305,7 @@ class ChainSteps:
         elif cmd in DOCK_COMMANDS:
             out = self._dock(item, step, now_s, lat, lon, default_radius_m, cfg)
         elif cmd == chain.NAV_SEPARATE:
-            out = self._separate(item, step, lat, lon, default_radius_m, cfg)
+            out = self._separate(item, step, now_s, lat, lon, default_radius_m, cfg)
         else:
             out = self._hold(item, step, now_s, default_radius_m, cfg)
         self.report = step.report
@@ -404,8 +413,8 @@ class ChainSteps:
         frame = LocalFrame(fix.lat_deg, fix.lon_deg)
         return frame.to_lat_lon(clear_m * math.cos(bearing), clear_m * math.sin(bearing))
 
-    def _separate(self, item: MissionItem, step: _Step, lat: float, lon: float,
-                  default_radius_m: float,
+    def _separate(self, item: MissionItem, step: _Step, now_s: float, lat: float,
+                  lon: float, default_radius_m: float,
                   cfg: ChainConfig) -> tuple[NavTarget, StepStatus]:
         """Drive to the point at p2 until within p3 of it, or until she stops closing on
         it (less than CHAIN_STALL_M nearer in CHAIN_STALL_S of flown time). A stall is
@@ -422,6 +431,9 @@ class ChainSteps:
         distance_m, _ = distance_bearing(lat, lon, item.lat_deg, item.lon_deg)
         if distance_m <= radius:
             return target, StepStatus.DONE
+        detour = self._detour(item, step, now_s, lat, lon, cfg)
+        if detour is not None:
+            target = NavTarget(*detour, DETOUR_REACHED_M, loiter=False, speed_m_s=speed)
         if distance_m <= step.best_m - cfg.stall_m or math.isinf(step.best_m):
             step.best_m, step.best_at_s = distance_m, step.active_s
         if step.active_s - step.best_at_s < cfg.stall_s:
@@ -437,6 +449,47 @@ class ChainSteps:
         step.keep_at = (lat, lon)
         return self._fail(step, f"boom out: stuck {distance_m:.1f} m short of the "
                                 "separation point", default_radius_m)
+
+    def _detour(self, item: MissionItem, step: _Step, now_s: float, lat: float, lon: float,
+                cfg: ChainConfig) -> tuple[float, float] | None:
+        """Where to steer first when the partner lies across the way to the point.
+
+        A docker latches over her target's stern, so after a dock the target is astern
+        of the separating boat, out of her way, as long as the target held the heading
+        her hold asked for. When the current has swung the target round (a holder with
+        a boom on her bow turns and drifts with it), the straight way to the point can
+        run through her, and a boat that drives into her hull only stalls there (river
+        seed 3: 9.7 m short). Decided once, on the first turn that has it, from the
+        partner's own reported position (younger than CHAIN_STALE_S): a point
+        PASS_CLEAR_M beside her, on the side of her the way already passes, given up
+        once she is abeam or astern."""
+        fix = self.ctx.partners.position(self.last_partner) if self.last_partner else None
+        if fix is None or fix.age_s(now_s) > cfg.stale_s or (
+                step.detour is None and step.detour_checked):
+            return None
+        here = LocalFrame(lat, lon)
+        pn, pe = here.to_ne_m(item.lat_deg, item.lon_deg)
+        qn, qe = here.to_ne_m(fix.lat_deg, fix.lon_deg)
+        length = math.hypot(pn, pe)
+        if length < 0.1:
+            step.detour, step.detour_checked = None, True
+            return None
+        un, ue = pn / length, pe / length
+        along = qn * un + qe * ue
+        across = qe * un - qn * ue  # the partner's offset to the right of the way
+        if not step.detour_checked:
+            step.detour_checked = True
+            if 0.0 < along < length and abs(across) < PASS_CLEAR_M:
+                side = -1.0 if across >= 0 else 1.0  # pass her on the other side
+                step.detour = here.to_lat_lon(qn - side * PASS_CLEAR_M * ue,
+                                              qe + side * PASS_CLEAR_M * un)
+        if step.detour is None:
+            return None
+        to_detour_m, _ = distance_bearing(lat, lon, *step.detour)
+        if along <= 0.0 or to_detour_m <= DETOUR_REACHED_M:
+            step.detour = None  # past her: straight on for the point
+            return None
+        return step.detour
 
     def _boom_not_out(self, item: MissionItem, lat: float, lon: float) -> bool:
         """The partner she separates from reports a position well inside the boom's

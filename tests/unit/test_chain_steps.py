@@ -355,6 +355,44 @@ def test_a_stall_with_the_boom_maybe_out_fails_as_boom_out(partner_north) -> Non
                                                  "separation point")]
 
 
+def test_a_separation_goes_round_a_partner_lying_across_her_way() -> None:
+    """River seed 3: the current had swung the target round, so after the dock she lay
+    between the docker and its separation point, and the docker stalled on her hull."""
+    fleet = Fleet()
+    fleet.steps.last_partner = TARGET
+    fleet.partners.heard(TARGET, *at(1.5, 0.0), 0.0)  # 1.5 m ahead, 0.3 m to her left
+    ex = fleet.executor([chain_item(0, chain.NAV_SEPARATE, 10, 0.3, 1.0, north=10,
+                                    east=0.3)])
+    target, _ = run(ex, 0.0, 0.0, 0.3)
+    assert ne(target) == pytest.approx((1.5, 0.0 + 2.0), abs=0.01)  # 2 m to her right
+    assert target.speed_m_s == 0.3 and not target.loiter
+    target, _ = run(ex, 0.5, 0.8, 1.0)  # still short of abeam: the detour holds
+    assert ne(target) == pytest.approx((1.5, 2.0), abs=0.01)
+    target, _ = run(ex, 1.0, 2.2, 1.9)  # past abeam: straight for the point
+    assert ne(target) == pytest.approx((10.0, 0.3), abs=0.01)
+    target, _ = run(ex, 1.5, 1.6, 1.9)  # and once given up, for good
+    assert ne(target) == pytest.approx((10.0, 0.3), abs=0.01)
+
+
+@pytest.mark.parametrize("partner_ne", [(-1.0, 0.0), (3.0, 2.5), (12.0, 0.0)])
+def test_a_partner_astern_aside_or_beyond_the_point_is_not_gone_round(partner_ne) -> None:
+    fleet = Fleet()
+    fleet.steps.last_partner = TARGET
+    fleet.partners.heard(TARGET, *at(*partner_ne), 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_SEPARATE, 10, 0.3, 1.0, north=10)])
+    target, _ = run(ex, 0.0, 0.0)
+    assert ne(target) == pytest.approx((10.0, 0.0), abs=0.01)
+
+
+def test_a_stale_partner_position_is_not_gone_round() -> None:
+    fleet = Fleet()
+    fleet.steps.last_partner = TARGET
+    fleet.partners.heard(TARGET, *at(3.0, 0.0), 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_SEPARATE, 10, 0.3, 1.0, north=10)])
+    target, _ = run(ex, DEFAULT_CONFIG.stale_s + 1.0, 0.0)
+    assert ne(target) == pytest.approx((10.0, 0.0), abs=0.01)
+
+
 def test_the_hold_docker_is_the_partner_her_next_separation_leaves() -> None:
     fleet = Fleet()
     ex = fleet.executor([chain_item(0, chain.NAV_HOLD_DOCK_TARGET, DOCKER, north=5),
