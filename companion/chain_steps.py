@@ -64,7 +64,7 @@ PARAMS = (
     ParamDef("CHAIN_HELD_M", ParamType.REAL32, 4.0, 0.0, 50.0, "m",
              "Chain: a NAV_SEPARATE that stalls this near its point while the boom is not "
              "out (the partner nearer than 0.9 of it) is held back by the water on the "
-             "booms: it is done, with a warning, and she keeps pushing for the point. "
+             "booms: it is done, with a NOTICE, and she keeps pushing for the point. "
              "0: every stall fails."),
 )
 
