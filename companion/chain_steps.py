@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 
 from companion.docking.dock_mode import DockEnd
-from companion.docking.partners import Partners
+from companion.docking.partners import PartnerFix, Partners
 from companion.geo import LocalFrame, distance_bearing
 from companion.mission_executor import ItemStatus as StepStatus
 from companion.mission_executor import NavTarget
@@ -104,7 +104,7 @@ class ChainConfig:
     dock_tries: int
     stall_s: float
     stall_m: float
-    held_m: float = 4.0
+    held_m: float
 
     @classmethod
     def from_params(cls, params: ParamStore) -> ChainConfig:
@@ -438,7 +438,7 @@ class ChainSteps:
             step.best_m, step.best_at_s = distance_m, step.active_s
         if step.active_s - step.best_at_s < cfg.stall_s:
             return target, StepStatus.RUNNING
-        if self._boom_not_out(item, lat, lon):
+        if self._boom_not_out(item, now_s, lat, lon, cfg):
             if distance_m <= cfg.held_m:
                 self.notice = (f"held back {distance_m:.1f} m short of the separation "
                                "point, boom not out: going on")
@@ -463,9 +463,8 @@ class ChainSteps:
         partner's own reported position (younger than CHAIN_STALE_S): a point
         PASS_CLEAR_M beside her, on the side of her the way already passes, given up
         once she is abeam or astern."""
-        fix = self.ctx.partners.position(self.last_partner) if self.last_partner else None
-        if fix is None or fix.age_s(now_s) > cfg.stale_s or (
-                step.detour is None and step.detour_checked):
+        fix = self._left_partner(now_s, cfg)
+        if fix is None or (step.detour is None and step.detour_checked):
             return None
         here = LocalFrame(lat, lon)
         pn, pe = here.to_ne_m(item.lat_deg, item.lon_deg)
@@ -491,10 +490,16 @@ class ChainSteps:
             return None
         return step.detour
 
-    def _boom_not_out(self, item: MissionItem, lat: float, lon: float) -> bool:
+    def _left_partner(self, now_s: float, cfg: ChainConfig) -> PartnerFix | None:
+        """The fresh (CHAIN_STALE_S) position report of the boat a separation leaves."""
+        fix = self.ctx.partners.position(self.last_partner) if self.last_partner else None
+        return None if fix is None or fix.age_s(now_s) > cfg.stale_s else fix
+
+    def _boom_not_out(self, item: MissionItem, now_s: float, lat: float, lon: float,
+                      cfg: ChainConfig) -> bool:
         """The partner she separates from reports a position well inside the boom's
         length (p1) of her: the boom is surely not what stops her."""
-        fix = self.ctx.partners.position(self.last_partner) if self.last_partner else None
+        fix = self._left_partner(now_s, cfg)
         if fix is None or not item.param1 > 0:
             return False
         apart_m, _ = distance_bearing(lat, lon, fix.lat_deg, fix.lon_deg)
