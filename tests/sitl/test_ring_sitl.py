@@ -43,11 +43,12 @@ AFTER_CLOSE_S = 600.0
 
 
 @pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
-@pytest.mark.xfail(reason="issue 11 is open: over river seeds 1-8 the ring closed on 7 and "
-                   "each closed ring held 95-98 % of the oil 120 s on; a run fails when a "
-                   "separating boat finds a neighbour in its way (seed 3), or when the "
-                   "closer's last separation stalls short and the ring never walls in the "
-                   "spill, so no oil is laid (seed 11, the one run here)", strict=False)
+@pytest.mark.xfail(reason="issue 11 is open: over river seeds 1-8, 11 and 12 (docs/ring/) "
+                   "9 of 10 rings closed and held 95.2-100 % of the oil ten minutes on; a "
+                   "run fails when the holder at the meeting point has drifted downstream, "
+                   "the closer turns in place after the latch with two booms out and the "
+                   "current sweeps her into the ring, where she cannot make way (seed 5, "
+                   "and 1 of 2 runs of seed 11, the one run here)", strict=False)
 @pytest.mark.timeout(2400)  # about 15 simulated minutes with vision: 15-25 wall here
 def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
     from mission.demo import run

@@ -61,8 +61,9 @@ MISSING = missing_features()
 
 @pytest.mark.skipif(bool(MISSING), reason="the ring cannot close in this build: missing "
                     + "; ".join(MISSING))
-@pytest.mark.xfail(reason="issue 11: the ring closes in some runs only (a dock loses its "
-                   "target, or the closer's last NAV_SEPARATE stalls); the page's part of "
+@pytest.mark.xfail(reason="issue 11: the ring does not close in every run (the closer's "
+                   "last NAV_SEPARATE can be swept into the ring and held there, which "
+                   "stops the formation; docs/ring/); the page's part of "
                    "it (draw, plan, upload, arm, AUTO, start, watch) is what this drives",
                    strict=False)
 @pytest.mark.timeout(1800)  # on station, then the chain: minutes of simulated water
