@@ -94,7 +94,11 @@ MIN_FILL = 0.25
 """Least chord over boom length; with more slack than that the boom folds on itself."""
 BOATS_MIN, BOATS_MAX = 2, 50
 DOCK_TIMEOUT_S = 300.0
-"""NAV_DOCK / NAV_CLOSE_RING param2: the dialect's default."""
+"""One dock's own time (s): NAV_CLOSE_RING's param2, and NAV_DOCK's for the first docker
+(the dialect's default); later dockers get more (`dock_timeout_s`)."""
+SEPARATE_ALLOWANCE_S = 60.0
+"""Time (s) a boat that has docked may take to pay out its boom before it holds for the
+next: NAV_SEPARATE fails after CHAIN_STALL_S (30 s) without progress; twice that."""
 SPEED_MAX_M_S = 3.0  # as companion.limits.SPEED_MAX_M_S, which check_item enforces
 _QUAD_SEGS = 32  # shapely buffer: 128 segments a full turn, 0.03 % of m off the true arc
 _MARGIN_STEPS = 60
@@ -616,6 +620,23 @@ class _Router:
 
 # --- missions ---------------------------------------------------------------------------
 
+def dock_timeout_s(k: int) -> float:
+    """NAV_DOCK param2 (s) for the boat at place k of the chain (1 <= k <= N - 1), docking
+    with the boat at k - 1.
+
+    The executor counts a dock's timeout from the item's start, while the boat still waits
+    for its target to hold for it (`companion.chain_steps`), and the docks run one after
+    another: the boat at k - 1 holds only once it has docked itself and paid out its boom.
+    So the boat at k gets its own DOCK_TIMEOUT_S plus, for each of the k - 1 docks before
+    it, that dock's whole timeout and a separation. With 300 s for every dock, the seventh
+    docker of an 8-boat ring in `river` failed "no contact in 300 s" while its target was
+    still docking (each dock and separation took 25-55 s there, so six came to 330 s). A
+    boat stuck earlier in the chain still fails first, on its own shorter timeout."""
+    if k < 1:
+        raise ValueError(f"place {k}: the boat at place 0 holds, it does not dock")
+    return DOCK_TIMEOUT_S + (k - 1) * (DOCK_TIMEOUT_S + SEPARATE_ALLOWANCE_S)
+
+
 def _missions(order: list[int], lat_lon: list[tuple[float, float]],
               pts: list[tuple[float, float]], detours: dict[int, list[tuple[float, float]]],
               boom_length_m: float, formation_id: int, transit_speed_m_s: float,
@@ -634,8 +655,8 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
     target's stern (its reel, and the marker the sim paints on the transom), and each hold
     turns its stern to the boat docking with it (param4, the bearing docker -> holder).
     NAV_SEPARATE drives at the transit speed (p2): at the approach speed a boat paying out
-    boom upstream against the river's 0.3 m/s stalled; timeouts are the dialect's defaults
-    (300 s for docks, none for the waits and holds)."""
+    boom upstream against the river's 0.3 m/s stalled. Timeouts: none for the waits and
+    holds, 300 s for the close, and for each NAV_DOCK its place's `dock_timeout_s`."""
     n = len(order)
     g, f = M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_MISSION
 
@@ -674,7 +695,7 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
                 rows.append((g, chain.NAV_SEPARATE, boom_length_m, transit_speed_m_s, 0, 0, *at(0)))
         else:
             rows += [approach,
-                     (g, chain.NAV_DOCK, order[k - 1], DOCK_TIMEOUT_S,
+                     (g, chain.NAV_DOCK, order[k - 1], dock_timeout_s(k),
                       chain.APPROACH_SIDE_STERN, 0, *at(k - 1)),
                      (g, chain.NAV_SEPARATE, boom_length_m, transit_speed_m_s, 0, 0, *at(k))]
             if k < n - 1:

@@ -270,6 +270,19 @@ def test_missions_are_the_contracts_item_sequence() -> None:
         assert all(i.param3 == chain.APPROACH_SIDE_STERN for i in docks)
 
 
+def test_the_last_docker_of_a_sixteen_boat_ring_has_time_for_every_dock_before_it() -> None:
+    # The docks run one after another and a dock's timeout counts its wait for the target
+    # too: the boat at place k waits for the k - 1 docks before it. Its param2 is its own
+    # 300 s plus 300 s and a 60 s separation for each: 300, 660, 1020, ... 300 + 14 * 360.
+    boats = boats_at([(-60.0, 6.0 * i) for i in range(16)])
+    plan = plan_formation(Region.from_circle(LAT0, LON0, 9.0), boats, 10.0, 16)
+    for k, sysid in enumerate(plan.order):
+        docks = [i.param2 for i in plan.missions[sysid] if i.command == chain.NAV_DOCK]
+        closes = [i.param2 for i in plan.missions[sysid] if i.command == chain.NAV_CLOSE_RING]
+        assert docks == ([] if k == 0 else [300.0 + (k - 1) * 360.0]), k
+        assert closes == ([300.0] if k == 15 else []), k
+
+
 def test_a_holder_shows_its_stern_to_the_boat_docking_with_it() -> None:
     plan = plan_formation(Region.from_circle(LAT0, LON0, 10.0),
                           boats_at([(-60.0, 6.0 * i) for i in range(5)]), 30.0, 5)
