@@ -155,6 +155,13 @@ def world_json(sc: Scenario, frame: LocalFrame, oil_at_close: bool = False) -> d
                       "release": "ring_closed" if oil_at_close else "start"}}
 
 
+def camera_args(vision: bool) -> list[str]:
+    """`corral sim`'s camera flags: with vision, cameras only on the boats that dock;
+    without, none, and the recording keeps only its ground truth (every boat's frames at
+    10 Hz cost more than the rest of an 8-boat sim and filled 11 GB in 7 minutes)."""
+    return ["--vision", "--vision-on-demand"] if vision else ["--no-frames"]
+
+
 @dataclass
 class DemoResult:
     features: Features
@@ -246,8 +253,7 @@ def run(out: Path, boats: int = 6, seed: int = 7, speedup: float = 0.0,
            scenario_name, "--gcs", f"udpout:127.0.0.1:{port}", "--speedup", str(speedup),
            "--seed", str(seed), "--state-dir", str(out / "state"),
            "--tlog", str(out / "tlogs" / "sim.tlog"), "--gps-outages-per-h", "0"]
-    if vision:
-        cmd += ["--vision", "--vision-on-demand"]  # cameras only on the boats that dock
+    cmd += camera_args(vision)
     if gps != "standard":
         cmd += ["--gps", gps]
     record = out / "truth"

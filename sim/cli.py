@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="sea state: current, wind, waves, image noise (default lake)")
     p.add_argument("--record", type=Path, metavar="DIR",
                    help="save camera frames and a ground-truth log here")
+    p.add_argument("--no-frames", action="store_true",
+                   help="with --record: the ground-truth logs only, no camera frames (nor "
+                        "the rendering they cost)")
     p.add_argument("--cameras", action="store_true",
                    help="render every boat's camera even when not recording")
     p.add_argument("--can", action="store_true",
@@ -124,7 +127,7 @@ def main(argv: list[str]) -> int:
                         SLOW_WORK_LATENCY_S if args.detector_latency is None
                         else args.detector_latency), world_file=world_file,
                     camera_stream=camera_stream, vision_on_demand=args.vision_on_demand,
-                    gps_spec=GPS_CLASSES[args.gps])
+                    gps_spec=GPS_CLASSES[args.gps], record_frames=not args.no_frames)
     except (ParamError, MissionStoreError, SigningKeyError, OSError,
             StreamConfigError) as e:  # names the file
         for link in links:

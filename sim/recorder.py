@@ -5,7 +5,7 @@ DIR/truth.jsonl    every 0.1 s: each boat's true pose, speed, roll/pitch, thrust
                    error, disturbance and IMU biases (the estimates are in the tlog);
                    the current and the wind; hull contacts
 DIR/frames.jsonl   one line per frame: time, boat, file, and each target's ground truth
-DIR/boat-N/*.png   the frames themselves
+DIR/boat-N/*.png   the frames themselves (none with `--no-frames`)
 DIR/formation.jsonl  with `--world` only: every 1 s each boom's line (giver's stern to
                    receiver's bow, system ids) and how much is out; every 5 s the oil
                    particles, whether the ring is closed and the share of oil inside it

@@ -58,8 +58,10 @@ class Sitl:
                  world_file: WorldFile | None = None,
                  camera_stream: StreamBind | None = None,
                  vision_on_demand: bool = False,
-                 gps_spec: SensorSpec | None = None) -> None:
-        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it.
+                 gps_spec: SensorSpec | None = None, record_frames: bool = True) -> None:
+        """`cameras` renders each boat's camera when a frame is due; `record_dir` implies it
+        unless `record_frames` is False, which keeps the recording to the ground-truth logs
+        (an 8-boat `corral demo` without vision wrote 11 GB of frames in 7 minutes).
         `can_bus` puts each boat's boards on a CAN bus as DroneCAN nodes (`sim.can_nodes`),
         so the companion reads them through its CAN driver, as on a boat. `signing_key`: one
         fixed key file for every boat (else each boat's own store).
@@ -122,7 +124,8 @@ class Sitl:
                     ContactSwitch(self.world, self.contacts, index) if self.formation is None
                     else LatchSwitch(self.world, self.formation, index))
         self.cameras: list[Camera] = []
-        if cameras or vision or record_dir is not None:
+        self.record_frames = record_frames
+        if cameras or vision or (record_dir is not None and record_frames):
             for sim_boat, b in zip(self.world.boats, self.boats, strict=True):
                 spec = camera_spec(CameraConfig.from_params(b.autopilot.params))
                 self.cameras.append(Camera(self.world, sim_boat, spec, scenario.image_noise_px))
@@ -215,7 +218,7 @@ class Sitl:
                 self.frames_rendered += 1
                 if self.frame_sources:
                     self.frame_sources[i].push(frame)
-                if self.recorder:
+                if self.recorder and self.record_frames:
                     self.recorder.frame(frame)
         for boat in self.boats:
             if boat.autopilot.vision is not None:

@@ -91,6 +91,7 @@ def test_demo_runs_the_formation_as_far_as_the_build_goes_and_says_so(tmp_path: 
         assert ("ring: CLOSED" in result.stdout) == bool(summary["ring_closed"])
     assert (out / "tlogs" / "sim.tlog").stat().st_size > 0
     assert list((out / "maps").glob("*.png")) and (out / "trajectories.png").exists()
+    assert not list((out / "truth").glob("boat-*/*.png"))  # no vision: no camera frames
 
 
 def test_sim_runs_the_river_with_four_boats_and_records_frames_and_truth(tmp_path: Path) -> None:
