@@ -184,6 +184,11 @@ def _losses(text: str) -> tuple[float, ...]:
     return tuple(finite_float(0.0, 1.0)(x) for x in text.split(","))
 
 
+def _fleets(text: str) -> tuple[int, ...]:
+    """`--chain-fleets 8,16`: each a fleet the planner takes (2..50 boats)."""
+    return tuple(int_in(2, 50)(x) for x in text.split(","))
+
+
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral bench", description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int_in(1, 10_000), default=20,
@@ -227,9 +232,12 @@ def main(argv: list[str]) -> int:
                         "out and 0/200/500 oil particles, real-time factor")
     p.add_argument("--chain", action="store_true",
                    help="only the chain-formation rows (sim.bench_chain): time to enclose "
-                   "and success rate for 4, 8 and 16 boats, station and sim over MAVLink")
+                   "and success rate for 4, 8 and 16 boats (--chain-fleets), station and sim "
+                   "over MAVLink")
     p.add_argument("--chain-runs", type=int_in(1, 100), default=1,
                    help="seeded runs per fleet size for --chain")
+    p.add_argument("--chain-fleets", type=_fleets, default=None,
+                   help="fleet sizes for --chain, e.g. 8,16 (default 4,8,16)")
     p.add_argument("--camera-stream", action="store_true",
                    help="only the camera-stream rows (sim.bench_camera_stream): 2 boats with "
                         "vision, the loop's tick timing with 0 and 1 stream client per boat")
@@ -247,7 +255,7 @@ def main(argv: list[str]) -> int:
     if args.chain:
         from sim import bench_chain
 
-        bench_chain.run(args.chain_runs)
+        bench_chain.run(args.chain_runs, args.chain_fleets or bench_chain.FLEETS)
         return 0
     if args.can:
         from sim import bench_can
