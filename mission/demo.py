@@ -23,6 +23,7 @@ import argparse
 import importlib.util
 import json
 import math
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -498,6 +499,10 @@ def _plots(out: Path, tracks: Tracks, plan, frame: LocalFrame, truth) -> None:  
     fig.savefig(out / "docking.png")
 
 
+def _exit_on_signal(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="corral demo", description=__doc__.splitlines()[0])
     p.add_argument("--boats", type=int_in(2, 50), default=6)
@@ -530,6 +535,10 @@ def main(argv: list[str]) -> int:
                         "the ring when it closes, which tests that the ring holds it")
     p.add_argument("--out", type=Path, default=Path("demo-report"), help="report folder")
     args = p.parse_args(argv)
+    # SIGTERM (a service manager, a test's terminate()) would end the process without
+    # running `run`'s cleanup, leaving the simulator it started running for ever: make
+    # it an exit that unwinds, as Ctrl-C's KeyboardInterrupt does.
+    signal.signal(signal.SIGTERM, _exit_on_signal)
     print(f"corral demo: {args.boats} boats, {args.scenario}, report in {args.out}/", flush=True)
     speedup = args.speedup if args.speedup is not None else (2.0 if args.web else 0.0)
     r = run(args.out, args.boats, args.seed, speedup, args.scenario, not args.no_vision,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import signal
 import subprocess
 from pathlib import Path
 
@@ -284,6 +286,21 @@ def test_bench_soak_prints_its_table() -> None:
     assert re.search(r"\| 1 \| \d+ \| [\d.]+ \| [\d.]+ \|", result.stdout)  # heartbeats
 
 
+def processes_mentioning(text: str) -> list[int]:
+    """Pids of the live processes whose command line contains `text` (Linux /proc)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue  # gone meanwhile, or not ours to read
+        if text in cmdline:
+            pids.append(int(entry.name))
+    return pids
+
+
 def test_demo_web_shows_the_same_scenario_in_the_station_page(tmp_path: Path) -> None:
     """`corral demo --web`: the station's page serves the demo's boats and its plan while
     it runs (read over HTTP as the page reads it; the browser tests drive the page)."""
@@ -315,3 +332,8 @@ def test_demo_web_shows_the_same_scenario_in_the_station_page(tmp_path: Path) ->
     finally:
         proc.terminate()
         proc.wait(timeout=60)
+    # Terminated, the demo stopped the simulator it had started (it once ran on, orphaned).
+    left = processes_mentioning(str(tmp_path))
+    for pid in left:  # do not leave them to the rest of the run
+        os.kill(pid, signal.SIGKILL)
+    assert left == []
