@@ -500,7 +500,7 @@ class ChainSteps:
         """The partner she separates from reports a position well inside the boom's
         length (p1) of her: the boom is surely not what stops her."""
         fix = self._left_partner(now_s, cfg)
-        if fix is None or not item.param1 > 0:
+        if fix is None or not (math.isfinite(item.param1) and item.param1 > 0):
             return False
         apart_m, _ = distance_bearing(lat, lon, fix.lat_deg, fix.lon_deg)
         return apart_m < BOOM_OUT_SHARE * item.param1

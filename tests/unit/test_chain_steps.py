@@ -355,6 +355,16 @@ def test_a_stall_with_the_boom_maybe_out_fails_as_boom_out(partner_north) -> Non
                                                  "separation point")]
 
 
+@pytest.mark.parametrize("boom_m", [0.0, math.nan, math.inf])
+def test_without_a_boom_length_a_stall_cannot_be_held_back(boom_m) -> None:
+    """p1 0 ("do not check"), NaN or inf says nothing of the boom: the old failure."""
+    fleet = Fleet()
+    items = [chain_item(0, chain.NAV_SEPARATE, boom_m, 0.3, 1.5, north=20)]
+    _, events = stall_separation(fleet, items, 17.0, partner_north=0.0)
+    assert failures(events) == [MissionFailed(0, "boom out: stuck 3.0 m short of the "
+                                                 "separation point")]
+
+
 def test_a_separation_goes_round_a_partner_lying_across_her_way() -> None:
     """River seed 3: the current had swung the target round, so after the dock she lay
     between the docker and its separation point, and the docker stalled on her hull."""
