@@ -5,6 +5,9 @@ and returns the events it caused (a boat heard first, a mode change, a STATUSTEX
 step, a way-point reached); `Fleet.update(now_s)` notices boats gone silent. Times are the
 station's wall clock (link time), so a fast simulation never confuses it.
 
+A long STATUSTEXT comes in MAVLink 2 chunks: it is one "text" event, joined
+(`StatusTextJoiner`), as QGroundControl shows it.
+
 Link quality is the share of a boat's frames that arrived, from the gaps in the MAVLink
 sequence numbers (one counter per sender), averaged over about the last 100 frames.
 """
@@ -15,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 
 from autopilot_bridge.dialect import mavlink as M
+from mission.station.statustext import StatusText, StatusTextJoiner
 
 LINK_LOST_S = 5.0
 """No heartbeat for this long and a boat is lost (five of its 1 Hz heartbeats)."""
@@ -167,6 +171,7 @@ class Fleet:
     def __init__(self, gcs_system_id: int = 255) -> None:
         self.boats: dict[int, BoatState] = {}
         self.gcs_system_id = gcs_system_id
+        self._texts = StatusTextJoiner()
 
     def handle(self, msg: object, now_s: float) -> list[Event]:
         """File one message; the events it caused, in order."""
@@ -198,8 +203,11 @@ class Fleet:
         return events
 
     def update(self, now_s: float) -> list[Event]:
-        """Boats whose heartbeat stopped: the "lost link" events."""
-        events = []
+        """Boats whose heartbeat stopped: the "lost link" events; and the texts whose next
+        chunk did not come, as far as they got."""
+        events: list[Event] = []
+        for text in self._texts.expire(now_s):
+            self._said(text, events)
         for boat in self.boats.values():
             last = boat.last_heartbeat_s if boat.last_heartbeat_s is not None else \
                 boat.first_heard_s
@@ -261,12 +269,25 @@ class Fleet:
                                 f"boat {boat.system_id}: reached item {msg.seq}"))
 
     def _statustext(self, boat: BoatState, msg, now_s: float, events: list[Event]) -> None:  # type: ignore[no-untyped-def]
-        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-        text = text.rstrip("\x00")
-        boat.texts.append((now_s, msg.severity, text))
+        # pymavlink's `text` is ASCII (a U+FFFD for every other byte) cut at the first NUL;
+        # its raw field keeps the UTF-8 bytes and the NUL that ends a chunked text.
+        raw = getattr(msg, "_text_raw", msg.text)
+        # id and chunk_seq are MAVLink 2 extensions: a MAVLink 1 dialect decodes neither,
+        # and its `msg.id` is then the message's own id (253), not the text's.
+        fields = msg.get_fieldnames()
+        text_id = msg.id if "id" in fields else 0
+        chunk_seq = msg.chunk_seq if "chunk_seq" in fields else 0
+        for text in self._texts.add(boat.system_id, msg.get_srcComponent(), msg.severity,
+                                    text_id, chunk_seq, raw, now_s):
+            self._said(text, events)
+
+    def _said(self, text: StatusText, events: list[Event]) -> None:
+        """One whole text of a boat (or as much as came of it): kept, and an event."""
+        boat = self.boats[text.system_id]
+        boat.texts.append((text.t_s, text.severity, text.text))
         del boat.texts[:-STATUSTEXT_KEPT]
-        events.append(Event(now_s, boat.system_id, "text", f"boat {boat.system_id}: {text}",
-                            msg.severity))
+        events.append(Event(text.t_s, text.system_id, "text",
+                            f"boat {text.system_id}: {text.text}", text.severity))
 
     def _corral_chain_status(self, boat: BoatState, msg, now_s: float,  # type: ignore[no-untyped-def]
                              events: list[Event]) -> None:

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from pymavlink.dialects.v10 import all as mavlink1_module
 from pymavlink.dialects.v20 import all as mavlink_module
 
 from autopilot_bridge.dialect import mavlink as M
+from autopilot_bridge.vehicle import statustext_chunks
 from mission.station.fleet import LINK_LOST_S, Fleet
+from mission.station.statustext import CHUNK_TIMEOUT_S as STATUSTEXT_TIMEOUT_S
+from tests.unit.vehicle_harness import VehicleHarness, of_type
 
 
 def boat(sid: int, component: int = 1):  # type: ignore[no-untyped-def]
@@ -89,3 +93,70 @@ def test_the_boats_camera_heartbeat_is_not_the_boats_own() -> None:
     b = fleet.boats[3]
     assert kinds == [] and b.armed and b.mode == "AUTO" and b.components == {100}
     assert b.link_quality == 1.0  # no frame lost: per-component sequences are not gaps
+
+
+def vehicle_says(severity: int, text: str) -> list:
+    """The STATUSTEXT frames a real vehicle (system 3) sends for `text`, off the wire."""
+    with VehicleHarness(system_id=3) as h:
+        h.received()
+        h.vehicle.statustext(severity, text)
+        return of_type(h.received(), "STATUSTEXT")
+
+
+def texts(events: list) -> list[tuple[str, int]]:
+    return [(e.text, e.severity) for e in events if e.kind == "text"]
+
+
+def test_a_long_text_from_the_vehicle_is_one_event_whole() -> None:
+    """120 characters, a "°" across the first chunk's end: the vehicle sends three chunks
+    of one id; the log, the table and the web page get the one text the boat said."""
+    text = ("Dock: target lost at 3.2 m, bearing 41" + "° off the bow; starting again "
+            "from loop B (attempt 2 of 3, 38 s left)")
+    text = text + "." * (120 - len(text))
+    frames = vehicle_says(M.MAV_SEVERITY_WARNING, text)
+    assert len(text) == 120 and len(frames) == 3 and len({f.id for f in frames}) == 1
+    fleet = Fleet()
+    _, send = boat(3)
+    fleet.handle(send(heartbeat()), 0.0)
+    events = [e for f in frames for e in fleet.handle(f, 0.5)]
+    assert texts(events) == [(f"boat 3: {text}", M.MAV_SEVERITY_WARNING)]
+    assert fleet.boats[3].to_dict()["last_text"] == text
+    assert texts(fleet.update(10.0)) == []  # nothing left over to time out
+
+
+def test_fifty_characters_go_alone_and_a_hundred_end_at_an_empty_chunk() -> None:
+    fifty, hundred = "F" * 50, "H" * 100
+    alone, chunked = vehicle_says(4, fifty), vehicle_says(4, hundred)
+    assert [(f.id, f.text) for f in alone] == [(0, fifty)]
+    assert [f.text for f in chunked] == ["H" * 50, "H" * 50, ""]
+    fleet = Fleet()
+    _, send = boat(3)
+    fleet.handle(send(heartbeat()), 0.0)
+    events = [e for f in alone + chunked for e in fleet.handle(f, 1.0)]
+    assert texts(events) == [(f"boat 3: {fifty}", 4), (f"boat 3: {hundred}", 4)]
+
+
+def test_a_text_cut_short_by_a_lost_chunk_is_said_as_far_as_it_got() -> None:
+    frames = vehicle_says(M.MAV_SEVERITY_ERROR, "Param refused: " + "W" * 80)
+    fleet = Fleet()
+    _, send = boat(3)
+    fleet.handle(send(heartbeat()), 0.0)
+    assert fleet.handle(frames[0], 1.0) == []  # the rest lost on the way
+    assert texts(fleet.update(1.0 + STATUSTEXT_TIMEOUT_S / 2)) == []
+    (said,) = texts(fleet.update(1.0 + STATUSTEXT_TIMEOUT_S + 0.1))
+    assert said == ("boat 3: Param refused: " + "W" * 35 + "…", M.MAV_SEVERITY_ERROR)
+
+
+def test_texts_decoded_by_a_mavlink_1_dialect_are_each_whole() -> None:
+    """pymavlink's MAVLink 1 classes have no id or chunk_seq (and their `id` is 253, the
+    message's): every text is then on its own, as before chunks were joined."""
+    fleet = Fleet()
+    _, send = boat(3)
+    fleet.handle(send(heartbeat()), 0.0)
+    mav = mavlink_module.MAVLink(None, srcSystem=3, srcComponent=1)
+    parser = mavlink1_module.MAVLink(None)
+    events = []
+    for i, chunk in enumerate(statustext_chunks("Q" * 60)):
+        frame = mavlink_module.MAVLink_statustext_message(4, chunk, 5, i).pack(mav)
+        events += fleet.handle(parser.parse_char(frame), 1.0)
+    assert texts(events) == [("boat 3: " + "Q" * 50, 4), ("boat 3: " + "Q" * 10, 4)]
