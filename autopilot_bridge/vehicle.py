@@ -38,19 +38,15 @@ AXIS_UNUSED = 32767  # MANUAL_CONTROL: INT16_MAX marks an axis the sender does n
 
 
 def statustext_chunks(text: str) -> list[bytes]:
-    """`text` in UTF-8 pieces of at most STATUSTEXT_MAX bytes, never splitting a character;
-    a text that fills its last piece exactly gets an empty one after it, so the receiver
-    sees the NUL that ends a chunked message."""
+    """`text` in UTF-8 pieces of STATUSTEXT_MAX bytes, the last one shorter. A receiver
+    takes a NUL in the field (a piece shorter than 50 bytes) for the end of the text
+    (common.xml), so a piece is cut at 50 bytes even inside a character: the receiver
+    joins the bytes (MAVSDK does), not the pieces decoded one by one. A text that fills its
+    last piece exactly gets an empty one after it, the NUL that ends it."""
     data = text.encode()
     if len(data) <= STATUSTEXT_MAX:
         return [data]
-    chunks: list[bytes] = []
-    while data:
-        cut = min(STATUSTEXT_MAX, len(data))
-        while cut < len(data) and (data[cut] & 0xC0) == 0x80:  # inside a character
-            cut -= 1
-        chunks.append(data[:cut])
-        data = data[cut:]
+    chunks = [data[i:i + STATUSTEXT_MAX] for i in range(0, len(data), STATUSTEXT_MAX)]
     if len(chunks[-1]) == STATUSTEXT_MAX:
         chunks.append(b"")
     return chunks

@@ -108,13 +108,15 @@ def texts(events: list) -> list[tuple[str, int]]:
 
 
 def test_a_long_text_from_the_vehicle_is_one_event_whole() -> None:
-    """120 characters, a "°" across the first chunk's end: the vehicle sends three chunks
-    of one id; the log, the table and the web page get the one text the boat said."""
-    text = ("Dock: target lost at 3.2 m, bearing 41" + "° off the bow; starting again "
-            "from loop B (attempt 2 of 3, 38 s left)")
+    """120 characters, the two bytes of a "°" across the first chunk's end: the vehicle
+    sends three chunks of one id; the log, the table and the web page get the one text
+    the boat said."""
+    text = ("Dock: target lost at 3.2 m from boat 2, bearing 4° off the bow; starting "
+            "again from loop B (attempt 2 of 3)")
     text = text + "." * (120 - len(text))
     frames = vehicle_says(M.MAV_SEVERITY_WARNING, text)
-    assert len(text) == 120 and len(frames) == 3 and len({f.id for f in frames}) == 1
+    assert len(text) == 120 and text.encode().index("°".encode()) == 49
+    assert len(frames) == 3 and len({f.id for f in frames}) == 1
     fleet = Fleet()
     _, send = boat(3)
     fleet.handle(send(heartbeat()), 0.0)

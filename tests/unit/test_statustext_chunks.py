@@ -20,12 +20,20 @@ def test_a_text_filling_its_last_chunk_gets_an_empty_one_for_the_nul() -> None:
 
 
 @given(st.text(min_size=0, max_size=400))
-def test_chunks_rejoin_to_the_text_and_each_fits_the_field(text: str) -> None:
+def test_chunks_rejoin_to_the_text_and_only_the_last_ends_short(text: str) -> None:
+    """A chunk shorter than the field is the last one to a receiver (its NUL): every
+    other chunk is full, even when that splits a character."""
     chunks = statustext_chunks(text)
-    assert all(len(c) <= STATUSTEXT_MAX for c in chunks)
-    assert b"".join(chunks).decode() == text  # no character split between chunks
-    for c in chunks:
-        c.decode()
+    assert all(len(c) == STATUSTEXT_MAX for c in chunks[:-1])
+    assert len(chunks[-1]) < STATUSTEXT_MAX or len(chunks) == 1
+    assert b"".join(chunks).decode() == text
+
+
+def test_a_character_across_the_fiftieth_byte_is_split_not_moved() -> None:
+    """Moved whole into the next chunk, it left a 49-byte chunk: the end of the text to
+    MAVSDK and to the station, with the rest of it a text of its own."""
+    chunks = statustext_chunks("x" * 49 + "° past the bow")
+    assert chunks == [b"x" * 49 + b"\xc2", b"\xb0 past the bow"]
 
 
 def test_the_chunks_pack_and_parse_as_statustext_with_one_id() -> None:
