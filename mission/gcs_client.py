@@ -5,17 +5,16 @@ The demo speaks through it, and the SITL tests fly the vehicle with it.
 
 from __future__ import annotations
 
-from pymavlink import mavutil
-
 from autopilot_bridge.dialect import mavlink as M
 from companion.clock import WallClock
 from mission.items import MissionItem, item
+from mission.mavlink2 import open_mavlink2
 
 
 class Gcs:
     def __init__(self, port: int, target_system: int = 1) -> None:
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", dialect="all",
-                                               source_system=255, source_component=190)
+        # MAVLink 2 with the bridge's dialect from the start, as the boats speak it.
+        self.conn = open_mavlink2(f"udpin:127.0.0.1:{port}", 255, 190)
         self.target = target_system
         self.clock = WallClock()
         self.history: list = []

@@ -1,14 +1,14 @@
 """The station's one MAVLink link to the fleet: pymavlink on a UDP port (or any URL
-pymavlink takes), with the Corral dialect's messages decoded when the bridge's dialect has
-them. The only module of the station that touches a socket."""
+pymavlink takes), speaking MAVLink 2 with the bridge's dialect whatever a peer says first
+(`mission.mavlink2`), so the Corral messages are decoded and can be sent. The only module
+of the station that touches a socket."""
 
 from __future__ import annotations
 
 import select
 
-from pymavlink import mavutil
-
-from autopilot_bridge.dialect import mavlink as M  # registers the extra messages first
+from autopilot_bridge.dialect import mavlink as M
+from mission.mavlink2 import open_mavlink2
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = M.MAV_COMP_ID_MISSIONPLANNER
@@ -21,9 +21,7 @@ class FleetLink:
     def __init__(self, url: str, source_system: int = GCS_SYSTEM_ID,
                  source_component: int = GCS_COMPONENT_ID) -> None:
         try:
-            self.conn = mavutil.mavlink_connection(url, dialect="all",
-                                                   source_system=source_system,
-                                                   source_component=source_component)
+            self.conn = open_mavlink2(url, source_system, source_component)
         except (OSError, ValueError) as e:
             raise ValueError(f"station link {url}: {e}") from e
         self.url = url
