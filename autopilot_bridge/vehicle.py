@@ -189,7 +189,7 @@ class MavlinkVehicle:
         src = msg.get_srcSystem()  # type: ignore[attr-defined]
         if src != self.system_id:
             self.ap.partners.heard(src, msg.lat / 1e7, msg.lon / 1e7,  # type: ignore[attr-defined]
-                                   self.ap.clock.now_s())
+                                   self.ap.clock.now_s(), msg.hdg / 100)  # type: ignore[attr-defined]
 
     def update(self) -> None:
         now = self.clock.now_s()

@@ -66,6 +66,14 @@ PARAMS = (
              "out (the partner nearer than 0.9 of it) is held back by the water on the "
              "booms: it is done, with a NOTICE, and she keeps pushing for the point. "
              "0: every stall fails."),
+    ParamDef("CHAIN_LINEUP_M", ParamType.REAL32, 4.0, 0.0, 20.0, "m",
+             "Chain: a dock on one side of the target (NAV_DOCK p3 stern, port or starboard) "
+             "first drives to the point this far off that side of her reported position "
+             "and heading, going round her, and comes in from there; 0 goes straight in. "
+             "Within DOCK_ACQ_RANGE, so the camera takes over from there."),
+    ParamDef("CHAIN_LINEUP_SPD", ParamType.REAL32, 0.8, 0.0, 3.0, "m/s",
+             "Chain: speed to the line-up point (CHAIN_LINEUP_M); 0 keeps the mission's "
+             "(the approach speed, which is for the last metres)."),
 )
 
 BOOM_OUT_SHARE = 0.9
@@ -78,6 +86,16 @@ PASS_CLEAR_M = 2.0
 centre goes round her, by a point this far to her side: two 1 m hulls and a margin for
 the GPS and the swing of the partner's heading."""
 DETOUR_REACHED_M = 0.75
+LINEUP_REACHED_M = 1.0
+"""A docker this near her line-up point (or inside the cone of `LINEUP_CONE` about the
+target's side, out to the line-up distance) is lined up, and docks from there."""
+LINEUP_RELEG_M = 0.5
+"""The line-up leg is drawn anew when its point has moved this far (as loop B's)."""
+LINEUP_CONE = 0.35
+"""Lateral offset over distance off the target's side still counted as lined up (19°)."""
+ROUND_CLEAR_M = 3.0
+"""A docker going to her line-up point passes the target's centre no nearer than this:
+her 1 m hull, the target's, and the boom the target may trail off her bow."""
 RETRY_MIN_S = 1.0
 """A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
@@ -105,13 +123,15 @@ class ChainConfig:
     stall_s: float
     stall_m: float
     held_m: float
+    lineup_m: float
+    lineup_m_s: float
 
     @classmethod
     def from_params(cls, params: ParamStore) -> ChainConfig:
         g = params.get
         return cls(g("CHAIN_STALE_S"), g("CHAIN_CLEAR_M"), g("CHAIN_LATCH_S"),
                    int(g("CHAIN_DOCK_TRIES")), g("CHAIN_STALL_S"), g("CHAIN_STALL_M"),
-                   g("CHAIN_HELD_M"))
+                   g("CHAIN_HELD_M"), g("CHAIN_LINEUP_M"), g("CHAIN_LINEUP_SPD"))
 
 
 DEFAULT_CONFIG = ChainConfig(*(int(d.default) if d.type is ParamType.INT32 else d.default
@@ -228,6 +248,12 @@ class _Step:
     """A NAV_SEPARATE's point beside the partner, when the way to its point runs
     through her; None once passed (or never needed)."""
     detour_checked: bool = False
+    lined_up: bool = False
+    """A dock on one side of the target: she has reached her line-up point (or needs
+    none); again False when an aborted dock finds her out of line."""
+    going_round: bool = False
+    """On her way to the line-up point by a point beside the target."""
+    lineup_goal: tuple[float, float] | None = None
     report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
 
 
@@ -374,6 +400,12 @@ class ChainSteps:
             if not ready:
                 return self._keep(step, radius_m), StepStatus.RUNNING
             step.docking = True
+        if not step.lined_up:
+            goal = self._line_up(item, step, now_s, lat, lon, cfg)
+            if goal is not None:
+                step.report = ChainReport(ChainState.DOCK_APPROACH, partner, 0)
+                return goal, StepStatus.RUNNING
+            step.lined_up = True
         if step.order == 0 or step.resumed:
             self._orders += 1
             step.order = self._orders
@@ -393,10 +425,70 @@ class ChainSteps:
                     return self._fail(step, f"dock with {partner}: {reason}", radius_m)
                 self._orders += 1  # aborted (target lost): again from loop B, in the time left
                 step.order = self._orders
+                goal = self._line_up(item, step, now_s, lat, lon, cfg)  # first, if out of line
+                if goal is not None:
+                    step.lined_up = False
+                    step.report = ChainReport(ChainState.DOCK_APPROACH, partner, 0)
+                    return goal, StepStatus.RUNNING
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
             step.report = ChainReport(state, partner, report.progress)
         left_s = timeout_s - step.active_s
         return DockOrder(partner, left_s, step.order), StepStatus.RUNNING
+
+    def _line_up(self, item: MissionItem, step: _Step, now_s: float, lat: float, lon: float,
+                 cfg: ChainConfig) -> NavTarget | None:
+        """Where to drive before docking on the target's side p3, or None to dock now.
+
+        Loop B steers straight at the target's reported position, so it arrives on
+        whichever side of her it came from; the latch and the marker are on one side
+        (the stern). So first the point CHAIN_LINEUP_M off that side of her, from her own
+        latest report of position and heading (GLOBAL_POSITION_INT hdg), by a point
+        beside her when the straight way there passes within ROUND_CLEAR_M of her. In a
+        current the plan holds the target facing upstream, so this is the docker coming
+        up against the current over her transom. None (straight in, as before) for side
+        ANY, CHAIN_LINEUP_M 0, or no fresh report with a heading."""
+        side = int(item.param3) if math.isfinite(item.param3) else chain.APPROACH_SIDE_ANY
+        offset = {chain.APPROACH_SIDE_STERN: math.pi,
+                  chain.APPROACH_SIDE_PORT: -math.pi / 2,
+                  chain.APPROACH_SIDE_STARBOARD: math.pi / 2}.get(side)
+        fix = self.ctx.partners.position(int(item.param1))
+        if (offset is None or cfg.lineup_m <= 0 or fix is None or fix.heading_deg is None
+                or fix.age_s(now_s) > cfg.stale_s):
+            return None
+        target = LocalFrame(fix.lat_deg, fix.lon_deg)
+        an, ae = math.cos(math.radians(fix.heading_deg) + offset), \
+            math.sin(math.radians(fix.heading_deg) + offset)  # from her towards the side
+        mn, me = target.to_ne_m(lat, lon)
+        along, across = mn * an + me * ae, me * an - mn * ae
+        ln, le = cfg.lineup_m * an, cfg.lineup_m * ae
+        if (math.hypot(mn - ln, me - le) <= LINEUP_REACHED_M
+                or (0.0 < along <= cfg.lineup_m + LINEUP_REACHED_M
+                    and abs(across) <= max(LINEUP_REACHED_M, LINEUP_CONE * along))):
+            step.going_round = False
+            return None
+        passes_m = _passes_m((mn, me), (ln, le))
+        if passes_m < ROUND_CLEAR_M or (step.going_round
+                                        and passes_m < ROUND_CLEAR_M + LINEUP_REACHED_M):
+            # beside her on the side she is, a little towards the line-up point: from
+            # there the way to it stays ROUND_CLEAR_M off (3.3 m for 3 m and 4 m). Drawn
+            # from her latest heading every time: a target that has just begun to hold
+            # is still turning to her hold heading, and a point fixed from that swing
+            # sent the docker round her bow (river seed 1).
+            toward = 1.0 if across >= 0 else -1.0
+            vn = -toward * ROUND_CLEAR_M * ae + 0.5 * ln
+            ve = toward * ROUND_CLEAR_M * an + 0.5 * le
+            step.going_round = math.hypot(mn - vn, me - ve) > LINEUP_REACHED_M
+        else:
+            step.going_round = False
+        goal = target.to_lat_lon(vn, ve) if step.going_round else target.to_lat_lon(ln, le)
+        if step.lineup_goal is not None and distance_bearing(
+                *step.lineup_goal, *goal)[0] < LINEUP_RELEG_M:
+            goal = step.lineup_goal  # the same leg while her reports only jitter
+        step.lineup_goal = goal
+        # Not the approach speed: crossing the river's 0.3 m/s at the approach's 0.4 m/s
+        # took 48 s to line up (seed 1), where docks had taken 37 s in all.
+        return NavTarget(goal[0], goal[1], LINEUP_REACHED_M, loiter=False,
+                         speed_m_s=cfg.lineup_m_s if cfg.lineup_m_s > 0 else None)
 
     def _clear_of(self, partner: int, lat: float, lon: float,
                   clear_m: float) -> tuple[float, float]:
@@ -531,3 +623,12 @@ class ChainSteps:
             return self._fail(step, f"system {partner or 'any'} did not dock in "
                                     f"{item.param2:g} s", radius_m)
         return target, StepStatus.RUNNING
+
+
+def _passes_m(start: tuple[float, float], end: tuple[float, float]) -> float:
+    """How near the straight way from `start` to `end` comes to the origin (metres)."""
+    (an, ae), (bn, be) = start, end
+    dn, de = bn - an, be - ae
+    length2 = dn * dn + de * de
+    t = 0.0 if length2 == 0 else max(0.0, min(1.0, -(an * dn + ae * de) / length2))
+    return math.hypot(an + t * dn, ae + t * de)

@@ -244,8 +244,10 @@ def plan_formation(region: Region, boats: Sequence[BoatStart], boom_length_m: fl
         routes[b.system_id] = [(b.lat_deg, b.lon_deg), *via, lat_lon[k]]
 
     meet = frame.to_lat_lon(meet_en[1], meet_en[0]) if n >= 3 else None
+    upstream_deg = (None if current_toward_rad is None
+                    else (math.degrees(current_toward_rad) + 180.0) % 360.0)
     missions = _missions(order, lat_lon, ring.points, detours, boom_length_m, formation_id,
-                         transit_speed_m_s, approach_speed_m_s, meet, meet_en)
+                         transit_speed_m_s, approach_speed_m_s, meet, meet_en, upstream_deg)
     for sysid, items in missions.items():
         for it in items:
             result = check_item(it, MissionType.MISSION)
@@ -641,7 +643,8 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
               pts: list[tuple[float, float]], detours: dict[int, list[tuple[float, float]]],
               boom_length_m: float, formation_id: int, transit_speed_m_s: float,
               approach_speed_m_s: float, meet: tuple[float, float] | None = None,
-              meet_en: tuple[float, float] | None = None) -> dict[int, list[MissionItem]]:
+              meet_en: tuple[float, float] | None = None,
+              upstream_deg: float | None = None) -> dict[int, list[MissionItem]]:
     """Each boat's items, as the chain contract lists them (s_k = order[k], P_k its station):
       boat 0:  speed(transit) · WP P_0 · WAIT(F) · HOLD P_0 (s_1) · HOLD M (s_{N-1})
                · SEPARATE P_0 (L) · LOITER P_0
@@ -652,8 +655,15 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
     where M is the meeting point in the last gap (`_meeting_point`); for N = 2 there is
     none and boat 0's two holds and the close are at P_0, as the contract lists them.
     with any detour way-points between the first speed and WP P_k. Docks come in over the
-    target's stern (its reel, and the marker the sim paints on the transom), and each hold
-    turns its stern to the boat docking with it (param4, the bearing docker -> holder).
+    target's stern (its reel, and the marker the sim paints on the transom; NAV_DOCK p3
+    STERN, so the docker lines up astern of her first, `chain_steps`). With a known
+    current every hold faces upstream (param4, `upstream_deg`): a differential hull holds
+    its point only along its bow, and a target held across the current (her stern turned
+    to the docker, as without one) was swept 2.9-5.2 m off the meeting point at every
+    closing latch of 11 river runs; facing the current she holds it with her surge, and
+    the docker comes in against the current over her transom, as a boat berths. With no
+    current known each hold turns its stern to the boat docking with it (the bearing
+    docker -> holder), so the docker needs no line-up.
     NAV_SEPARATE drives at the transit speed (p2): at the approach speed a boat paying out
     boom upstream against the river's 0.3 m/s stalled. Timeouts: none for the waits and
     holds, 300 s for the close, and for each NAV_DOCK its place's `dock_timeout_s`."""
@@ -665,8 +675,11 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
         return round(lat * 1e7), round(lon * 1e7)
 
     def stern_to(k: int, docker: int) -> float:
-        """Heading (deg) for the holder at P_k that shows its stern (reel and marker) to
-        the boat coming from P_docker: the bearing from P_docker to P_k."""
+        """Heading (deg) for the holder at P_k: upstream with a known current, else the
+        one that shows its stern (reel and marker) to the boat coming from P_docker (the
+        bearing from P_docker to P_k)."""
+        if upstream_deg is not None:
+            return upstream_deg
         (xd, yd), (xk, yk) = pts[docker % n], pts[k % n]
         return math.degrees(math.atan2(xk - xd, yk - yd)) % 360.0
 
@@ -675,7 +688,8 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
     else:
         meet_at = (round(meet[0] * 1e7), round(meet[1] * 1e7))
         (xd, yd), (xm, ym) = pts[n - 1], meet_en
-        meet_heading = math.degrees(math.atan2(xm - xd, ym - yd)) % 360.0
+        meet_heading = (upstream_deg if upstream_deg is not None
+                        else math.degrees(math.atan2(xm - xd, ym - yd)) % 360.0)
 
     speed = [(f, M.MAV_CMD_DO_CHANGE_SPEED, 1, transit_speed_m_s, -1, 0, 0, 0)]
     approach = (f, M.MAV_CMD_DO_CHANGE_SPEED, 1, approach_speed_m_s, -1, 0, 0, 0)

@@ -18,6 +18,8 @@ class PartnerFix:
     lon_deg: float
     heard_s: float
     """When we heard it (the autopilot's clock)."""
+    heading_deg: float | None = None
+    """Its own heading (true north), or None when it did not say (hdg UINT16_MAX)."""
 
     def age_s(self, now_s: float) -> float:
         return now_s - self.heard_s
@@ -29,12 +31,15 @@ class Partners:
     def __init__(self) -> None:
         self._fixes: dict[int, PartnerFix] = {}
 
-    def heard(self, system_id: int, lat_deg: float, lon_deg: float, now_s: float) -> None:
+    def heard(self, system_id: int, lat_deg: float, lon_deg: float, now_s: float,
+              heading_deg: float | None = None) -> None:
         if not 1 <= system_id <= self.MAX_SYSTEMS:
             return
         if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
             return  # a position nobody can steer to (INT32_MAX: "unknown")
-        self._fixes[system_id] = PartnerFix(system_id, lat_deg, lon_deg, now_s)
+        if heading_deg is not None and not 0.0 <= heading_deg < 360.0:
+            heading_deg = None  # UINT16_MAX cdeg ("unknown"), or nothing a heading can be
+        self._fixes[system_id] = PartnerFix(system_id, lat_deg, lon_deg, now_s, heading_deg)
 
     def position(self, system_id: int) -> PartnerFix | None:
         return self._fixes.get(system_id)

@@ -7,6 +7,7 @@ it; what it answers is judged against hand calculations in a local frame.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -498,3 +499,127 @@ def test_a_mission_run_again_waits_again_for_a_new_start() -> None:
     assert fleet.steps.start_formation(1, wait, True, ex.items) is StartAnswer.ACCEPTED
     _, events = run(ex, 1.5, 0)
     assert ItemReached(0) in events
+
+
+# ------------------------------------------------------------------ line-up
+def stern_dock() -> list[MissionItem]:
+    return [chain_item(0, chain.NAV_DOCK, TARGET, 300, chain.APPROACH_SIDE_STERN, north=0),
+            chain_item(1, chain.NAV_SEPARATE, 20, 0.3, 0, north=20)]
+
+
+def holding_east(fleet: Fleet, t: float) -> None:
+    """The target at the origin, facing east (upstream of a current to the west), holding
+    for us: her stern, and the line-up point 4 m (CHAIN_LINEUP_M) off it, lie west."""
+    fleet.partners.heard(TARGET, *at(0, 0), t, heading_deg=90.0)
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, t)
+
+
+def test_a_stern_dock_lines_up_astern_of_the_target_first() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    # From 6 m north of her the straight way to (0, -4) passes her 3.3 m off: straight there.
+    goal, _ = run(ex, 0.0, 6, 0)
+    assert isinstance(goal, NavTarget) and not goal.loiter
+    assert goal.speed_m_s == DEFAULT_CONFIG.lineup_m_s  # not the approach speed
+    assert ne(goal) == pytest.approx((0.0, -DEFAULT_CONFIG.lineup_m), abs=0.01)
+    assert fleet.steps.report.state == ChainState.DOCK_APPROACH
+    holding_east(fleet, 0.5)
+    goal, _ = run(ex, 0.5, 2, -3)  # not yet within 1 m of it, nor in the cone astern
+    assert isinstance(goal, NavTarget)
+    holding_east(fleet, 1.0)
+    order, _ = run(ex, 1.0, 0.6, -4.3)  # 0.7 m from the line-up point: dock from here
+    assert isinstance(order, DockOrder) and order.partner == TARGET
+    holding_east(fleet, 1.5)
+    again, _ = run(ex, 1.5, 0.8, -3.0)  # the dock goes on as loop B brings her in
+    assert again == DockOrder(TARGET, 298.5, order.order)
+
+
+def test_a_docker_ahead_of_the_target_goes_round_her_to_line_up() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    # 8 m east (ahead of her bow), 0.5 m north: the way west runs through her, so first
+    # the point 3 m (ROUND_CLEAR_M) north of her, 2 m towards the line-up point.
+    goal, _ = run(ex, 0.0, 0.5, 8)
+    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+    holding_east(fleet, 0.5)
+    goal, _ = run(ex, 0.5, 2.5, 1)  # on the way: the same point
+    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+    holding_east(fleet, 1.0)
+    goal, _ = run(ex, 1.0, 2.9, -1.6)  # there: on to the line-up point
+    assert ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
+
+
+def test_the_way_round_follows_a_target_still_turning_to_her_hold_heading() -> None:
+    fleet = Fleet()
+    fleet.partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=0.0)  # facing north, turning
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    ex = fleet.executor(stern_dock())
+    goal, _ = run(ex, 0.0, 8, 0.5)  # ahead of her bow: round her east side, to (-2, 3)
+    assert ne(goal) == pytest.approx((-2.0, 3.0), abs=0.01)
+    holding_east(fleet, 0.5)  # now facing east, as she will hold: her stern is west
+    goal, _ = run(ex, 0.5, 7.5, 0.5)  # round her north side now, towards her stern
+    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+
+
+def test_a_docker_already_coming_in_astern_docks_at_once() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    order, _ = run(ex, 0.0, 0.4, -2.0)  # 2 m astern, 0.4 m off the line: in the cone
+    assert isinstance(order, DockOrder)
+
+
+@pytest.mark.parametrize("why", ["any side", "no heading", "stale", "line-up 0"])
+def test_a_dock_goes_straight_in_without_what_a_line_up_needs(why: str) -> None:
+    fleet = Fleet()
+    items = stern_dock()
+    if why == "any side":
+        items[0] = chain_item(0, chain.NAV_DOCK, TARGET, 300, chain.APPROACH_SIDE_ANY, north=0)
+    heading = None if why == "no heading" else 90.0
+    heard_s = -DEFAULT_CONFIG.stale_s - 1 if why == "stale" else 0.0
+    fleet.partners.heard(TARGET, *at(0, 0), heard_s, heading_deg=heading)
+    fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+    if why == "line-up 0":
+        cfg = dataclasses.replace(DEFAULT_CONFIG, lineup_m=0.0)
+        fleet.steps.ctx = dataclasses.replace(fleet.steps.ctx, config=lambda: cfg)
+    order, _ = run(ex := fleet.executor(items), 0.0, 6, 0)
+    assert isinstance(order, DockOrder), why
+    assert ex.current == 0
+
+
+def test_port_and_starboard_docks_line_up_abeam() -> None:
+    # A target facing north: her port side is west, her starboard east.
+    for side, expected in ((chain.APPROACH_SIDE_PORT, (0.0, -4.0)),
+                           (chain.APPROACH_SIDE_STARBOARD, (0.0, 4.0))):
+        fleet = Fleet()
+        fleet.partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=0.0)
+        fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
+        ex = fleet.executor([chain_item(0, chain.NAV_DOCK, TARGET, 300, side, north=0)])
+        goal, _ = run(ex, 0.0, -6, expected[1] * 2)
+        assert ne(goal) == pytest.approx(expected, abs=0.01), side
+
+
+def test_an_aborted_stern_dock_lines_up_again_when_out_of_line() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    order, _ = run(ex, 0.0, 0.2, -4.0)
+    assert isinstance(order, DockOrder)
+    fleet.dock = DockReport(order.order, 40, True, DockEnd(False, "Dock: target 1 lost", 0.5))
+    holding_east(fleet, 0.5)
+    goal, _ = run(ex, 0.5, 2.0, -3.0)  # swept 2 m north of her line: back to the point
+    assert isinstance(goal, NavTarget) and ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
+    holding_east(fleet, 1.0)
+    again, _ = run(ex, 1.0, 0.3, -3.8)
+    assert isinstance(again, DockOrder) and again.order > order.order
+
+
+def test_a_partner_heading_nobody_can_hold_is_no_heading() -> None:
+    partners = Partners()
+    for hdg in (655.35, -1.0, math.nan, 360.0):  # UINT16_MAX cdeg: "unknown"
+        partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=hdg)
+        assert partners.position(TARGET).heading_deg is None, hdg
+    partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=359.99)
+    assert partners.position(TARGET).heading_deg == 359.99
