@@ -42,6 +42,14 @@ How the ring is laid out (decisions the issue leaves open, each with its reason)
   its cost: a boat on the wrong side gets a station near its side. Those detours are
   NAV_WAYPOINTs between the first DO_CHANGE_SPEED and the station's NAV_WAYPOINT, the one
   departure from the contract's item sequence (none when no leg crosses).
+* **Holds face upstream (with a known current).** Every NAV_HOLD_DOCK_TARGET heads into
+  the current and every dock comes over the holder's stern (NAV_DOCK p3 STERN: the docker
+  first lines up downstream of her transom, `companion.chain_steps`). A differential hull
+  holds its point only along its bow: held across the current, with her stern to the
+  docker's station, the meeting point's holder was swept 2.9-5.2 m off it at every
+  closing latch of 11 river runs, and the closer, latched that far downstream, could
+  not drive back against two booms. With no current known each holder shows her stern
+  to the docker's station instead, which needs no line-up.
 * **Closing the ring (N >= 3): the two boats meet in the last gap.** When the last boat
   s_{N-1} comes to close the ring, boat N-2's boom, paid out to its full length L, is on
   its bow; s_0 is held the same way by its own boom to s_1. Had s_0 waited at P_0, the
