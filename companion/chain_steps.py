@@ -89,6 +89,8 @@ DETOUR_REACHED_M = 0.75
 LINEUP_REACHED_M = 1.0
 """A docker this near her line-up point (or inside the cone of `LINEUP_CONE` about the
 target's side, out to the line-up distance) is lined up, and docks from there."""
+LINEUP_PROGRESS = 12
+"""The approach progress (of the protocol's 0-24) a finished line-up reports."""
 LINEUP_RELEG_M = 0.5
 """The line-up leg is drawn anew when its point has moved this far (as loop B's)."""
 LINEUP_CONE = 0.35
@@ -254,6 +256,9 @@ class _Step:
     going_round: bool = False
     """On her way to the line-up point by a point beside the target."""
     lineup_goal: tuple[float, float] | None = None
+    lineup_from_m: float | None = None
+    lineup_left_m: float = 0.0
+    lineup_progress: int = 0
     report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
 
 
@@ -403,7 +408,8 @@ class ChainSteps:
         if not step.lined_up:
             goal = self._line_up(item, step, now_s, lat, lon, cfg)
             if goal is not None:
-                step.report = ChainReport(ChainState.DOCK_APPROACH, partner, 0)
+                step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
+                                          self._lineup_progress(step))
                 return goal, StepStatus.RUNNING
             step.lined_up = True
         if step.order == 0 or step.resumed:
@@ -428,10 +434,12 @@ class ChainSteps:
                 goal = self._line_up(item, step, now_s, lat, lon, cfg)  # first, if out of line
                 if goal is not None:
                     step.lined_up = False
-                    step.report = ChainReport(ChainState.DOCK_APPROACH, partner, 0)
+                    step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
+                                              step.report.progress)
                     return goal, StepStatus.RUNNING
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
-            step.report = ChainReport(state, partner, report.progress)
+            step.report = ChainReport(state, partner,
+                                      max(report.progress, step.lineup_progress))
         left_s = timeout_s - step.active_s
         return DockOrder(partner, left_s, step.order), StepStatus.RUNNING
 
@@ -466,6 +474,7 @@ class ChainSteps:
                     and abs(across) <= max(LINEUP_REACHED_M, LINEUP_CONE * along))):
             step.going_round = False
             return None
+        step.lineup_left_m = math.hypot(mn - ln, me - le)
         passes_m = _passes_m((mn, me), (ln, le))
         if passes_m < ROUND_CLEAR_M or (step.going_round
                                         and passes_m < ROUND_CLEAR_M + LINEUP_REACHED_M):
@@ -489,6 +498,18 @@ class ChainSteps:
         # took 48 s to line up (seed 1), where docks had taken 37 s in all.
         return NavTarget(goal[0], goal[1], LINEUP_REACHED_M, loiter=False,
                          speed_m_s=cfg.lineup_m_s if cfg.lineup_m_s > 0 else None)
+
+    def _lineup_progress(self, step: _Step) -> int:
+        """The dock's approach progress while lining up: up to LINEUP_PROGRESS by the
+        share of the way closed on the line-up point (the dock's own 0-24 follows, never
+        below it)."""
+        left_m = step.lineup_left_m
+        if step.lineup_from_m is None:
+            step.lineup_from_m = max(left_m, 1e-3)
+        share = max(0.0, 1.0 - left_m / step.lineup_from_m)
+        step.lineup_progress = max(step.lineup_progress, min(LINEUP_PROGRESS,
+                                                             int(LINEUP_PROGRESS * share)))
+        return step.lineup_progress
 
     def _clear_of(self, partner: int, lat: float, lon: float,
                   clear_m: float) -> tuple[float, float]:

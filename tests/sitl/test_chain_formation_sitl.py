@@ -231,9 +231,12 @@ def test_boat_2_docks_with_boat_1_separates_and_holds_while_boat_1_is_released(
         assert s.acks(k, START)[-4:] == [M.MAV_RESULT_TEMPORARILY_REJECTED, M.MAV_RESULT_DENIED,
                                           M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_ACCEPTED]
 
-    # Pause boat 2 (HOLD) while it approaches, then resume: the dock starts afresh.
+    # Boat 2 lines up astern of boat 1 (her stern is south: she heads north), reporting
+    # progress as she closes on the line-up point; then her dock (a DockLoop) begins.
     assert s.until(lambda: any(m.progress > 0 for m in s.of(2, "CORRAL_CHAIN_STATUS")),
                    30.0), s.story()
+    assert s.until(lambda: s.sitl.boats[1].autopilot._chain_order > 0, 60.0), s.story()
+    # Pause boat 2 (HOLD) while it approaches, then resume: the dock starts afresh.
     mark, paused_s = len(s.heard), s.sitl.world.time_s
     s.command(2, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, int(Mode.HOLD))
     # The streams run on the wall clock, which lock-step outruns: wait for one of each.

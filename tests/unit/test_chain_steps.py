@@ -524,9 +524,12 @@ def test_a_stern_dock_lines_up_astern_of_the_target_first() -> None:
     assert goal.speed_m_s == DEFAULT_CONFIG.lineup_m_s  # not the approach speed
     assert ne(goal) == pytest.approx((0.0, -DEFAULT_CONFIG.lineup_m), abs=0.01)
     assert fleet.steps.report.state == ChainState.DOCK_APPROACH
+    assert fleet.steps.report.progress == 0
     holding_east(fleet, 0.5)
     goal, _ = run(ex, 0.5, 2, -3)  # not yet within 1 m of it, nor in the cone astern
     assert isinstance(goal, NavTarget)
+    # 2.2 m left of 7.2 m: 69 % of the line-up's share (12) of the approach's progress
+    assert fleet.steps.report.progress == int(12 * (1 - math.hypot(2, 1) / math.hypot(6, 4)))
     holding_east(fleet, 1.0)
     order, _ = run(ex, 1.0, 0.6, -4.3)  # 0.7 m from the line-up point: dock from here
     assert isinstance(order, DockOrder) and order.partner == TARGET
