@@ -225,7 +225,7 @@ class TelemetryBuilder:
         assert gps is not None
         vn = gps.speed_m_s * math.cos(gps.course_rad)
         ve = gps.speed_m_s * math.sin(gps.course_rad)
-        hdg = int(math.degrees(nav.yaw_rad) % 360 * 100)
+        hdg = int(math.degrees(nav.yaw_rad) % 360 * 100) % 36000  # % 360 can give 360.0
         return M.MAVLink_global_position_int_message(
             self._boot_ms(), int(gps.lat_deg * 1e7), int(gps.lon_deg * 1e7),
             int(gps.alt_m * 1000), 0, int(vn * 100), int(ve * 100), 0, hdg)

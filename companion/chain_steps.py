@@ -70,7 +70,7 @@ PARAMS = (
              "Chain: a dock on one side of the target (NAV_DOCK p3 stern, port or starboard) "
              "first drives to the point this far off that side of her reported position "
              "and heading, going round her, and comes in from there; 0 goes straight in. "
-             "Within DOCK_ACQ_RANGE, so the camera takes over from there."),
+             "Keep it within DOCK_ACQ_RANGE, so the camera takes over from there."),
     ParamDef("CHAIN_LINEUP_SPD", ParamType.REAL32, 0.8, 0.0, 3.0, "m/s",
              "Chain: speed to the line-up point (CHAIN_LINEUP_M); 0 keeps the mission's "
              "(the approach speed, which is for the last metres)."),
@@ -87,17 +87,28 @@ centre goes round her, by a point this far to her side: two 1 m hulls and a marg
 the GPS and the swing of the partner's heading."""
 DETOUR_REACHED_M = 0.75
 LINEUP_REACHED_M = 1.0
-"""A docker this near her line-up point (or inside the cone of `LINEUP_CONE` about the
-target's side, out to the line-up distance) is lined up, and docks from there."""
+"""A docker this near her line-up point, or anywhere in the cone of `LINEUP_CONE` off the
+target's side, is lined up and docks from there."""
+LINEUP_CONE = 0.35
+"""Lateral offset over distance off the target's side still counted as lined up (19°):
+a docker already coming in from that side (a holder that shows her stern to the
+docker's station, as with no current known) goes straight in."""
 LINEUP_PROGRESS = 12
-"""The approach progress (of the protocol's 0-24) a finished line-up reports."""
+"""The approach progress (of the protocol's 0-24) the line-up reports at most, by the
+share of the way to its point closed; the dock's own 0-24 follows, never below it."""
 LINEUP_RELEG_M = 0.5
 """The line-up leg is drawn anew when its point has moved this far (as loop B's)."""
-LINEUP_CONE = 0.35
-"""Lateral offset over distance off the target's side still counted as lined up (19°)."""
+LINEUP_STALE_S = 3.0
+"""A target's report older than this does not place the line-up point (DOCK_GPS_STALE's
+default: a holder swept at 0.3 m/s is 1 m off in 3 s); meanwhile the last leg holds."""
 ROUND_CLEAR_M = 3.0
-"""A docker going to her line-up point passes the target's centre no nearer than this:
-her 1 m hull, the target's, and the boom the target may trail off her bow."""
+"""The way to the line-up point keeps at least this from the target's centre (less only
+for a CHAIN_LINEUP_M within a metre of it): her 1 m hull, the docker's, the swing of her
+heading and her GPS. It goes by the two corners on the docker's side of a square round
+her, ahead and astern of her beam, a metre further out than this (a corner counts as
+reached a metre short): the straight legs between visible corners stay this far off."""
+HULLS_M = 1.0
+"""Two half hulls: the least clearance the way round may keep."""
 RETRY_MIN_S = 1.0
 """A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
@@ -253,8 +264,11 @@ class _Step:
     lined_up: bool = False
     """A dock on one side of the target: she has reached her line-up point (or needs
     none); again False when an aborted dock finds her out of line."""
-    going_round: bool = False
-    """On her way to the line-up point by a point beside the target."""
+    round_side: int = 0
+    """+1 / -1: the side of the target (right / left of the line from her to the
+    line-up point) the docker goes round by; 0 before it is chosen."""
+    round_leg: int | None = None
+    """Which of (forward corner, aft corner, line-up point) she drives to."""
     lineup_goal: tuple[float, float] | None = None
     lineup_from_m: float | None = None
     lineup_left_m: float = 0.0
@@ -405,6 +419,9 @@ class ChainSteps:
             if not ready:
                 return self._keep(step, radius_m), StepStatus.RUNNING
             step.docking = True
+        new_dock = step.order == 0 or step.resumed
+        if step.resumed and step.lined_up:
+            _restart_line_up(step)  # a pause: she may have drifted out of line
         if not step.lined_up:
             goal = self._line_up(item, step, now_s, lat, lon, cfg)
             if goal is not None:
@@ -412,7 +429,8 @@ class ChainSteps:
                                           self._lineup_progress(step))
                 return goal, StepStatus.RUNNING
             step.lined_up = True
-        if step.order == 0 or step.resumed:
+            new_dock = True  # a fresh DockLoop from where the line-up ends
+        if new_dock:
             self._orders += 1
             step.order = self._orders
         report = self.ctx.dock()
@@ -431,12 +449,13 @@ class ChainSteps:
                     return self._fail(step, f"dock with {partner}: {reason}", radius_m)
                 self._orders += 1  # aborted (target lost): again from loop B, in the time left
                 step.order = self._orders
-                goal = self._line_up(item, step, now_s, lat, lon, cfg)  # first, if out of line
+                _restart_line_up(step)  # first lined up again, if she is out of line
+                goal = self._line_up(item, step, now_s, lat, lon, cfg)
                 if goal is not None:
-                    step.lined_up = False
                     step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
-                                              step.report.progress)
+                                              self._lineup_progress(step))
                     return goal, StepStatus.RUNNING
+                step.lined_up = True
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
             step.report = ChainReport(state, partner,
                                       max(report.progress, step.lineup_progress))
@@ -449,51 +468,59 @@ class ChainSteps:
 
         Loop B steers straight at the target's reported position, so it arrives on
         whichever side of her it came from; the latch and the marker are on one side
-        (the stern). So first the point CHAIN_LINEUP_M off that side of her, from her own
-        latest report of position and heading (GLOBAL_POSITION_INT hdg), by a point
-        beside her when the straight way there passes within ROUND_CLEAR_M of her. In a
-        current the plan holds the target facing upstream, so this is the docker coming
-        up against the current over her transom. None (straight in, as before) for side
-        ANY, CHAIN_LINEUP_M 0, or no fresh report with a heading."""
+        (the stern). So first the point CHAIN_LINEUP_M off that side of her, placed from
+        her own latest report of position and heading (GLOBAL_POSITION_INT hdg) and
+        drawn afresh from each (a target that has just begun to hold is still turning),
+        by way of the corners of `ROUND_CLEAR_M` on the docker's side when the straight
+        way passes nearer her. In a current the plan holds the target facing upstream,
+        so this is the docker coming up against the current over her transom. None
+        (straight in, as before) for side ANY, CHAIN_LINEUP_M 0, or a target that has
+        not reported a heading before the line-up began; once it has, a report that
+        goes stale or loses its heading keeps the last leg until the next good one."""
         side = int(item.param3) if math.isfinite(item.param3) else chain.APPROACH_SIDE_ANY
         offset = {chain.APPROACH_SIDE_STERN: math.pi,
                   chain.APPROACH_SIDE_PORT: -math.pi / 2,
                   chain.APPROACH_SIDE_STARBOARD: math.pi / 2}.get(side)
-        fix = self.ctx.partners.position(int(item.param1))
-        if (offset is None or cfg.lineup_m <= 0 or fix is None or fix.heading_deg is None
-                or fix.age_s(now_s) > cfg.stale_s):
+        if offset is None or not cfg.lineup_m > 0:
             return None
+        fix = self.ctx.partners.position(int(item.param1))
+        if fix is None or fix.heading_deg is None or fix.age_s(now_s) > LINEUP_STALE_S:
+            return None if step.lineup_goal is None else self._lineup_leg(step.lineup_goal, cfg)
         target = LocalFrame(fix.lat_deg, fix.lon_deg)
         an, ae = math.cos(math.radians(fix.heading_deg) + offset), \
             math.sin(math.radians(fix.heading_deg) + offset)  # from her towards the side
         mn, me = target.to_ne_m(lat, lon)
-        along, across = mn * an + me * ae, me * an - mn * ae
-        ln, le = cfg.lineup_m * an, cfg.lineup_m * ae
-        if (math.hypot(mn - ln, me - le) <= LINEUP_REACHED_M
-                or (0.0 < along <= cfg.lineup_m + LINEUP_REACHED_M
-                    and abs(across) <= max(LINEUP_REACHED_M, LINEUP_CONE * along))):
-            step.going_round = False
+        here = (mn * an + me * ae, me * an - mn * ae)  # (along, across) that line
+        length = cfg.lineup_m
+        step.lineup_left_m = math.hypot(here[0] - length, here[1])
+        if step.lineup_left_m <= LINEUP_REACHED_M or (
+                here[0] > 0 and abs(here[1]) <= max(LINEUP_REACHED_M, LINEUP_CONE * here[0])):
             return None
-        step.lineup_left_m = math.hypot(mn - ln, me - le)
-        passes_m = _passes_m((mn, me), (ln, le))
-        if passes_m < ROUND_CLEAR_M or (step.going_round
-                                        and passes_m < ROUND_CLEAR_M + LINEUP_REACHED_M):
-            # beside her on the side she is, a little towards the line-up point: from
-            # there the way to it stays ROUND_CLEAR_M off (3.3 m for 3 m and 4 m). Drawn
-            # from her latest heading every time: a target that has just begun to hold
-            # is still turning to her hold heading, and a point fixed from that swing
-            # sent the docker round her bow (river seed 1).
-            toward = 1.0 if across >= 0 else -1.0
-            vn = -toward * ROUND_CLEAR_M * ae + 0.5 * ln
-            ve = toward * ROUND_CLEAR_M * an + 0.5 * le
-            step.going_round = math.hypot(mn - vn, me - ve) > LINEUP_REACHED_M
-        else:
-            step.going_round = False
-        goal = target.to_lat_lon(vn, ve) if step.going_round else target.to_lat_lon(ln, le)
+        clear = min(ROUND_CLEAR_M, max(length - LINEUP_REACHED_M, HULLS_M))
+        if step.round_side == 0 or here[1] * step.round_side < -clear:
+            step.round_side = 1 if here[1] >= 0 else -1  # chosen once; again only when
+            step.round_leg = None                          # she is well on the other side
+        corner = clear + LINEUP_REACHED_M  # a corner counts as reached a metre short
+        legs = ((-corner, step.round_side * corner), (corner, step.round_side * corner),
+                (length, 0.0))
+        if step.round_leg is not None and _passes_m(here, legs[step.round_leg]) < clear - 1.0:
+            step.round_leg = None  # her heading swung the leg through her: choose again
+        if step.round_leg is None:
+            step.round_leg = next((k for k in (2, 1) if _passes_m(here, legs[k]) >= clear), 0)
+        while step.round_leg < 2 and (
+                math.dist(here, legs[step.round_leg]) <= LINEUP_REACHED_M
+                or _passes_m(here, legs[step.round_leg + 1]) >= clear):
+            step.round_leg += 1
+        along, across = legs[step.round_leg]
+        goal = target.to_lat_lon(along * an - across * ae, along * ae + across * an)
         if step.lineup_goal is not None and distance_bearing(
                 *step.lineup_goal, *goal)[0] < LINEUP_RELEG_M:
             goal = step.lineup_goal  # the same leg while her reports only jitter
         step.lineup_goal = goal
+        return self._lineup_leg(goal, cfg)
+
+    @staticmethod
+    def _lineup_leg(goal: tuple[float, float], cfg: ChainConfig) -> NavTarget:
         # Not the approach speed: crossing the river's 0.3 m/s at the approach's 0.4 m/s
         # took 48 s to line up (seed 1), where docks had taken 37 s in all.
         return NavTarget(goal[0], goal[1], LINEUP_REACHED_M, loiter=False,
@@ -644,6 +671,13 @@ class ChainSteps:
             return self._fail(step, f"system {partner or 'any'} did not dock in "
                                     f"{item.param2:g} s", radius_m)
         return target, StepStatus.RUNNING
+
+
+def _restart_line_up(step: _Step) -> None:
+    """A dock that starts again (aborted, or resumed after a pause) lines up afresh."""
+    step.lined_up = False
+    step.round_side, step.round_leg, step.lineup_goal = 0, None, None
+    step.lineup_from_m, step.lineup_progress = None, 0
 
 
 def _passes_m(start: tuple[float, float], end: tuple[float, float]) -> float:

@@ -49,7 +49,8 @@ How the ring is laid out (decisions the issue leaves open, each with its reason)
   docker's station, the meeting point's holder was swept 2.9-5.2 m off it at every
   closing latch of 11 river runs, and the closer, latched that far downstream, could
   not drive back against two booms. With no current known each holder shows her stern
-  to the docker's station instead, which needs no line-up.
+  to the docker's station instead, so the docker is already in line (inside the
+  line-up's cone) and goes straight in.
 * **Closing the ring (N >= 3): the two boats meet in the last gap.** When the last boat
   s_{N-1} comes to close the ring, boat N-2's boom, paid out to its full length L, is on
   its bow; s_0 is held the same way by its own boom to s_1. Had s_0 waited at P_0, the
@@ -671,7 +672,7 @@ def _missions(order: list[int], lat_lon: list[tuple[float, float]],
     closing latch of 11 river runs; facing the current she holds it with her surge, and
     the docker comes in against the current over her transom, as a boat berths. With no
     current known each hold turns its stern to the boat docking with it (the bearing
-    docker -> holder), so the docker needs no line-up.
+    docker -> holder), so the docker is already in line and goes straight in.
     NAV_SEPARATE drives at the transit speed (p2): at the approach speed a boat paying out
     boom upstream against the river's 0.3 m/s stalled. Timeouts: none for the waits and
     holds, 300 s for the close, and for each NAV_DOCK its place's `dock_timeout_s`."""

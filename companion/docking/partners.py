@@ -35,10 +35,12 @@ class Partners:
               heading_deg: float | None = None) -> None:
         if not 1 <= system_id <= self.MAX_SYSTEMS:
             return
-        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
-            return  # a position nobody can steer to (INT32_MAX: "unknown")
-        if heading_deg is not None and not 0.0 <= heading_deg < 360.0:
-            heading_deg = None  # UINT16_MAX cdeg ("unknown"), or nothing a heading can be
+        if not (-90.0 < lat_deg < 90.0 and -180.0 <= lon_deg <= 180.0):
+            return  # a position nobody can steer to (INT32_MAX: "unknown"; a pole has no
+            # local frame to steer in)
+        if heading_deg is not None:
+            # 0..360 inclusive (36000 cdeg is north too); UINT16_MAX cdeg is "unknown"
+            heading_deg = heading_deg % 360.0 if 0.0 <= heading_deg <= 360.0 else None
         self._fixes[system_id] = PartnerFix(system_id, lat_deg, lon_deg, now_s, heading_deg)
 
     def position(self, system_id: int) -> PartnerFix | None:

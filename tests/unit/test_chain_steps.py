@@ -14,6 +14,9 @@ import pytest
 
 from companion.chain_steps import (
     DEFAULT_CONFIG,
+    PARAMS,
+    ROUND_CLEAR_M,
+    ChainConfig,
     ChainContext,
     ChainState,
     ChainSteps,
@@ -542,15 +545,16 @@ def test_a_docker_ahead_of_the_target_goes_round_her_to_line_up() -> None:
     fleet = Fleet()
     holding_east(fleet, 0.0)
     ex = fleet.executor(stern_dock())
-    # 8 m east (ahead of her bow), 0.5 m north: the way west runs through her, so first
-    # the point 3 m (ROUND_CLEAR_M) north of her, 2 m towards the line-up point.
+    # 8 m east (ahead of her bow), 0.5 m north: the way west runs through her, and so
+    # does the way to the aft corner (4, -4); so first the forward corner on her north
+    # side, 4 m north and 4 m ahead of her centre (ROUND_CLEAR_M and a metre).
     goal, _ = run(ex, 0.0, 0.5, 8)
-    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+    assert ne(goal) == pytest.approx((4.0, 4.0), abs=0.01)
     holding_east(fleet, 0.5)
-    goal, _ = run(ex, 0.5, 2.5, 1)  # on the way: the same point
-    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+    goal, _ = run(ex, 0.5, 4.5, 3.3)  # within 1 m of it: the aft corner
+    assert ne(goal) == pytest.approx((4.0, -4.0), abs=0.01)
     holding_east(fleet, 1.0)
-    goal, _ = run(ex, 1.0, 2.9, -1.6)  # there: on to the line-up point
+    goal, _ = run(ex, 1.0, 3.4, -3.6)  # there: on to the line-up point
     assert ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
 
 
@@ -559,11 +563,103 @@ def test_the_way_round_follows_a_target_still_turning_to_her_hold_heading() -> N
     fleet.partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=0.0)  # facing north, turning
     fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, 0.0)
     ex = fleet.executor(stern_dock())
-    goal, _ = run(ex, 0.0, 8, 0.5)  # ahead of her bow: round her east side, to (-2, 3)
-    assert ne(goal) == pytest.approx((-2.0, 3.0), abs=0.01)
+    goal, _ = run(ex, 0.0, 8, 0.5)  # ahead of her bow: her forward corner on the east
+    assert ne(goal) == pytest.approx((4.0, 4.0), abs=0.01)
     holding_east(fleet, 0.5)  # now facing east, as she will hold: her stern is west
-    goal, _ = run(ex, 0.5, 7.5, 0.5)  # round her north side now, towards her stern
-    assert ne(goal) == pytest.approx((3.0, -2.0), abs=0.01)
+    goal, _ = run(ex, 0.5, 7.5, 0.5)  # abeam of her now, 3.4 m clear: straight there
+    assert ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
+
+
+def walk(fleet: Fleet, ex: MissionExecutor, north: float, east: float,
+         heading_of=lambda k: 90.0, steps: int = 200, stride_m: float = 0.4):
+    """The docker driven `stride_m` a step towards each line-up goal, the target at the
+    origin heading `heading_of(k)`: her least distance from the target's centre, the
+    goals in turn (each change of goal once), and what the last step answered."""
+    nearest, goals, out = math.inf, [], None
+    for k in range(steps):
+        t = 0.5 * k
+        fleet.partners.heard(TARGET, *at(0, 0), t, heading_deg=heading_of(k) % 360)
+        fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, t)
+        nearest = min(nearest, math.hypot(north, east))
+        out, _ = run(ex, t, north, east)
+        if not isinstance(out, NavTarget):
+            break
+        gn, ge = ne(out)
+        if not goals or math.dist(goals[-1], (gn, ge)) > 0.6:
+            goals.append((gn, ge))
+        d = math.hypot(gn - north, ge - east)
+        north, east = (gn, ge) if d <= stride_m else (north + stride_m * (gn - north) / d,
+                                                       east + stride_m * (ge - east) / d)
+    return nearest, goals, out
+
+
+@pytest.mark.parametrize("start", [(0.0, 6.0), (0.3, 8.0), (-0.3, 8.0), (4.0, 5.0),
+                                   (-6.0, 1.0), (0.0, 4.0)])
+def test_the_way_round_keeps_clear_of_her_and_does_not_hunt(start: tuple[float, float]) -> None:
+    fleet = Fleet()
+    ex = fleet.executor(stern_dock())
+    nearest, goals, out = walk(fleet, ex, *start)
+    assert isinstance(out, DockOrder), goals  # lined up, then docked
+    assert nearest >= ROUND_CLEAR_M - 0.05, (nearest, goals)
+    assert len(goals) <= 3, goals  # corner, corner, line-up point: no zig-zag
+
+
+def test_a_wobbling_target_does_not_make_the_way_round_hunt() -> None:
+    fleet = Fleet()
+    ex = fleet.executor(stern_dock())
+    def wobble(k: int) -> float:
+        return 90.0 + 15.0 * math.sin(k * 0.1)  # ±15° of hold heading, a 31 s swing
+
+    nearest, goals, out = walk(fleet, ex, 0.0, 7.0, wobble)
+    assert isinstance(out, DockOrder), goals
+    assert nearest >= ROUND_CLEAR_M - 0.5, (nearest, goals)  # her corners swing with her
+    sides = {math.copysign(1, n) for n, _ in goals if abs(n) > 1.0}  # the corners
+    assert len(sides) == 1, goals  # round one side of her, chosen once
+
+
+def test_a_stale_or_headingless_report_mid_line_up_keeps_the_last_leg() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    goal, _ = run(ex, 0.0, 0.5, 8)
+    for t, heading in ((0.5, None), (4.0, 90.0)):  # no heading; then 4 s old (stale)
+        if heading is None:
+            fleet.partners.heard(TARGET, *at(0, 0), t, heading_deg=None)
+            fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, t)
+        else:
+            fleet.says(TARGET, ChainState.HOLDING_TARGET, ME, t)
+        again, _ = run(ex, t, 0.5, 7.6)
+        assert isinstance(again, NavTarget) and ne(again) == pytest.approx(ne(goal)), t
+
+
+def test_a_close_ring_lines_up_too_and_a_nan_side_goes_straight_in() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_CLOSE_RING, TARGET, 300,
+                                    chain.APPROACH_SIDE_STERN, north=0)])
+    goal, _ = run(ex, 0.0, 6, 0)
+    assert ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_DOCK, TARGET, 300, math.nan, north=0)])
+    order, _ = run(ex, 0.0, 6, 0)
+    assert isinstance(order, DockOrder)
+
+
+def test_a_dock_resumed_after_a_pause_lines_up_again_when_out_of_line() -> None:
+    fleet = Fleet()
+    holding_east(fleet, 0.0)
+    ex = fleet.executor(stern_dock())
+    order, _ = run(ex, 0.0, 0.2, -4.0)
+    assert isinstance(order, DockOrder)
+    # HOLD for 10 s; she drifts round to 6 m north of the target, out of line.
+    holding_east(fleet, 10.0)
+    goal, _ = run(ex, 10.0, 6.0, 0.0)
+    assert isinstance(goal, NavTarget) and ne(goal) == pytest.approx((0.0, -4.0), abs=0.01)
+    assert fleet.steps.report.progress == 0  # a line-up of its own, from 0
+    holding_east(fleet, 10.5)
+    again, _ = run(ex, 10.5, 0.4, -4.2)
+    assert isinstance(again, DockOrder) and again.order > order.order  # a fresh DockLoop
 
 
 def test_a_docker_already_coming_in_astern_docks_at_once() -> None:
@@ -621,8 +717,24 @@ def test_an_aborted_stern_dock_lines_up_again_when_out_of_line() -> None:
 
 def test_a_partner_heading_nobody_can_hold_is_no_heading() -> None:
     partners = Partners()
-    for hdg in (655.35, -1.0, math.nan, 360.0):  # UINT16_MAX cdeg: "unknown"
+    for hdg in (655.35, -1.0, math.nan, 360.01):  # UINT16_MAX cdeg: "unknown"
         partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=hdg)
         assert partners.position(TARGET).heading_deg is None, hdg
-    partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=359.99)
-    assert partners.position(TARGET).heading_deg == 359.99
+    for hdg, held in ((359.99, 359.99), (360.0, 0.0), (0.0, 0.0)):  # 36000 cdeg: north
+        partners.heard(TARGET, *at(0, 0), 0.0, heading_deg=hdg)
+        assert partners.position(TARGET).heading_deg == held
+
+
+def test_a_partner_at_a_pole_is_not_steered_to() -> None:
+    partners = Partners()
+    for lat in (90.0, -90.0):  # no local frame there: a dock would fault building one
+        partners.heard(TARGET, lat, 0.0, 0.0, heading_deg=0.0)
+        assert partners.position(TARGET) is None, lat
+
+
+def test_the_chain_config_follows_the_parameter_declarations() -> None:
+    from params import ParamStore
+
+    store = ParamStore(PARAMS)
+    assert ChainConfig.from_params(store) == DEFAULT_CONFIG
+    assert [d.name for d in PARAMS][-2:] == ["CHAIN_LINEUP_M", "CHAIN_LINEUP_SPD"]

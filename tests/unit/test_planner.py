@@ -444,15 +444,16 @@ def test_straight_transit_legs_never_cross(n: int, ring_dist: float, spread: flo
 
 
 def test_with_a_current_every_holder_faces_upstream_and_docks_come_over_her_stern() -> None:
-    # Current toward 90° (east): every hold, at the stations and at the meeting point,
-    # heads 270°, into it; every dock asks for the stern, where the docker lines up.
+    # Current toward 70°: every hold, at the stations and at the meeting point, heads
+    # 250°, into it (not 290°, a mirrored convention); every dock asks for the stern,
+    # where the docker lines up.
     plan = plan_formation(Region.from_circle(LAT0, LON0, 10.0),
                           boats_at([(-60.0, 6.0 * i) for i in range(5)]), 30.0, 5,
-                          current_toward_rad=math.radians(90.0))
+                          current_toward_rad=math.radians(70.0))
     holds = [i for items in plan.missions.values() for i in items
              if i.command == chain.NAV_HOLD_DOCK_TARGET]
     assert len(holds) == 4 + 1  # boats 0..3 for the next, and boat 0 at the meeting point
-    assert all(i.param4 == pytest.approx(270.0) for i in holds)
+    assert all(i.param4 == pytest.approx(250.0) for i in holds)
     docks = [i for items in plan.missions.values() for i in items
              if i.command in (chain.NAV_DOCK, chain.NAV_CLOSE_RING)]
     assert len(docks) == 5 and all(i.param3 == chain.APPROACH_SIDE_STERN for i in docks)
