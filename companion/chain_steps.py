@@ -66,6 +66,14 @@ PARAMS = (
              "out (the partner nearer than 0.9 of it) is held back by the water on the "
              "booms: it is done, with a NOTICE, and she keeps pushing for the point. "
              "0: every stall fails."),
+    ParamDef("CHAIN_LINEUP_M", ParamType.REAL32, 4.0, 0.0, 20.0, "m",
+             "Chain: a dock on one side of the target (NAV_DOCK p3 stern, port or starboard) "
+             "first drives to the point this far off that side of her reported position "
+             "and heading, going round her, and comes in from there; 0 goes straight in. "
+             "Keep it within DOCK_ACQ_RANGE, so the camera takes over from there."),
+    ParamDef("CHAIN_LINEUP_SPD", ParamType.REAL32, 0.8, 0.0, 3.0, "m/s",
+             "Chain: speed to the line-up point (CHAIN_LINEUP_M); 0 keeps the mission's "
+             "(the approach speed, which is for the last metres)."),
 )
 
 BOOM_OUT_SHARE = 0.9
@@ -78,6 +86,29 @@ PASS_CLEAR_M = 2.0
 centre goes round her, by a point this far to her side: two 1 m hulls and a margin for
 the GPS and the swing of the partner's heading."""
 DETOUR_REACHED_M = 0.75
+LINEUP_REACHED_M = 1.0
+"""A docker this near her line-up point, or anywhere in the cone of `LINEUP_CONE` off the
+target's side, is lined up and docks from there."""
+LINEUP_CONE = 0.35
+"""Lateral offset over distance off the target's side still counted as lined up (19°):
+a docker already coming in from that side (a holder that shows her stern to the
+docker's station, as with no current known) goes straight in."""
+LINEUP_PROGRESS = 12
+"""The approach progress (of the protocol's 0-24) the line-up reports at most, by the
+share of the way to its point closed; the dock's own 0-24 follows, never below it."""
+LINEUP_RELEG_M = 0.5
+"""The line-up leg is drawn anew when its point has moved this far (as loop B's)."""
+LINEUP_STALE_S = 3.0
+"""A target's report older than this does not place the line-up point (DOCK_GPS_STALE's
+default: a holder swept at 0.3 m/s is 1 m off in 3 s); meanwhile the last leg holds."""
+ROUND_CLEAR_M = 3.0
+"""The way to the line-up point keeps at least this from the target's centre (less only
+for a CHAIN_LINEUP_M within a metre of it): her 1 m hull, the docker's, the swing of her
+heading and her GPS. It goes by the two corners on the docker's side of a square round
+her, ahead and astern of her beam, a metre further out than this (a corner counts as
+reached a metre short): the straight legs between visible corners stay this far off."""
+HULLS_M = 1.0
+"""Two half hulls: the least clearance the way round may keep."""
 RETRY_MIN_S = 1.0
 """A dock aborted with less of its timeout left than this is not tried again."""
 PAUSE_GAP_S = 1.5
@@ -105,13 +136,15 @@ class ChainConfig:
     stall_s: float
     stall_m: float
     held_m: float
+    lineup_m: float
+    lineup_m_s: float
 
     @classmethod
     def from_params(cls, params: ParamStore) -> ChainConfig:
         g = params.get
         return cls(g("CHAIN_STALE_S"), g("CHAIN_CLEAR_M"), g("CHAIN_LATCH_S"),
                    int(g("CHAIN_DOCK_TRIES")), g("CHAIN_STALL_S"), g("CHAIN_STALL_M"),
-                   g("CHAIN_HELD_M"))
+                   g("CHAIN_HELD_M"), g("CHAIN_LINEUP_M"), g("CHAIN_LINEUP_SPD"))
 
 
 DEFAULT_CONFIG = ChainConfig(*(int(d.default) if d.type is ParamType.INT32 else d.default
@@ -228,6 +261,18 @@ class _Step:
     """A NAV_SEPARATE's point beside the partner, when the way to its point runs
     through her; None once passed (or never needed)."""
     detour_checked: bool = False
+    lined_up: bool = False
+    """A dock on one side of the target: she has reached her line-up point (or needs
+    none); again False when an aborted dock finds her out of line."""
+    round_side: int = 0
+    """+1 / -1: the side of the target (right / left of the line from her to the
+    line-up point) the docker goes round by; 0 before it is chosen."""
+    round_leg: int | None = None
+    """Which of (forward corner, aft corner, line-up point) she drives to."""
+    lineup_goal: tuple[float, float] | None = None
+    lineup_from_m: float | None = None
+    lineup_left_m: float = 0.0
+    lineup_progress: int = 0
     report: ChainReport = field(default_factory=lambda: ChainReport(ChainState.IDLE))
 
 
@@ -374,7 +419,18 @@ class ChainSteps:
             if not ready:
                 return self._keep(step, radius_m), StepStatus.RUNNING
             step.docking = True
-        if step.order == 0 or step.resumed:
+        new_dock = step.order == 0 or step.resumed
+        if step.resumed and step.lined_up:
+            _restart_line_up(step)  # a pause: she may have drifted out of line
+        if not step.lined_up:
+            goal = self._line_up(item, step, now_s, lat, lon, cfg)
+            if goal is not None:
+                step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
+                                          self._lineup_progress(step))
+                return goal, StepStatus.RUNNING
+            step.lined_up = True
+            new_dock = True  # a fresh DockLoop from where the line-up ends
+        if new_dock:
             self._orders += 1
             step.order = self._orders
         report = self.ctx.dock()
@@ -393,10 +449,94 @@ class ChainSteps:
                     return self._fail(step, f"dock with {partner}: {reason}", radius_m)
                 self._orders += 1  # aborted (target lost): again from loop B, in the time left
                 step.order = self._orders
+                _restart_line_up(step)  # first lined up again, if she is out of line
+                goal = self._line_up(item, step, now_s, lat, lon, cfg)
+                if goal is not None:
+                    step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
+                                              self._lineup_progress(step))
+                    return goal, StepStatus.RUNNING
+                step.lined_up = True
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
-            step.report = ChainReport(state, partner, report.progress)
+            step.report = ChainReport(state, partner,
+                                      max(report.progress, step.lineup_progress))
         left_s = timeout_s - step.active_s
         return DockOrder(partner, left_s, step.order), StepStatus.RUNNING
+
+    def _line_up(self, item: MissionItem, step: _Step, now_s: float, lat: float, lon: float,
+                 cfg: ChainConfig) -> NavTarget | None:
+        """Where to drive before docking on the target's side p3, or None to dock now.
+
+        Loop B steers straight at the target's reported position, so it arrives on
+        whichever side of her it came from; the latch and the marker are on one side
+        (the stern). So first the point CHAIN_LINEUP_M off that side of her, placed from
+        her own latest report of position and heading (GLOBAL_POSITION_INT hdg) and
+        drawn afresh from each (a target that has just begun to hold is still turning),
+        by way of the corners of `ROUND_CLEAR_M` on the docker's side when the straight
+        way passes nearer her. In a current the plan holds the target facing upstream,
+        so this is the docker coming up against the current over her transom. None
+        (straight in, as before) for side ANY, CHAIN_LINEUP_M 0, or a target that has
+        not reported a heading before the line-up began; once it has, a report that
+        goes stale or loses its heading keeps the last leg until the next good one."""
+        side = int(item.param3) if math.isfinite(item.param3) else chain.APPROACH_SIDE_ANY
+        offset = {chain.APPROACH_SIDE_STERN: math.pi,
+                  chain.APPROACH_SIDE_PORT: -math.pi / 2,
+                  chain.APPROACH_SIDE_STARBOARD: math.pi / 2}.get(side)
+        if offset is None or not cfg.lineup_m > 0:
+            return None
+        fix = self.ctx.partners.position(int(item.param1))
+        if fix is None or fix.heading_deg is None or fix.age_s(now_s) > LINEUP_STALE_S:
+            return None if step.lineup_goal is None else self._lineup_leg(step.lineup_goal, cfg)
+        target = LocalFrame(fix.lat_deg, fix.lon_deg)
+        an, ae = math.cos(math.radians(fix.heading_deg) + offset), \
+            math.sin(math.radians(fix.heading_deg) + offset)  # from her towards the side
+        mn, me = target.to_ne_m(lat, lon)
+        here = (mn * an + me * ae, me * an - mn * ae)  # (along, across) that line
+        length = cfg.lineup_m
+        step.lineup_left_m = math.hypot(here[0] - length, here[1])
+        if step.lineup_left_m <= LINEUP_REACHED_M or (
+                here[0] > 0 and abs(here[1]) <= max(LINEUP_REACHED_M, LINEUP_CONE * here[0])):
+            return None
+        clear = min(ROUND_CLEAR_M, max(length - LINEUP_REACHED_M, HULLS_M))
+        if step.round_side == 0 or here[1] * step.round_side < -clear:
+            step.round_side = 1 if here[1] >= 0 else -1  # chosen once; again only when
+            step.round_leg = None                          # she is well on the other side
+        corner = clear + LINEUP_REACHED_M  # a corner counts as reached a metre short
+        legs = ((-corner, step.round_side * corner), (corner, step.round_side * corner),
+                (length, 0.0))
+        if step.round_leg is not None and _passes_m(here, legs[step.round_leg]) < clear - 1.0:
+            step.round_leg = None  # her heading swung the leg through her: choose again
+        if step.round_leg is None:
+            step.round_leg = next((k for k in (2, 1) if _passes_m(here, legs[k]) >= clear), 0)
+        while step.round_leg < 2 and (
+                math.dist(here, legs[step.round_leg]) <= LINEUP_REACHED_M
+                or _passes_m(here, legs[step.round_leg + 1]) >= clear):
+            step.round_leg += 1
+        along, across = legs[step.round_leg]
+        goal = target.to_lat_lon(along * an - across * ae, along * ae + across * an)
+        if step.lineup_goal is not None and distance_bearing(
+                *step.lineup_goal, *goal)[0] < LINEUP_RELEG_M:
+            goal = step.lineup_goal  # the same leg while her reports only jitter
+        step.lineup_goal = goal
+        return self._lineup_leg(goal, cfg)
+
+    @staticmethod
+    def _lineup_leg(goal: tuple[float, float], cfg: ChainConfig) -> NavTarget:
+        # Not the approach speed: crossing the river's 0.3 m/s at the approach's 0.4 m/s
+        # took 48 s to line up (seed 1), where docks had taken 37 s in all.
+        return NavTarget(goal[0], goal[1], LINEUP_REACHED_M, loiter=False,
+                         speed_m_s=cfg.lineup_m_s if cfg.lineup_m_s > 0 else None)
+
+    def _lineup_progress(self, step: _Step) -> int:
+        """The dock's approach progress while lining up: up to LINEUP_PROGRESS by the
+        share of the way closed on the line-up point (the dock's own 0-24 follows, never
+        below it)."""
+        left_m = step.lineup_left_m
+        if step.lineup_from_m is None:
+            step.lineup_from_m = max(left_m, 1e-3)
+        share = max(0.0, 1.0 - left_m / step.lineup_from_m)
+        step.lineup_progress = max(step.lineup_progress, min(LINEUP_PROGRESS,
+                                                             int(LINEUP_PROGRESS * share)))
+        return step.lineup_progress
 
     def _clear_of(self, partner: int, lat: float, lon: float,
                   clear_m: float) -> tuple[float, float]:
@@ -531,3 +671,19 @@ class ChainSteps:
             return self._fail(step, f"system {partner or 'any'} did not dock in "
                                     f"{item.param2:g} s", radius_m)
         return target, StepStatus.RUNNING
+
+
+def _restart_line_up(step: _Step) -> None:
+    """A dock that starts again (aborted, or resumed after a pause) lines up afresh."""
+    step.lined_up = False
+    step.round_side, step.round_leg, step.lineup_goal = 0, None, None
+    step.lineup_from_m, step.lineup_progress = None, 0
+
+
+def _passes_m(start: tuple[float, float], end: tuple[float, float]) -> float:
+    """How near the straight way from `start` to `end` comes to the origin (metres)."""
+    (an, ae), (bn, be) = start, end
+    dn, de = bn - an, be - ae
+    length2 = dn * dn + de * de
+    t = 0.0 if length2 == 0 else max(0.0, min(1.0, -(an * dn + ae * de) / length2))
+    return math.hypot(an + t * dn, ae + t * de)

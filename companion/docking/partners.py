@@ -18,6 +18,8 @@ class PartnerFix:
     lon_deg: float
     heard_s: float
     """When we heard it (the autopilot's clock)."""
+    heading_deg: float | None = None
+    """Its own heading (true north), or None when it did not say (hdg UINT16_MAX)."""
 
     def age_s(self, now_s: float) -> float:
         return now_s - self.heard_s
@@ -29,12 +31,17 @@ class Partners:
     def __init__(self) -> None:
         self._fixes: dict[int, PartnerFix] = {}
 
-    def heard(self, system_id: int, lat_deg: float, lon_deg: float, now_s: float) -> None:
+    def heard(self, system_id: int, lat_deg: float, lon_deg: float, now_s: float,
+              heading_deg: float | None = None) -> None:
         if not 1 <= system_id <= self.MAX_SYSTEMS:
             return
-        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
-            return  # a position nobody can steer to (INT32_MAX: "unknown")
-        self._fixes[system_id] = PartnerFix(system_id, lat_deg, lon_deg, now_s)
+        if not (-90.0 < lat_deg < 90.0 and -180.0 <= lon_deg <= 180.0):
+            return  # a position nobody can steer to (INT32_MAX: "unknown"; a pole has no
+            # local frame to steer in)
+        if heading_deg is not None:
+            # 0..360 inclusive (36000 cdeg is north too); UINT16_MAX cdeg is "unknown"
+            heading_deg = heading_deg % 360.0 if 0.0 <= heading_deg <= 360.0 else None
+        self._fixes[system_id] = PartnerFix(system_id, lat_deg, lon_deg, now_s, heading_deg)
 
     def position(self, system_id: int) -> PartnerFix | None:
         return self._fixes.get(system_id)
