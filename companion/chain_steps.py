@@ -258,8 +258,9 @@ class _Step:
     best_m: float = math.inf
     best_at_s: float = 0.0
     detour: tuple[float, float] | None = None
-    """A NAV_SEPARATE's point beside the partner, when the way to its point runs
-    through her; None once passed (or never needed)."""
+    """A NAV_SEPARATE's way round the partner, when the way to its point runs through
+    her: the (north, east) m from her reported position to the point it passes by;
+    None once passed (or never needed)."""
     detour_checked: bool = False
     lined_up: bool = False
     """A dock on one side of the target: she has reached her line-up point (or needs
@@ -594,15 +595,18 @@ class ChainSteps:
                 cfg: ChainConfig) -> tuple[float, float] | None:
         """Where to steer first when the partner lies across the way to the point.
 
-        A docker latches over her target's stern, so after a dock the target is astern
-        of the separating boat, out of her way, as long as the target held the heading
-        her hold asked for. When the current has swung the target round (a holder with
-        a boom on her bow turns and drifts with it), the straight way to the point can
-        run through her, and a boat that drives into her hull only stalls there (river
-        seed 3: 9.7 m short). Decided once, on the first turn that has it, from the
-        partner's own reported position (younger than CHAIN_STALE_S): a point
-        PASS_CLEAR_M beside her, on the side of her the way already passes, given up
-        once she is abeam or astern."""
+        The docker latches bow to her target's stern. Where the target held a heading
+        that showed her stern to the docker's station, she lay astern of the separating
+        boat, out of her way, unless the current had swung her round (river seed 3:
+        9.7 m short, stalled on her hull). Where she holds facing upstream, as the plan
+        has it in a current, she lies ahead of the docker at the latch, and the way to
+        a station across the current runs past her bow. A boat that drives into her
+        hull only stalls there. Decided once, on the first turn that has it, from the
+        partner's own reported position (younger than CHAIN_STALE_S): pass her on the
+        side the way already passes, by a point PASS_CLEAR_M to that side of her as
+        she is now (placed from each report: a target released from her hold drives to
+        her own point, and a point fixed where she had been sent the separating boat
+        into her, river seeds 8 and 11), given up once she is abeam or astern."""
         fix = self._left_partner(now_s, cfg)
         if fix is None or (step.detour is None and step.detour_checked):
             return None
@@ -620,15 +624,14 @@ class ChainSteps:
             step.detour_checked = True
             if 0.0 < along < length and abs(across) < PASS_CLEAR_M:
                 side = -1.0 if across >= 0 else 1.0  # pass her on the other side
-                step.detour = here.to_lat_lon(qn - side * PASS_CLEAR_M * ue,
-                                              qe + side * PASS_CLEAR_M * un)
+                step.detour = (-side * PASS_CLEAR_M * ue, side * PASS_CLEAR_M * un)
         if step.detour is None:
             return None
-        to_detour_m, _ = distance_bearing(lat, lon, *step.detour)
-        if along <= 0.0 or to_detour_m <= DETOUR_REACHED_M:
+        dn, de = qn + step.detour[0], qe + step.detour[1]
+        if along <= 0.0 or math.hypot(dn, de) <= DETOUR_REACHED_M:
             step.detour = None  # past her: straight on for the point
             return None
-        return step.detour
+        return here.to_lat_lon(dn, de)
 
     def _left_partner(self, now_s: float, cfg: ChainConfig) -> PartnerFix | None:
         """The fresh (CHAIN_STALE_S) position report of the boat a separation leaves."""

@@ -388,6 +388,21 @@ def test_a_separation_goes_round_a_partner_lying_across_her_way() -> None:
     assert ne(target) == pytest.approx((10.0, 0.3), abs=0.01)
 
 
+def test_the_way_round_a_partner_moves_with_her() -> None:
+    """River seeds 8 and 11: released from her hold, the partner drove 2 m to her own
+    point, onto the point the separating boat was passing her by; it stalled on her."""
+    fleet = Fleet()
+    fleet.steps.last_partner = TARGET
+    fleet.partners.heard(TARGET, *at(1.5, 0.0), 0.0)
+    ex = fleet.executor([chain_item(0, chain.NAV_SEPARATE, 10, 0.3, 1.0, north=10,
+                                    east=0.3)])
+    target, _ = run(ex, 0.0, 0.0, 0.3)
+    assert ne(target) == pytest.approx((1.5, 2.0), abs=0.01)
+    fleet.partners.heard(TARGET, *at(1.5, 1.8), 0.5)  # she moved 1.8 m east
+    target, _ = run(ex, 0.5, 0.5, 0.9)
+    assert ne(target) == pytest.approx((1.5, 3.8), abs=0.01)  # still 2 m to her right
+
+
 @pytest.mark.parametrize("partner_ne", [(-1.0, 0.0), (3.0, 2.5), (12.0, 0.0)])
 def test_a_partner_astern_aside_or_beyond_the_point_is_not_gone_round(partner_ne) -> None:
     fleet = Fleet()
