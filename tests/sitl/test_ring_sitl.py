@@ -43,12 +43,11 @@ AFTER_CLOSE_S = 600.0
 
 
 @pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)}")
-@pytest.mark.xfail(reason="issue 11 is open: over river seeds 1-8, 11 and 12 (docs/ring/) "
-                   "9 of 10 rings closed and held 95.2-100 % of the oil ten minutes on; a "
-                   "run fails when the holder at the meeting point has drifted downstream, "
-                   "the closer turns in place after the latch with two booms out and the "
-                   "current sweeps her into the ring, where she cannot make way (seed 5, "
-                   "and 1 of 2 runs of seed 11, the one run here)", strict=False)
+@pytest.mark.xfail(reason="issue 11 is open: with holds facing upstream and docks lining "
+                   "up over the transom (docs/ring/) every river seed run on this code closed "
+                   "the ring and held 95-100 % of the oil, but this seed, 11, held 95.25 % "
+                   "495 s after the close (the run was cut there): too near the 95 % bound "
+                   "to be a test that cannot fail by luck", strict=False)
 @pytest.mark.timeout(2400)  # about 15 simulated minutes with vision: 15-25 wall here
 def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
     from mission.demo import run

@@ -61,11 +61,10 @@ MISSING = missing_features()
 
 @pytest.mark.skipif(bool(MISSING), reason="the ring cannot close in this build: missing "
                     + "; ".join(MISSING))
-@pytest.mark.xfail(reason="issue 11: the ring does not close in every run (the closer's "
-                   "last NAV_SEPARATE can be swept into the ring and held there, which "
-                   "stops the formation; docs/ring/); the page's part of "
-                   "it (draw, plan, upload, arm, AUTO, start, watch) is what this drives",
-                   strict=False)
+@pytest.mark.xfail(reason="issue 11 is open: the ring closes on every river seed tried "
+                   "since the holds face upstream (docs/ring/), but not on enough runs to "
+                   "call it certain; the page's part of it (draw, plan, upload, arm, AUTO, "
+                   "start, watch) is what this drives", strict=False)
 @pytest.mark.timeout(1800)  # on station, then the chain: minutes of simulated water
 def test_draw_plan_deploy_and_watch_the_ring_close(browser, artefacts, tmp_path) -> None:  # type: ignore[no-untyped-def]
     frame = LocalFrame(*DEFAULT_ORIGIN)
