@@ -39,6 +39,10 @@ def _missing() -> list[str]:
 
 MISSING = _missing()
 AFTER_CLOSE_S = 600.0
+CLOSE_LAG_S = 60.0
+"""The demo counts its after-close time from the station's RING_CLOSED; the ground truth's
+ring closes later, once the two closing boats have pulled their booms round (25 s later
+in a run of this seed), and the ten minutes are judged from that."""
 """The issue's 10 minutes, in the boats' simulated time."""
 
 
@@ -54,7 +58,8 @@ def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path)
     from sim import formation_truth
 
     r = run(tmp_path / "ring", boats=4, seed=11, scenario_name="river", vision=True,
-            form_timeout_s=600.0, after_close_s=AFTER_CLOSE_S, snapshot_every_s=60.0,
+            form_timeout_s=600.0, after_close_s=AFTER_CLOSE_S + CLOSE_LAG_S,
+            snapshot_every_s=60.0,
             quiet=True, oil_at_close=True)
     summary = (tmp_path / "ring" / "summary.txt").read_text()
     assert r.boats_found == 4 and r.planned, summary
