@@ -41,8 +41,8 @@ MISSING = _missing()
 AFTER_CLOSE_S = 600.0
 CLOSE_LAG_S = 60.0
 """The demo counts its after-close time from the station's RING_CLOSED; the ground truth's
-ring closes later, once the two closing boats have pulled their booms round (25 s later
-in a run of this seed), and the ten minutes are judged from that."""
+ring closes later, once the two closing boats have pulled their booms round (about 30 s
+later in a run of this seed), and the ten minutes are judged from that."""
 """The issue's 10 minutes, in the boats' simulated time."""
 
 
@@ -50,8 +50,9 @@ in a run of this seed), and the ten minutes are judged from that."""
 @pytest.mark.xfail(reason="issue 11 is open: with holds facing upstream and docks lining "
                    "up over the transom (docs/ring/) every river seed run on this code closed "
                    "the ring and held 95-100 % of the oil, but this seed, 11, held 95.25 % "
-                   "495 s after the close (the run was cut there): too near the 95 % bound "
-                   "to be a test that cannot fail by luck", strict=False)
+                   "495 s after the close (the run was cut there) and 96.0 % 570 s after "
+                   "(a run 30 s short of the ten minutes): too near the 95 % bound to be a "
+                   "test that cannot fail by luck", strict=False)
 @pytest.mark.timeout(2400)  # about 15 simulated minutes with vision: 15-25 wall here
 def test_four_boats_in_the_river_ring_the_spill_and_hold_the_oil(tmp_path: Path) -> None:
     from mission.demo import run
