@@ -424,12 +424,8 @@ class ChainSteps:
         if step.resumed and step.lined_up:
             _restart_line_up(step)  # a pause: she may have drifted out of line
         if not step.lined_up:
-            goal = self._line_up(item, step, now_s, lat, lon, cfg)
-            if goal is not None:
-                step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
-                                          self._lineup_progress(step))
+            if (goal := self._lining_up(item, step, now_s, lat, lon, cfg)) is not None:
                 return goal, StepStatus.RUNNING
-            step.lined_up = True
             new_dock = True  # a fresh DockLoop from where the line-up ends
         if new_dock:
             self._orders += 1
@@ -451,17 +447,25 @@ class ChainSteps:
                 self._orders += 1  # aborted (target lost): again from loop B, in the time left
                 step.order = self._orders
                 _restart_line_up(step)  # first lined up again, if she is out of line
-                goal = self._line_up(item, step, now_s, lat, lon, cfg)
-                if goal is not None:
-                    step.report = ChainReport(ChainState.DOCK_APPROACH, partner,
-                                              self._lineup_progress(step))
+                if (goal := self._lining_up(item, step, now_s, lat, lon, cfg)) is not None:
                     return goal, StepStatus.RUNNING
-                step.lined_up = True
             state = ChainState.DOCK_SERVO if report.servoing else ChainState.DOCK_APPROACH
             step.report = ChainReport(state, partner,
                                       max(report.progress, step.lineup_progress))
         left_s = timeout_s - step.active_s
         return DockOrder(partner, left_s, step.order), StepStatus.RUNNING
+
+    def _lining_up(self, item: MissionItem, step: _Step, now_s: float, lat: float,
+                   lon: float, cfg: ChainConfig) -> NavTarget | None:
+        """The line-up leg to drive, reported as the dock's approach; None once she is
+        lined up (marked so), and the dock goes on."""
+        goal = self._line_up(item, step, now_s, lat, lon, cfg)
+        if goal is None:
+            step.lined_up = True
+            return None
+        step.report = ChainReport(ChainState.DOCK_APPROACH, int(item.param1),
+                                  self._lineup_progress(step))
+        return goal
 
     def _line_up(self, item: MissionItem, step: _Step, now_s: float, lat: float, lon: float,
                  cfg: ChainConfig) -> NavTarget | None:
